@@ -1,0 +1,282 @@
+"""The LoRa channel between the person's node on the ground and a receiver in the air.
+
+Per packet: log-distance path loss with separate LoS/NLoS exponents (LoS decided by the
+terrain), single knife-edge excess loss over the worst edge (capped, since canyon walls
+scatter as well as block), antenna gains and TX power give the mean power; a spatially
+correlated shadowing field (Gudmundson) and per-packet small-scale fading (Rician in LoS,
+Nakagami-m in NLoS, m = 1 is Rayleigh) make it a draw; thermal noise gives the SNR; the
+packet is lost below the spreading factor's demodulation floor; the SX1278 reports RSSI
+and SNR at its register resolution.
+
+The person does not move and the altitude is fixed, so the LoS flag and the mean power at
+flight altitude are precomputed once as a map; a packet is then a bilinear lookup plus
+random draws, which is what makes millions of packets per second possible.
+
+Default parameters (433 MHz, LoRa air-to-ground): path-loss exponents of 2.0-2.5 in LoS
+and ~3 in NLoS and log-normal shadowing of 3-8 dB are the ranges reported by published
+LoRa air-to-ground measurement campaigns; we take n_LoS = 2.2, n_NLoS = 2.8, sigma 4/6 dB,
+d_c = 80 m. TX +14 dBm is a typical SX1278 setting (max +20 dBm on PA_BOOST); 2.15 dBi
+is a half-wave dipole; NF 6 dB is the datasheet's order for the LF port.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from sitl.world import lora
+from sitl.world.shadowing import ShadowField, exponential_field
+from sitl.world.terrain import Terrain, knife_edge_loss_db, wavelength_m
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    """Every radio knob of a scenario, with published-order defaults."""
+
+    freq_mhz: float = 433.0
+    """carrier frequency"""
+    tx_power_dbm: float = 14.0
+    """node TX power"""
+    tx_gain_dbi: float = 2.15
+    """node antenna gain (half-wave dipole)"""
+    rx_gain_dbi: float = 2.15
+    """gateway antenna gain"""
+    sf: int = 9
+    """spreading factor 7..12"""
+    bw_hz: float = 125e3
+    """LoRa bandwidth"""
+    cr: int = 1
+    """coding rate index 1..4 = 4/5..4/8"""
+    preamble_symbols: int = 8
+    payload_bytes: int = 8
+    """beacon payload length (the wire spec's beacon)"""
+    n_los: float = 2.2
+    """path-loss exponent with line of sight"""
+    n_nlos: float = 2.8
+    """path-loss exponent without line of sight"""
+    max_excess_loss_db: float = 25.0
+    """cap on knife-edge loss: walls scatter energy into the shadow"""
+    sigma_los_db: float = 4.0
+    """shadowing standard deviation in LoS"""
+    sigma_nlos_db: float = 6.0
+    """shadowing standard deviation in NLoS"""
+    decorrelation_m: float = 80.0
+    """shadowing decorrelation distance (exp(-1) correlation)"""
+    rician_k_db: float = 6.0
+    """Rician K-factor of LoS small-scale fading"""
+    nakagami_m_nlos: float = 1.0
+    """Nakagami m of NLoS fading (1 = Rayleigh)"""
+    noise_figure_db: float = 6.0
+    """receiver noise figure"""
+    snr_estimate_sigma_db: float = 0.5
+    """spread of the chip's SNR estimate around the true SNR"""
+    antenna_height_m: float = 1.0
+    """node antenna above ground (a person lying or sitting)"""
+    map_cell_m: float = 0.0
+    """resolution of the precomputed map (0: twice the terrain cell, at least 20 m)"""
+
+    @property
+    def wavelength_m(self) -> float:
+        return wavelength_m(self.freq_mhz)
+
+    @property
+    def noise_dbm(self) -> float:
+        return lora.noise_floor_dbm(self.bw_hz, self.noise_figure_db)
+
+    @property
+    def demod_floor_db(self) -> float:
+        return lora.demod_floor_db(self.sf)
+
+    @property
+    def pl0_db(self) -> float:
+        """Free-space loss at the 1 m reference distance."""
+        return 20.0 * math.log10(4.0 * math.pi / self.wavelength_m)
+
+    @property
+    def time_on_air_s(self) -> float:
+        return lora.time_on_air_s(self.payload_bytes, self.sf, self.bw_hz, self.cr, self.preamble_symbols)
+
+    @classmethod
+    def field_names(cls) -> set[str]:
+        return {f.name for f in fields(cls)}
+
+
+@dataclass(frozen=True)
+class PacketBatch:
+    """One packet per queried position."""
+
+    received: np.ndarray
+    rssi_dbm: np.ndarray
+    snr_db: np.ndarray
+    pkt_rssi: np.ndarray
+    """PktRssiValue register (0..255), -1 when lost"""
+    pkt_snr: np.ndarray
+    """PktSnrValue register (int8), 0 when lost"""
+    prx_true_dbm: np.ndarray
+    """signal power at the antenna port, after shadowing and fading"""
+    los: np.ndarray
+
+
+class Channel:
+    """The channel from one ground transmitter to receivers at (mostly) one altitude."""
+
+    def __init__(
+        self,
+        terrain: Terrain,
+        tx_en_m,
+        radio: RadioParams | None = None,
+        altitude_m: float = 300.0,
+        seed: int | np.random.SeedSequence | None = 0,
+        loss_probability: float = 0.0,
+    ):
+        self.terrain = terrain
+        self.radio = radio or RadioParams()
+        tx_en = np.asarray(tx_en_m, dtype=float)[:2]
+        ground = float(terrain.height_at(tx_en[0], tx_en[1]))
+        self.tx_enu_m = np.array([tx_en[0], tx_en[1], ground + self.radio.antenna_height_m])
+        self.altitude_m = float(altitude_m)
+        self.loss_probability = float(loss_probability)
+        rng = np.random.default_rng(seed)
+        e_min, e_max, n_min, n_max = terrain.extent_m
+        self.shadow: ShadowField = exponential_field(
+            (e_min, e_max, n_min, n_max), self.radio.decorrelation_m, rng
+        )
+        cell = self.radio.map_cell_m or max(2.0 * terrain.cell_m, 20.0)
+        self.map_cell_m = cell
+        self.map_origin_en_m = (e_min, n_min)
+        nx = int(np.floor((e_max - e_min) / cell)) + 1
+        ny = int(np.floor((n_max - n_min) / cell)) + 1
+        ge = e_min + cell * np.arange(nx)
+        gn = n_min + cell * np.arange(ny)
+        east, north = np.meshgrid(ge, gn)
+        pts = np.stack([east.ravel(), north.ravel(), np.full(east.size, self.altitude_m)], axis=1)
+        mean, nu = self._exact(pts)
+        self.mean_map_dbm = mean.reshape(ny, nx)
+        self.nu_map = nu.reshape(ny, nx)
+        self.los_map = self.nu_map <= 0.0
+
+    # ---------------------------------------------------------------- mean power
+
+    def _exact(self, enu: np.ndarray, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+        """Mean power and worst-edge nu by ray marching (any altitude)."""
+        enu = np.atleast_2d(enu)
+        nu = np.empty(enu.shape[0])
+        for i in range(0, enu.shape[0], chunk):
+            nu[i : i + chunk] = self.terrain.fresnel_nu(
+                self.tx_enu_m, enu[i : i + chunk], self.radio.wavelength_m, max_samples=192
+            )
+        return self._mean_from_nu(enu, nu), nu
+
+    def _mean_from_nu(self, enu: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        r = self.radio
+        d = np.maximum(np.linalg.norm(enu - self.tx_enu_m, axis=1), 1.0)
+        los = nu <= 0.0
+        n = np.where(los, r.n_los, r.n_nlos)
+        excess = np.minimum(knife_edge_loss_db(nu), r.max_excess_loss_db)
+        pl = r.pl0_db + 10.0 * n * np.log10(d) + excess + self.terrain.extra_loss_db
+        return r.tx_power_dbm + r.tx_gain_dbi + r.rx_gain_dbi - pl
+
+    def _on_map(self, enu: np.ndarray) -> np.ndarray:
+        ny, nx = self.mean_map_dbm.shape
+        e0, n0 = self.map_origin_en_m
+        c = self.map_cell_m
+        return (
+            (np.abs(enu[:, 2] - self.altitude_m) < 0.5)
+            & (enu[:, 0] >= e0)
+            & (enu[:, 0] <= e0 + (nx - 1) * c)
+            & (enu[:, 1] >= n0)
+            & (enu[:, 1] <= n0 + (ny - 1) * c)
+        )
+
+    def _lookup(self, grid: np.ndarray, east, north) -> np.ndarray:
+        ny, nx = grid.shape
+        fx = np.clip((east - self.map_origin_en_m[0]) / self.map_cell_m, 0, nx - 1.000001)
+        fy = np.clip((north - self.map_origin_en_m[1]) / self.map_cell_m, 0, ny - 1.000001)
+        ix = fx.astype(np.intp)
+        iy = fy.astype(np.intp)
+        tx = fx - ix
+        ty = fy - iy
+        return (grid[iy, ix] * (1 - tx) + grid[iy, ix + 1] * tx) * (1 - ty) + (
+            grid[iy + 1, ix] * (1 - tx) + grid[iy + 1, ix + 1] * tx
+        ) * ty
+
+    def mean_and_los(self, drone_enu_m) -> tuple[np.ndarray, np.ndarray]:
+        enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))
+        on = self._on_map(enu)
+        mean = np.empty(enu.shape[0])
+        los = np.empty(enu.shape[0], dtype=bool)
+        if on.any():
+            e, n = enu[on, 0], enu[on, 1]
+            nu = self._lookup(self.nu_map, e, n)
+            los[on] = nu <= 0.0
+            # interpolate the path-loss part in the map, but recompute the distance term
+            # exactly so the mean power is smooth in the distance near the transmitter
+            mean[on] = self._lookup(self.mean_map_dbm, e, n)
+            near = on.copy()
+            near[on] = np.hypot(e - self.tx_enu_m[0], n - self.tx_enu_m[1]) < 4.0 * self.map_cell_m
+            if near.any():
+                m2, nu2 = self._exact(enu[near])
+                mean[near] = m2
+                los[near] = nu2 <= 0.0
+        off = ~on
+        if off.any():
+            m, nu = self._exact(enu[off])
+            mean[off] = m
+            los[off] = nu <= 0.0
+        return mean, los
+
+    def mean_power_dbm(self, drone_enu_m) -> np.ndarray:
+        """Mean received power (path loss, diffraction, gains; no shadowing or fading)."""
+        return self.mean_and_los(drone_enu_m)[0]
+
+    def los(self, drone_enu_m) -> np.ndarray:
+        return self.mean_and_los(drone_enu_m)[1]
+
+    def shadowing_db(self, drone_enu_m, los=None) -> np.ndarray:
+        enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))
+        if los is None:
+            los = self.los(enu)
+        z = self.shadow.at(enu[:, 0], enu[:, 1])
+        return z * np.where(los, self.radio.sigma_los_db, self.radio.sigma_nlos_db)
+
+    # ---------------------------------------------------------------- packets
+
+    def fading_db(self, los: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Per-packet small-scale power fading, unit mean power, in dB."""
+        r = self.radio
+        n = los.shape[0]
+        k = 10.0 ** (r.rician_k_db / 10.0)
+        g = rng.standard_normal((2, n))
+        spec = math.sqrt(k / (k + 1.0))
+        diff = math.sqrt(1.0 / (2.0 * (k + 1.0)))
+        rician = (spec + diff * g[0]) ** 2 + (diff * g[1]) ** 2
+        m = r.nakagami_m_nlos
+        nak = rng.gamma(m, 1.0 / m, size=n)
+        power = np.where(los, rician, nak)
+        return 10.0 * np.log10(np.maximum(power, 1e-12))
+
+    def sample(self, drone_enu_m, rng: np.random.Generator, extra_loss_probability: float = 0.0) -> PacketBatch:
+        """One beacon heard at each drone position."""
+        enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))
+        mean, los = self.mean_and_los(enu)
+        r = self.radio
+        signal = mean + self.shadowing_db(enu, los) + self.fading_db(los, rng)
+        noise = r.noise_dbm
+        snr_true = signal - noise
+        snr_est = snr_true + r.snr_estimate_sigma_db * rng.standard_normal(enu.shape[0])
+        p_drop = 1.0 - (1.0 - self.loss_probability) * (1.0 - extra_loss_probability)
+        dropped = rng.random(enu.shape[0]) < p_drop if p_drop > 0 else np.zeros(enu.shape[0], dtype=bool)
+        received = (snr_true >= r.demod_floor_db) & ~dropped
+        pkt_rssi, pkt_snr = lora.sx1278_pkt_registers(lora.total_power_dbm(signal, noise), snr_est)
+        rssi, snr = lora.sx1278_rssi_snr(pkt_rssi, pkt_snr)
+        return PacketBatch(
+            received=received,
+            rssi_dbm=np.where(received, rssi, np.nan),
+            snr_db=np.where(received, snr, np.nan),
+            pkt_rssi=np.where(received, pkt_rssi, -1),
+            pkt_snr=np.where(received, pkt_snr, 0),
+            prx_true_dbm=signal,
+            los=los,
+        )

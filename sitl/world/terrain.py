@@ -1,0 +1,249 @@
+"""Terrain: a height map on the local east/north grid, line of sight and edge obstruction.
+
+The one question the radio needs from the ground is: between the person's antenna and
+the drone, how far does the terrain poke into the path? ``Terrain.fresnel_nu`` answers
+it for many drone positions at once as the largest Fresnel-Kirchhoff parameter nu along
+the path (nu > 0: the path is blocked, NLoS; the single knife-edge loss J(nu) follows).
+
+Generators (pure functions of a spec and a numpy Generator):
+- ``plain``  the paper's wide plain: flat ground, ~1 m grass, line of sight nearly everywhere;
+- ``canyon`` the paper's slotted canyon: a plateau with 150 m walls and a narrow meandering
+  floor (tens of metres) through the person's position;
+- ``valley`` fractal ridges and a winding valley floor: tuned by nobody.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SPEED_OF_LIGHT_M_S = 299_792_458.0
+
+
+class FrozenParams(dict):
+    """A read-only, hashable dict (terrain knobs live inside frozen, cached dataclasses)."""
+
+    def __hash__(self):
+        return hash(tuple(sorted(self.items())))
+
+    def _readonly(self, *a, **k):
+        raise TypeError("terrain params are read-only")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = _readonly
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    """What a scenario says about the ground."""
+
+    kind: str = "plain"
+    """plain | canyon | valley"""
+    size_m: float = 8000.0
+    """side of the square map, centred on home"""
+    cell_m: float = 10.0
+    """grid spacing"""
+    params: FrozenParams = field(default_factory=FrozenParams)
+    """generator-specific knobs (see each generator)"""
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """A height map: ``heights_m[row, col]``, row = north index, col = east index."""
+
+    heights_m: np.ndarray
+    cell_m: float
+    origin_en_m: tuple[float, float]
+    """east/north of cell [0, 0]'s centre"""
+    kind: str = "custom"
+    extra_loss_db: float = 0.0
+    """excess loss applied to every path (e.g. foliage over the whole area)"""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights_m.shape
+
+    @property
+    def extent_m(self) -> tuple[float, float, float, float]:
+        """(east_min, east_max, north_min, north_max) of cell centres."""
+        ny, nx = self.heights_m.shape
+        e0, n0 = self.origin_en_m
+        return e0, e0 + (nx - 1) * self.cell_m, n0, n0 + (ny - 1) * self.cell_m
+
+    @property
+    def max_height_m(self) -> float:
+        return float(self.heights_m.max())
+
+    def height_at(self, east_m, north_m) -> np.ndarray:
+        """Bilinear height at arbitrary points (clamped to the map edge)."""
+        h = self.heights_m
+        ny, nx = h.shape
+        fx = np.clip((np.asarray(east_m, dtype=float) - self.origin_en_m[0]) / self.cell_m, 0, nx - 1.000001)
+        fy = np.clip((np.asarray(north_m, dtype=float) - self.origin_en_m[1]) / self.cell_m, 0, ny - 1.000001)
+        ix = fx.astype(np.intp)
+        iy = fy.astype(np.intp)
+        tx = fx - ix
+        ty = fy - iy
+        h00 = h[iy, ix]
+        h01 = h[iy, ix + 1]
+        h10 = h[iy + 1, ix]
+        h11 = h[iy + 1, ix + 1]
+        return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
+
+    def fresnel_nu(self, tx_enu_m, rx_enu_m, wavelength_m: float, max_samples: int = 256) -> np.ndarray:
+        """Largest Fresnel-Kirchhoff nu of the terrain along each path tx -> rx.
+
+        ``tx_enu_m`` is one ground point (3,), ``rx_enu_m`` is (N, 3). Samples run from the
+        transmitter to where the straight path has climbed above the highest terrain
+        (beyond that nothing can block it), at about one cell spacing, capped at
+        ``max_samples``. Returns -inf where no sample comes near the path.
+        """
+        tx = np.asarray(tx_enu_m, dtype=float)
+        rx = np.atleast_2d(np.asarray(rx_enu_m, dtype=float))
+        d_h = np.hypot(rx[:, 0] - tx[0], rx[:, 1] - tx[1])
+        rise = rx[:, 2] - tx[2]
+        top = self.max_height_m
+        # fraction of the horizontal path after which the ray is above every peak
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac_clear = np.where(rise > 0, (top - tx[2]) / rise, 1.0)
+        frac_clear = np.clip(frac_clear, 0.0, 1.0)
+        reach_m = d_h * frac_clear
+        n_samp = int(np.clip(np.ceil(reach_m.max(initial=0.0) / self.cell_m), 1, max_samples))
+        nu_max = np.full(rx.shape[0], -np.inf)
+        if reach_m.max(initial=0.0) <= 0.0:
+            return nu_max
+        # sample fractions in (0, frac_clear], never exactly at either end
+        u = (np.arange(1, n_samp + 1) / (n_samp + 1))[None, :] * frac_clear[:, None]
+        e = tx[0] + u * (rx[:, 0:1] - tx[0])
+        n = tx[1] + u * (rx[:, 1:2] - tx[1])
+        ray_h = tx[2] + u * rise[:, None]
+        ground = self.height_at(e, n)
+        clearance = ground - ray_h
+        d_total = np.sqrt(d_h**2 + rise**2)[:, None]
+        d1 = u * d_total
+        d2 = (1.0 - u) * d_total
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nu = clearance * np.sqrt(2.0 * d_total / (wavelength_m * d1 * d2))
+        nu = np.where(np.isfinite(nu), nu, -np.inf)
+        return np.maximum(nu_max, nu.max(axis=1))
+
+    def line_of_sight(self, tx_enu_m, rx_enu_m) -> np.ndarray:
+        """True where the straight path clears the terrain (geometric LoS)."""
+        tx = np.asarray(tx_enu_m, dtype=float)
+        rx = np.atleast_2d(np.asarray(rx_enu_m, dtype=float))
+        # nu > 0 exactly when terrain is above the ray, whatever the wavelength
+        return self.fresnel_nu(tx, rx, wavelength_m=1.0) <= 0.0
+
+
+def knife_edge_loss_db(nu) -> np.ndarray:
+    """Single knife-edge diffraction loss J(nu), ITU-R P.526's approximation (0 below -0.78)."""
+    nu = np.asarray(nu, dtype=float)
+    with np.errstate(invalid="ignore"):
+        x = nu - 0.1
+        j = 6.9 + 20.0 * np.log10(np.sqrt(x * x + 1.0) + x)
+    return np.where(nu > -0.78, j, 0.0)
+
+
+def wavelength_m(freq_mhz: float) -> float:
+    return SPEED_OF_LIGHT_M_S / (freq_mhz * 1e6)
+
+
+# --------------------------------------------------------------------------- generators
+
+
+def _grid(spec: TerrainSpec):
+    n = int(round(spec.size_m / spec.cell_m)) + 1
+    half = (n - 1) * spec.cell_m / 2.0
+    axis = np.linspace(-half, half, n)
+    east, north = np.meshgrid(axis, axis)
+    return east, north, (-half, -half)
+
+
+def _fractal_noise(shape, rng: np.random.Generator, beta: float = 3.0) -> np.ndarray:
+    """Zero-mean unit-std 2-D noise with a 1/f^beta power spectrum (spectral synthesis)."""
+    ny, nx = shape
+    kx = np.fft.rfftfreq(nx)[None, :]
+    ky = np.fft.fftfreq(ny)[:, None]
+    k = np.sqrt(kx**2 + ky**2)
+    k[0, 0] = 1.0
+    amp = k ** (-beta / 2.0)
+    amp[0, 0] = 0.0
+    phase = rng.standard_normal((ny, nx // 2 + 1)) + 1j * rng.standard_normal((ny, nx // 2 + 1))
+    field = np.fft.irfft2(amp * phase, s=(ny, nx))
+    return (field - field.mean()) / (field.std() + 1e-12)
+
+
+def make_plain(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    """Flat ground covered by grass of ``grass_height_m`` (default 1 m) with gentle undulation."""
+    p = {"grass_height_m": 1.0, "undulation_m": 0.5, **spec.params}
+    east, north, origin = _grid(spec)
+    h = p["grass_height_m"] + p["undulation_m"] * _fractal_noise(east.shape, rng, beta=3.5)
+    return Terrain(np.maximum(h, 0.0), spec.cell_m, origin, "plain", float(p.get("extra_loss_db", 0.0)))
+
+
+def canyon_centerline_north_m(east_m, person_en_m, amplitude_m: float, wavelength_m_: float, phase: float):
+    """North coordinate of the meandering canyon axis, passing through the person."""
+    pe, pn = person_en_m
+    k = 2.0 * math.pi / wavelength_m_
+    return pn + amplitude_m * (np.sin(k * (np.asarray(east_m) - pe) + phase) - math.sin(phase))
+
+
+def make_canyon(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    """A plateau cut by a slotted canyon.
+
+    Knobs: ``wall_height_m`` (150), ``floor_width_m`` (30), ``wall_width_m`` (horizontal
+    run of each wall, 20: slot canyons are nearly vertical), ``meander_amplitude_m`` (250),
+    ``meander_wavelength_m`` (2200), ``plateau_roughness_m`` (8).
+    """
+    p = {
+        "wall_height_m": 150.0,
+        "floor_width_m": 30.0,
+        "wall_width_m": 20.0,
+        "meander_amplitude_m": 250.0,
+        "meander_wavelength_m": 2200.0,
+        "plateau_roughness_m": 8.0,
+        **spec.params,
+    }
+    east, north, origin = _grid(spec)
+    phase = float(rng.uniform(0, 2 * math.pi))
+    axis_n = canyon_centerline_north_m(east, person_en_m, p["meander_amplitude_m"], p["meander_wavelength_m"], phase)
+    # distance across the canyon, corrected for the axis slope so the width is true
+    k = 2.0 * math.pi / p["meander_wavelength_m"]
+    slope = p["meander_amplitude_m"] * k * np.cos(k * (east - person_en_m[0]) + phase)
+    across = np.abs(north - axis_n) / np.sqrt(1.0 + slope**2)
+    half_floor = p["floor_width_m"] / 2.0
+    t = np.clip((across - half_floor) / p["wall_width_m"], 0.0, 1.0)
+    wall = p["wall_height_m"] * (t * t * (3 - 2 * t))
+    rough = p["plateau_roughness_m"] * _fractal_noise(east.shape, rng, beta=3.0) * t
+    h = np.maximum(wall + rough, 0.0)
+    return Terrain(h, spec.cell_m, origin, "canyon", float(p.get("extra_loss_db", 0.0)))
+
+
+def make_valley(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    """Fractal ridges up to ``ridge_height_m`` (220) with a valley floor near the person.
+
+    The person lies in a bowl of radius ``bowl_radius_m`` (400) carved into the ridges so
+    the ground under them is low; everything else is fractal noise, nobody tuned it.
+    """
+    p = {"ridge_height_m": 220.0, "bowl_radius_m": 400.0, "foliage_loss_db": 3.0, **spec.params}
+    east, north, origin = _grid(spec)
+    noise = _fractal_noise(east.shape, rng, beta=3.2)
+    ridges = 1.0 - np.abs(noise)  # ridged noise: sharp crests
+    ridges = (ridges - ridges.min()) / (np.ptp(ridges) + 1e-12)
+    h = p["ridge_height_m"] * ridges**2
+    r = np.hypot(east - person_en_m[0], north - person_en_m[1])
+    bowl = np.clip(r / p["bowl_radius_m"], 0.0, 1.0)
+    h = h * (bowl * bowl * (3 - 2 * bowl))
+    return Terrain(h, spec.cell_m, origin, "valley", float(p["foliage_loss_db"]))
+
+
+GENERATORS = {"plain": make_plain, "canyon": make_canyon, "valley": make_valley}
+
+
+def build_terrain(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    try:
+        gen = GENERATORS[spec.kind]
+    except KeyError:
+        raise ValueError(f"unknown terrain kind {spec.kind!r}; expected one of {sorted(GENERATORS)}") from None
+    return gen(spec, person_en_m, rng)
