@@ -1,0 +1,243 @@
+"""Gymnasium environments of the LoRa search: ``LoRaSAR-v0`` and ``LoRaSARContinuous-v0``.
+
+The environment steps the world model (``sitl.world``) directly, one slot per step, with no
+wall clock. Its slot physics and channel cache live in :mod:`policies.tasks`; the
+observation encoding in :mod:`policies.features`; the batched form in
+:mod:`policies.batched`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from policies import features as F
+from policies.api import MOVE_EN, Move
+from policies.tasks import HOVER_SPEED_FRACTION, Task, TaskError, make_task
+
+REWARD_MODES = ("power", "shaped")
+START_MODES = ("scenario", "bearing")
+
+
+def resolve_task(options: dict[str, Any] | None, default: Task | None, default_scenario: Any,
+                 default_task_options: dict[str, Any]) -> Task:
+    """The task an episode runs on, from ``reset(options=...)``."""
+    options = dict(options or {})
+    options.pop("start_mode", None)
+    if "task" in options:
+        task = options.pop("task")
+        if not isinstance(task, Task):
+            raise TaskError(f"reset option 'task': expected a policies.tasks.Task, got {type(task).__name__}")
+        if options:
+            raise TaskError(f"reset option 'task' excludes the other task options {sorted(options)}")
+        return task
+    if not options and default is not None:
+        return default
+    scenario = options.pop("scenario", default_scenario)
+    merged = {**default_task_options, **options}
+    return make_task(scenario, **merged)
+
+
+def draw_start(task: Task, mode: str, rng: np.random.Generator) -> np.ndarray:
+    """The episode's start: the scenario's, or the same range from the person at a random bearing."""
+    if mode == "scenario":
+        return np.asarray(task.start_en_m, dtype=float)
+    if mode == "bearing":
+        d = task.start_distance_m
+        for _ in range(32):
+            b = rng.uniform(0.0, 2.0 * math.pi)
+            p = np.asarray(task.person_en_m) + d * np.array([math.cos(b), math.sin(b)])
+            if math.dist(p, task.fence_center_en_m) <= task.fence_radius_m:
+                return p
+        return np.asarray(task.start_en_m, dtype=float)
+    raise TaskError(f"start_mode must be one of {START_MODES}, got {mode!r}")
+
+
+class LoRaSAREnv(gym.Env):
+    """Fly a LoRa gateway drone to a lost person's beacon, one slot per step.
+
+    ## Description
+    A drone at a fixed altitude (300 m by default) carries a LoRa gateway; once per slot
+    (τ = 2 s) the person's beacon transmits and the gateway reports RSSI and SNR, or nothing
+    when the beacon was lost (below the demodulation floor, or dropped). The drone moves
+    E, W, N, S at speed v (20 m/s: 40 m per slot) or hovers. The task: stand over the person.
+    Terrain (plain, canyon, valley), radio and geometry come from a ``sitl`` scenario.
+
+    ## Action space
+    ``Discrete(5)``: the paper's moves as ``policies.api.Move``: 0 E, 1 W, 2 N, 3 S, 4 H (hover).
+
+    ## Observation space
+    ``Box(shape=(H, 11), float32)``: the last ``H`` slots, oldest first, newest in the last
+    row; rows before the first slot are all zero (``valid`` = 0). One row:
+
+    | col | quantity                           | unit / normalisation                  | bounds     |
+    |-----|------------------------------------|---------------------------------------|------------|
+    | 0   | received power P_rx (0 when lost)  | (P_rx_dBm + 110) / 20                 | [-4, 4]    |
+    | 1   | beacon lost flag                   | 1 lost, 0 received                    | [0, 1]     |
+    | 2   | SNR (0 when lost)                  | SNR_dB / 10                           | [-4, 4]    |
+    | 3   | east of the start                  | km                                    | [-50, 50]  |
+    | 4   | north of the start                 | km                                    | [-50, 50]  |
+    | 5   | valid row                          | 1 for a real slot, 0 for padding      | [0, 1]     |
+    | 6-10| last move (one-hot E, W, N, S, H)  | 1 for the move that led to this slot  | [0, 1]     |
+
+    P_rx is the companion's formula ``RSSI − 10·log10(1 + 10^(−SNR/10))`` on the chip's
+    quantised RSSI and SNR. The physical values (dBm, dB, metres) are also in ``info``.
+
+    ## Rewards
+    ``reward_mode="power"`` (the paper's): the received power of the slot, normalised to
+    0 at the demodulation floor (and for a lost beacon) and 1 at the mean power straight
+    above the person, clipped to [0, 1.5]. ``reward_mode="shaped"``: 0.1 × that, plus the
+    metres closed towards the person divided by v·τ, minus 0.05 per slot, plus 10 on finding.
+
+    ## Starting state
+    The drone starts at the scenario's start position (``start_mode="scenario"``), or at the
+    same distance from the person on a bearing drawn from ``np_random``
+    (``start_mode="bearing"``). The first observation is the report at the start; last move H.
+
+    ## Episode end
+    *terminated*: the first slot at whose end the drone is within ``found_radius_m``
+    (50 m, horizontal) of the person having commanded H in that slot: "slots to find" is
+    the number of steps taken, counting that hover slot. *truncated*: ``max_slots`` (600,
+    the 20-minute battery) steps without that.
+
+    ## Slot dynamics
+    The ideal move: v·τ metres along the command in each slot, no acceleration transient
+    (see ``policies.tasks``), position clipped to the geofence circle.
+
+    ## Arguments
+    ``gymnasium.make("LoRaSAR-v0", scenario="plain", history_len=8, reward_mode="power",
+    start_mode="scenario", task_options=None)``; ``task_options`` are
+    ``policies.tasks.make_task`` overrides (``seed``, ``person_en_m``, ``start_en_m``,
+    ``radio``, ``loss_probability``, ...). ``reset(seed=..., options=...)`` takes the same
+    keys plus ``scenario``, ``start_mode`` and ``task`` (a prebuilt ``Task``), so meta-RL
+    can sample a task per episode; with no task keys the previous task is kept. Channel maps
+    are cached per (scenario, seed, person, radio, altitude).
+
+    ## Version history
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": []}
+    discrete = True
+
+    def __init__(self, scenario: Any = "plain", history_len: int = 8, reward_mode: str = "power",
+                 start_mode: str = "scenario", task_options: dict[str, Any] | None = None,
+                 render_mode: str | None = None):
+        if reward_mode not in REWARD_MODES:
+            raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {reward_mode!r}")
+        if start_mode not in START_MODES:
+            raise ValueError(f"start_mode must be one of {START_MODES}, got {start_mode!r}")
+        if int(history_len) < 1:
+            raise ValueError(f"history_len must be >= 1, got {history_len!r}")
+        self.history_len = int(history_len)
+        self.reward_mode = reward_mode
+        self.start_mode = start_mode
+        self.render_mode = render_mode
+        self._scenario = scenario
+        self._task_options = dict(task_options or {})
+        self.task: Task | None = None
+        low, high = F.obs_bounds(self.discrete)
+        shape = (self.history_len, low.shape[0])
+        self.observation_space = spaces.Box(np.broadcast_to(low, shape).copy(),
+                                            np.broadcast_to(high, shape).copy(), dtype=np.float32)
+        self.action_space = self._make_action_space()
+        self._rows = np.zeros(shape, dtype=np.float32)
+        self.pos_en_m = np.zeros(2)
+        self.slot = 0
+
+    def _make_action_space(self) -> spaces.Space:
+        return spaces.Discrete(5)
+
+    # -- action decoding -------------------------------------------------------------------------
+    def _decode(self, action: Any) -> tuple[np.ndarray, bool, np.ndarray]:
+        """(velocity east/north m/s, hover?, last-action encoding) for one action."""
+        move = int(action)
+        if not 0 <= move < 5:
+            raise ValueError(f"LoRaSAR-v0 action must be in 0..4 (E, W, N, S, H), got {action!r}")
+        return MOVE_EN[move] * self.task.speed_m_s, move == Move.H, np.array(move)
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.task = resolve_task(options, self.task, self._scenario, self._task_options)
+        mode = (options or {}).get("start_mode", self.start_mode)
+        self.start_en_m = draw_start(self.task, mode, self.np_random)
+        self.pos_en_m = self.start_en_m.copy()
+        self.slot = 0
+        self._rows[:] = 0.0
+        last = np.array(int(Move.H)) if self.discrete else np.zeros(2)
+        rep = self.task.observe(self.pos_en_m[None], self.np_random)
+        self._push(rep, last)
+        return self._rows.copy(), self._info(rep)
+
+    def step(self, action: Any):
+        if self.task is None:
+            raise RuntimeError("LoRaSAR: call reset() before step()")
+        vel, hover, last = self._decode(action)
+        d_before = float(self.task.distance_m(self.pos_en_m))
+        self.pos_en_m = self.task.move(self.pos_en_m[None], vel[None])[0]
+        self.slot += 1
+        rep = self.task.observe(self.pos_en_m[None], self.np_random)
+        self._push(rep, last)
+        d_after = float(self.task.distance_m(self.pos_en_m))
+        terminated = bool(hover and d_after <= self.task.found_radius_m)
+        truncated = bool(not terminated and self.slot >= self.task.max_slots)
+        r = F.power_reward(rep["prx_dbm"], rep["received"], self.task.floor_dbm, self.task.peak_dbm)
+        if self.reward_mode == "shaped":
+            r = F.shaped_reward(r, d_before, d_after, self.task.step_m, terminated)
+        return self._rows.copy(), float(r[0]), terminated, truncated, self._info(rep)
+
+    # -- internals -------------------------------------------------------------------------------
+    def _push(self, rep: dict[str, np.ndarray], last: np.ndarray) -> None:
+        rel = (self.pos_en_m - self.start_en_m)[None]
+        row = F.encode_rows(rep["prx_dbm"], rep["snr_db"], rep["received"], rel, last[None], self.discrete)
+        self._rows[:-1] = self._rows[1:]
+        self._rows[-1] = row[0]
+
+    def _info(self, rep: dict[str, np.ndarray]) -> dict[str, Any]:
+        return {
+            "slot": self.slot,
+            "pos_en_m": self.pos_en_m.copy(),
+            "received": bool(rep["received"][0]),
+            "rssi_dbm": float(rep["rssi_dbm"][0]),
+            "snr_db": float(rep["snr_db"][0]),
+            "prx_dbm": float(rep["prx_dbm"][0]),
+            "distance_m": float(self.task.distance_m(self.pos_en_m)),
+        }
+
+
+class LoRaSARContinuousEnv(LoRaSAREnv):
+    """``LoRaSARContinuous-v0``: as ``LoRaSAR-v0`` with a free heading and speed.
+
+    ## Action space
+    ``Box([-1, 0], [1, 1], float32)``: ``a[0]`` is the heading as a fraction of π,
+    counter-clockwise from east in the local east/north frame (0 east, 0.5 north, ±1 west,
+    −0.5 south); ``a[1]`` is the speed as a fraction of v. A speed fraction ≤ 0.1 is a hover
+    (it ends the episode when within the found radius).
+
+    ## Observation space
+    ``Box(shape=(H, 8), float32)``: columns 0-5 as in ``LoRaSAR-v0``; columns 6-7 are the
+    last commanded velocity east and north as fractions of v, in [-1, 1].
+
+    ## Version history
+    * v0: initial version.
+    """
+
+    discrete = False
+
+    def _make_action_space(self) -> spaces.Space:
+        return spaces.Box(np.array([-1.0, 0.0], dtype=np.float32), np.array([1.0, 1.0], dtype=np.float32),
+                          dtype=np.float32)
+
+    def _decode(self, action: Any) -> tuple[np.ndarray, bool, np.ndarray]:
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape[0] != 2 or not np.all(np.isfinite(a)):
+            raise ValueError(f"LoRaSARContinuous-v0 action must be (heading/pi, speed fraction), got {action!r}")
+        heading = math.pi * float(np.clip(a[0], -1.0, 1.0))
+        frac = float(np.clip(a[1], 0.0, 1.0))
+        unit = np.array([math.cos(heading), math.sin(heading)])
+        return unit * frac * self.task.speed_m_s, frac <= HOVER_SPEED_FRACTION, unit * frac

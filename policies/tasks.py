@@ -1,0 +1,238 @@
+"""Search tasks for the environment: a scenario, its channel, and the slot-level physics.
+
+A :class:`Task` is everything that stays fixed during one search: the terrain and its
+channel map, the person's and the start position, the radio, the slot timing and the
+beacon-loss probability. Building a channel map is the expensive part, so channels are
+cached per (scenario name, scenario seed, person position, radio, altitude); meta-training
+over many tasks pays for each map once.
+
+The slot physics is the *ideal* move of the paper: in one slot the drone travels
+``speed_m_s * slot_s`` metres (40 m by default) along the commanded direction, with no
+acceleration transient (the vectorised kinematics in ``sitl/world/kinematics.py`` are what
+the SITL flies; the environment is for training and statistics, where the transient of
+about one second per turn is below the slot resolution). Positions are clipped to the
+geofence circle.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from policies.api import SearchContext
+
+log = logging.getLogger(__name__)
+
+#: a command whose speed is at most this fraction of the search speed counts as hovering
+HOVER_SPEED_FRACTION = 0.1
+
+_CHANNEL_CACHE: OrderedDict[tuple, Any] = OrderedDict()
+_CHANNEL_CACHE_SIZE = 64
+
+
+class TaskError(ValueError):
+    """A task option is missing or malformed (the message names the option)."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One search: world, geometry, timing and loss. Immutable; share it freely."""
+
+    scenario: Any
+    """the ``sitl.world.Scenario`` the task came from"""
+    channel: Any
+    """the ``sitl.world.Channel`` (cached, shared between tasks with the same map)"""
+    person_en_m: tuple[float, float]
+    """the person's true position (east, north), metres from home"""
+    start_en_m: tuple[float, float]
+    """where the search begins (east, north), metres from home"""
+    altitude_m: float
+    speed_m_s: float
+    slot_s: float
+    found_radius_m: float
+    max_slots: int
+    loss_probability: float
+    """extra probability that a beacon report is lost, on top of the channel's own losses"""
+    fence_center_en_m: tuple[float, float]
+    fence_radius_m: float
+    floor_dbm: float
+    """received power at the demodulation floor (reward zero point)"""
+    peak_dbm: float
+    """mean received power straight above the person (reward one point)"""
+
+    @property
+    def step_m(self) -> float:
+        return self.speed_m_s * self.slot_s
+
+    @property
+    def start_distance_m(self) -> float:
+        return float(math.dist(self.start_en_m, self.person_en_m))
+
+    @property
+    def oracle_slots(self) -> int:
+        """Slots the straight flight needs to stand over the person, counting the hover slot."""
+        d = self.start_distance_m
+        if d <= self.found_radius_m:
+            return 1
+        return int(math.ceil((d - self.found_radius_m) / self.step_m)) + 1
+
+    def context(self, simulation: bool = True, with_truth: bool = False) -> SearchContext:
+        """What a policy may know before the first slot (the truth only for the oracle)."""
+        radio = self.scenario.radio
+        radio_facts: dict[str, float] = {}
+        for key in ("tx_power_dbm", "sf", "bw_hz", "freq_mhz", "frequency_mhz", "noise_figure_db"):
+            if hasattr(radio, key):
+                radio_facts[key] = float(getattr(radio, key))
+        radio_facts["floor_dbm"] = self.floor_dbm
+        return SearchContext(
+            slot_s=self.slot_s,
+            speed_m_s=self.speed_m_s,
+            altitude_m=self.altitude_m,
+            start_enu_m=self.start_en_m,
+            fence_center_en_m=self.fence_center_en_m,
+            fence_radius_m=self.fence_radius_m,
+            found_radius_m=self.found_radius_m,
+            max_slots=self.max_slots,
+            simulation=simulation,
+            truth_en_m=self.person_en_m if with_truth else None,
+            radio=radio_facts,
+        )
+
+    # -- slot physics, vectorised over drones sharing this task ---------------------------------
+
+    def clip_to_fence(self, pos_en_m: np.ndarray) -> np.ndarray:
+        c = np.asarray(self.fence_center_en_m)
+        rel = pos_en_m - c
+        r = np.hypot(rel[..., 0], rel[..., 1])
+        scale = np.where(r > self.fence_radius_m, self.fence_radius_m / np.maximum(r, 1e-9), 1.0)
+        return c + rel * scale[..., None]
+
+    def move(self, pos_en_m: np.ndarray, vel_en_m_s: np.ndarray) -> np.ndarray:
+        """Ideal slot move: the velocity (capped at the search speed) for one slot."""
+        v = np.asarray(vel_en_m_s, dtype=float)
+        speed = np.hypot(v[..., 0], v[..., 1])
+        cap = np.where(speed > self.speed_m_s, self.speed_m_s / np.maximum(speed, 1e-9), 1.0)
+        return self.clip_to_fence(pos_en_m + v * cap[..., None] * self.slot_s)
+
+    def observe(self, pos_en_m: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """One beacon per drone at ``pos_en_m`` (N, 2): the reports as the companion sees them."""
+        from sitl.world import lora
+
+        pos_en_m = np.atleast_2d(np.asarray(pos_en_m, dtype=float))
+        n = pos_en_m.shape[0]
+        enu = np.concatenate([pos_en_m, np.full((n, 1), self.altitude_m)], axis=1)
+        pkt = self.channel.sample(enu, rng, extra_loss_probability=self.loss_probability)
+        received = np.asarray(pkt.received, dtype=bool)
+        rssi = np.where(received, pkt.rssi_dbm, np.nan)
+        snr = np.where(received, pkt.snr_db, np.nan)
+        with np.errstate(invalid="ignore"):
+            prx = np.where(received, lora.prx_from_report(rssi, snr), np.nan)
+        return {"received": received, "rssi_dbm": rssi, "snr_db": snr, "prx_dbm": prx}
+
+    def distance_m(self, pos_en_m: np.ndarray) -> np.ndarray:
+        p = np.asarray(pos_en_m, dtype=float)
+        return np.hypot(p[..., 0] - self.person_en_m[0], p[..., 1] - self.person_en_m[1])
+
+
+def _cache_get(cache: OrderedDict, key: tuple, build, size: int):
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    value = build()
+    cache[key] = value
+    while len(cache) > size:
+        cache.popitem(last=False)
+    return value
+
+
+def clear_caches() -> None:
+    _CHANNEL_CACHE.clear()
+
+
+def _resolve_scenario(scenario: Any):
+    from sitl.world import Scenario, load_scenario
+
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str):
+        return load_scenario(scenario)
+    raise TaskError(f"task option 'scenario': expected a scenario name, path or Scenario, got {scenario!r}")
+
+
+def _pair(value: Any, key: str) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape[0] < 2 or not np.all(np.isfinite(arr[:2])):
+        raise TaskError(f"task option {key!r}: expected (east_m, north_m), got {value!r}")
+    return float(arr[0]), float(arr[1])
+
+
+def make_task(scenario: Any = "plain", **options: Any) -> Task:
+    """Build a task from a scenario and overrides.
+
+    Options (all optional): ``seed`` (scenario seed: terrain and shadowing map),
+    ``person_en_m``, ``start_en_m``, ``radio`` (a RadioParams, or a dict of field overrides),
+    ``loss_probability``, ``altitude_m``, ``speed_m_s``, ``slot_s``, ``found_radius_m``,
+    ``max_slots``, ``fence_radius_m``.
+    """
+    known = {"seed", "person_en_m", "start_en_m", "radio", "loss_probability", "altitude_m", "speed_m_s",
+             "slot_s", "found_radius_m", "max_slots", "fence_radius_m"}
+    unknown = set(options) - known
+    if unknown:
+        raise TaskError(f"unknown task option(s) {sorted(unknown)}; known: {sorted(known)}")
+    sc = _resolve_scenario(scenario)
+    changes: dict[str, Any] = {}
+    if options.get("seed") is not None:
+        changes["seed"] = int(options["seed"])
+    if options.get("person_en_m") is not None:
+        changes["person_en_m"] = _pair(options["person_en_m"], "person_en_m")
+    if options.get("start_en_m") is not None:
+        changes["start_en_m"] = _pair(options["start_en_m"], "start_en_m")
+    radio = options.get("radio")
+    if isinstance(radio, dict):
+        changes["radio"] = replace(sc.radio, **radio)
+    elif radio is not None:
+        changes["radio"] = radio
+    for key in ("altitude_m", "speed_m_s", "slot_s", "found_radius_m", "max_slots", "loss_probability"):
+        if options.get(key) is not None:
+            changes[key] = type(getattr(sc, key))(options[key])
+    if changes:
+        sc = replace(sc, **changes)
+    return task_from_scenario(sc, fence_radius_m=options.get("fence_radius_m"))
+
+
+def task_from_scenario(sc: Any, fence_radius_m: float | None = None) -> Task:
+    """The task of a scenario as it stands. The random beacon loss is applied per packet by
+    the task (``extra_loss_probability``), so the channel is built, and cached, without it."""
+    from sitl.world import lora
+
+    person = _pair(sc.person_en_m, "person_en_m")
+    start = _pair(sc.start_en_m, "start_en_m")
+    map_sc = replace(sc, loss_probability=0.0, start_en_m=(0.0, 0.0), description="", source="",
+                     max_slots=600, found_radius_m=50.0, speed_m_s=20.0, slot_s=2.0)
+    channel = _cache_get(_CHANNEL_CACHE, (map_sc,), map_sc.build_channel, _CHANNEL_CACHE_SIZE)
+    floor_dbm = float(lora.sensitivity_dbm(sc.radio.sf, sc.radio.bw_hz, sc.radio.noise_figure_db))
+    peak = float(channel.mean_power_dbm(np.array([[person[0], person[1], sc.altitude_m]]))[0])
+    if fence_radius_m is None:
+        fence_radius_m = 1.5 * float(sc.area_radius_m) + max(math.hypot(*person), math.hypot(*start))
+    return Task(
+        scenario=sc,
+        channel=channel,
+        person_en_m=person,
+        start_en_m=start,
+        altitude_m=float(sc.altitude_m),
+        speed_m_s=float(sc.speed_m_s),
+        slot_s=float(sc.slot_s),
+        found_radius_m=float(sc.found_radius_m),
+        max_slots=int(sc.max_slots),
+        loss_probability=float(sc.loss_probability),
+        fence_center_en_m=(0.0, 0.0),
+        fence_radius_m=float(fence_radius_m),
+        floor_dbm=floor_dbm,
+        peak_dbm=peak if math.isfinite(peak) else floor_dbm + 60.0,
+    )
+
