@@ -1,0 +1,271 @@
+"""The companion's configuration: one frozen dataclass, parsed once from TOML and the command line.
+
+Precedence: built-in defaults < ``--config FILE.toml`` < command-line options. Every default works
+against ``python -m sitl run`` on the same machine. A bad config file raises :class:`ConfigError`
+naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value or file is wrong; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Geofence:
+    """A circular search area in the local east/north frame around home (metres)."""
+
+    center_en_m: tuple[float, float] = (0.0, 0.0)
+    """centre of the area, (east, north) metres from home"""
+    radius_m: float = 5000.0
+    """radius of the area, metres; no setpoint may lead outside it"""
+
+    def contains(self, east_m: float, north_m: float, margin_m: float = 0.0) -> bool:
+        de = east_m - self.center_en_m[0]
+        dn = north_m - self.center_en_m[1]
+        return math.hypot(de, dn) <= self.radius_m - margin_m
+
+
+@dataclass(frozen=True)
+class CompanionConfig:
+    """Every knob of ``python -m companion``; the command line and the TOML keys share these names."""
+
+    mavlink: str = "udpin://127.0.0.1:14540"
+    """MAVSDK connection URL: udpin://127.0.0.1:14540 (SITL), serial:///dev/ttyAMA0:921600 (field)"""
+    lora: str = "/tmp/lorasar-lora"
+    """serial device or pty carrying the gateway's report frames (FL gateway UART or GL gateway USB)"""
+    baud: int = 115200
+    """serial baud rate of the gateway port (ignored by a pty)"""
+    policy: str = "greedy"
+    """policy name from the policies registry, or module:Class / path/to/file.py:Class"""
+    weights: str | None = None
+    """weights file for a learned policy (default: the policy's shipped weights)"""
+    seed: int = 0
+    """seed handed to the policy (replay uses the same seed)"""
+    altitude_m: float = 300.0
+    """search altitude above home, metres; a down-velocity term holds it"""
+    speed_m_s: float = 20.0
+    """horizontal search speed, m/s"""
+    slot_s: float = 2.0
+    """slot length on the vehicle's clock, seconds (one beacon per slot)"""
+    search_radius_m: float = 5000.0
+    """radius of the search area around home, metres (ignored when geofence is set)"""
+    geofence: str | None = None
+    """TOML file with center_east_m, center_north_m, radius_m (overrides search_radius_m)"""
+    start: str = "takeoff"
+    """'takeoff' (arm and climb ourselves) or 'handover' (wait until airborne and confirmed)"""
+    handover_confirm: str = "offboard"
+    """handover confirmation: 'offboard' (pilot selects offboard), 'key' (Enter on stdin), or a file path"""
+    max_mission_s: float = 1200.0
+    """mission time budget on the vehicle clock, seconds; when spent: return to launch"""
+    record: str | None = None
+    """folder for the flight record (JSON lines, summary, KML, GPX, PNG); none = no record"""
+    on_found: str = "hold"
+    """after the person is found: 'hold' over the estimate or 'return' to launch"""
+    lost_lora_slots: int = 5
+    """slots without a report before hovering, then flying an expanding-square search"""
+    pattern_leg_m: float = 80.0
+    """first leg of the expanding-square search pattern, metres (grows by one leg every two legs)"""
+    battery_reserve: float = 0.25
+    """battery fraction at which the mission ends with a return to launch"""
+    health_timeout_s: float = 60.0
+    """how long to wait for the autopilot and its health checks at startup, seconds (wall clock)"""
+    link_timeout_s: float = 3.0
+    """no heartbeat for this long (wall clock) means the autopilot link is lost"""
+    watchdog_fraction: float = 0.5
+    """a slot decision is late when not ready this fraction of a slot after its boundary"""
+    found_hover_tolerance_m: float = 10.0
+    """distance to the estimate at which the found-hover is reached and Hold is requested"""
+    alt_gain_per_s: float = 0.5
+    """proportional gain of the altitude-holding down velocity, 1/s"""
+    max_climb_m_s: float = 5.0
+    """limit of the altitude-holding vertical speed, m/s"""
+    simulation: bool = False
+    """running against the simulator: enables the oracle and the truth below"""
+    truth_en_m: tuple[float, float] | None = None
+    """the person's true position (simulation only, for the oracle policy)"""
+    found_radius_m: float = 50.0
+    """the found radius a policy aims for, metres"""
+    log_level: str = "INFO"
+    """logging level: DEBUG, INFO, WARNING"""
+
+    def fence(self) -> Geofence:
+        """The search area: from the geofence file when given, else the circle of search_radius_m."""
+        if self.geofence is None:
+            return Geofence((0.0, 0.0), float(self.search_radius_m))
+        return load_geofence(self.geofence)
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(CompanionConfig)}
+
+
+def load_geofence(path: str) -> Geofence:
+    """Read a geofence TOML file (keys center_east_m, center_north_m, radius_m)."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{path}: geofence file not found") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    known = {"center_east_m", "center_north_m", "radius_m"}
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"{path}: key '{key}': unknown (expected {sorted(known)})")
+    try:
+        radius = float(data["radius_m"])
+        ce = float(data.get("center_east_m", 0.0))
+        cn = float(data.get("center_north_m", 0.0))
+    except KeyError as exc:
+        raise ConfigError(f"{path}: key 'radius_m': missing") from exc
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: geofence values must be numbers: {exc}") from exc
+    if not radius > 0:
+        raise ConfigError(f"{path}: key 'radius_m': must be > 0, got {radius}")
+    return Geofence((ce, cn), radius)
+
+
+def _coerce(name: str, value: Any, source: str) -> Any:
+    """Convert a TOML or CLI value to the field's type, or raise ConfigError naming the key."""
+    ftype = str(_FIELDS[name].type)
+    try:
+        if value is None:
+            if "None" in ftype:
+                return None
+            raise TypeError("may not be empty")
+        if name == "truth_en_m":
+            pair = tuple(float(v) for v in value)
+            if len(pair) != 2:
+                raise ValueError("needs two numbers (east, north)")
+            return pair
+        if ftype.startswith("bool"):
+            if not isinstance(value, bool):
+                raise TypeError(f"expected true/false, got {value!r}")
+            return value
+        if ftype.startswith("int"):
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise TypeError(f"expected an integer, got {value!r}")
+            return int(value)
+        if ftype.startswith("float"):
+            if isinstance(value, bool):
+                raise TypeError(f"expected a number, got {value!r}")
+            return float(value)
+        if not isinstance(value, str):
+            raise TypeError(f"expected a string, got {value!r}")
+        return value
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: key '{name}': {exc}") from exc
+
+
+def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionConfig:
+    """Check ranges and choices; raise ConfigError naming the key."""
+
+    def bad(key: str, why: str) -> ConfigError:
+        return ConfigError(f"{source}: key '{key}': {why}")
+
+    for key in ("altitude_m", "speed_m_s", "slot_s", "search_radius_m", "max_mission_s", "link_timeout_s",
+                "health_timeout_s", "pattern_leg_m", "found_radius_m"):
+        if not getattr(cfg, key) > 0:
+            raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
+    if cfg.start not in ("takeoff", "handover"):
+        raise bad("start", f"must be 'takeoff' or 'handover', got {cfg.start!r}")
+    if cfg.on_found not in ("hold", "return"):
+        raise bad("on_found", f"must be 'hold' or 'return', got {cfg.on_found!r}")
+    if not 0.0 <= cfg.battery_reserve < 1.0:
+        raise bad("battery_reserve", f"must be in [0, 1), got {cfg.battery_reserve}")
+    if not 0.05 <= cfg.watchdog_fraction <= 0.95:
+        raise bad("watchdog_fraction", f"must be in [0.05, 0.95], got {cfg.watchdog_fraction}")
+    if cfg.lost_lora_slots < 1:
+        raise bad("lost_lora_slots", f"must be >= 1, got {cfg.lost_lora_slots}")
+    if cfg.truth_en_m is not None and not cfg.simulation:
+        raise bad("truth_en_m", "the truth is only allowed with simulation = true")
+    if cfg.log_level.upper() not in ("DEBUG", "INFO", "WARNING", "ERROR"):
+        raise bad("log_level", f"unknown level {cfg.log_level!r}")
+    return cfg
+
+
+def load_toml(path: str) -> dict[str, Any]:
+    """Read a companion TOML file into {field: value}; unknown keys are errors naming the file."""
+    try:
+        raw = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{path}: config file not found") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        name = key.replace("-", "_")
+        if name not in _FIELDS:
+            raise ConfigError(f"{path}: key '{key}': unknown setting (see python -m companion --help)")
+        out[name] = _coerce(name, value, path)
+    return out
+
+
+#: options whose command-line spelling differs from the field name
+_CLI_NAMES = {"mavlink": "--mavlink", "lora": "--lora"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one option per config field; defaults are None so that unset options do not override TOML."""
+    parser.add_argument("--config", metavar="FILE.toml", help="read settings from a TOML file (CLI wins)")
+    for f in dataclasses.fields(CompanionConfig):
+        if f.name in ("start", "simulation", "truth_en_m"):
+            continue
+        flag = _CLI_NAMES.get(f.name, "--" + f.name.replace("_", "-"))
+        doc = (f.metadata.get("doc") or _DOCS.get(f.name, "")).replace("%", "%%")
+        default = f.default if f.default is not dataclasses.MISSING else None
+        helptext = f"{doc} (default: {default})"
+        ftype = str(f.type)
+        kind = int if ftype.startswith("int") else float if ftype.startswith("float") else str
+        parser.add_argument(flag, dest=f.name, type=kind, default=None, metavar=f.name.split("_")[0].upper(),
+                            help=helptext)
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--takeoff", dest="start", action="store_const", const="takeoff", default=None,
+                       help="arm and climb to the search altitude ourselves (simulation, field tests; default)")
+    group.add_argument("--wait-for-handover", dest="start", action="store_const", const="handover",
+                       help="never arm: wait until the pilot has flown up and confirms (see --handover-confirm)")
+    parser.add_argument("--simulation", action="store_const", const=True, default=None,
+                        help="running against python -m sitl run: allows the oracle policy and --truth-en-m")
+    parser.add_argument("--truth-en-m", dest="truth_en_m", type=float, nargs=2, metavar=("EAST", "NORTH"),
+                        default=None, help="the person's true position (simulation only; for the oracle)")
+
+
+def from_args(args: argparse.Namespace) -> CompanionConfig:
+    """Build the config: defaults, then the TOML file (if any), then every option given on the command line."""
+    values: dict[str, Any] = {}
+    source = "command line"
+    if getattr(args, "config", None):
+        values.update(load_toml(args.config))
+        source = args.config
+    for name in _FIELDS:
+        value = getattr(args, name, None)
+        if value is not None:
+            values[name] = _coerce(name, value, "command line")
+    if "geofence" in values and values.get("geofence") is not None:
+        load_geofence(values["geofence"])
+    return validate(CompanionConfig(**values), source)
+
+
+def _field_docs() -> dict[str, str]:
+    """The attribute docstrings of CompanionConfig, read from the source (the --help text)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(CompanionConfig))
+    docs: dict[str, str] = {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for node, nxt in zip(body, body[1:], strict=False):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
+            docs[node.target.id] = str(nxt.value.value)  # type: ignore[union-attr]
+    return docs
+
+
+_DOCS = _field_docs()

@@ -1,0 +1,230 @@
+"""LoRa report ingest: a pyserial reader thread, the wire decoder, and per-slot gathering.
+
+The reader never dies of bad input: garbage, partial frames and bad CRCs are counted by the
+decoder and skipped; a missing or unplugged port is logged with its path and retried. Readings
+reach the asyncio side through a thread-safe callback.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import serial
+
+log = logging.getLogger(__name__)
+
+
+def prx_dbm(rssi_dbm: float, snr_db: float) -> float:
+    """Received signal power from an SX1278 report: P_rx = RSSI - 10 log10(1 + 10^(-SNR/10))."""
+    return rssi_dbm - 10.0 * math.log10(1.0 + 10.0 ** (-snr_db / 10.0))
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One decoded report frame, as the companion received it."""
+
+    t_wall_s: float
+    """monotonic wall time of arrival (for latency measurements only)"""
+    node_id: int
+    seq: int
+    received: bool
+    """the gateway heard the beacon (false: a report of a missed beacon)"""
+    rssi_dbm: float
+    snr_db: float
+    prx_dbm: float
+    raw_hex: str
+    gw_lat_deg: float = math.nan
+    gw_lon_deg: float = math.nan
+
+
+def _get(obj: Any, *names: str, default: Any = None) -> Any:
+    for name in names:
+        if isinstance(obj, dict) and name in obj:
+            return obj[name]
+        if hasattr(obj, name):
+            return getattr(obj, name)
+    return default
+
+
+def reading_from_frame(frame: Any, t_wall_s: float) -> Reading | None:
+    """Turn a decoded wire frame into a Reading; None for frames that are not beacon reports."""
+    report = _get(frame, "report", default=None) or _get(frame, "fields", default=None) or frame
+    kind = _get(frame, "kind", "type", "frame_type", default=None)
+    if kind is not None and str(getattr(kind, "name", kind)).lower() not in ("report", "1"):
+        return None
+    raw = _get(frame, "raw", "data", "frame_bytes", default=b"") or b""
+    missed = bool(_get(report, "missed", "lost", "beacon_missed", default=False))
+    rssi = _get(report, "rssi_dbm", default=None)
+    snr = _get(report, "snr_db", default=None)
+    received = not missed and rssi is not None and snr is not None
+    rssi_f = float(rssi) if received else math.nan
+    snr_f = float(snr) if received else math.nan
+    if received and not (math.isfinite(rssi_f) and math.isfinite(snr_f)):
+        received = False
+    return Reading(
+        t_wall_s=t_wall_s,
+        node_id=int(_get(report, "node_id", "node", default=0)),
+        seq=int(_get(report, "seq", "sequence", "beacon_seq", default=-1)),
+        received=received,
+        rssi_dbm=rssi_f,
+        snr_db=snr_f,
+        prx_dbm=prx_dbm(rssi_f, snr_f) if received else math.nan,
+        raw_hex=bytes(raw).hex(),
+        gw_lat_deg=float(_get(report, "lat_deg", "gw_lat_deg", default=math.nan)),
+        gw_lon_deg=float(_get(report, "lon_deg", "gw_lon_deg", default=math.nan)),
+    )
+
+
+@dataclass
+class IngestCounters:
+    """Counters of the serial stream (the record's summary carries them)."""
+
+    bytes_in: int = 0
+    frames: int = 0
+    non_report_frames: int = 0
+    duplicates: int = 0
+    open_failures: int = 0
+    read_errors: int = 0
+    decoder: dict[str, int] = field(default_factory=dict)
+    """the wire decoder's own counters (bad CRC, bad length, resyncs, ...)"""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"bytes_in": self.bytes_in, "frames": self.frames, "non_report_frames": self.non_report_frames,
+                "duplicates": self.duplicates, "open_failures": self.open_failures,
+                "read_errors": self.read_errors, **{f"decoder_{k}": v for k, v in self.decoder.items()}}
+
+
+def _decoder_counters(decoder: Any) -> dict[str, int]:
+    counters = getattr(decoder, "counters", None)
+    if counters is None:
+        return {}
+    if isinstance(counters, dict):
+        return {str(k): int(v) for k, v in counters.items()}
+    if hasattr(counters, "__dataclass_fields__"):
+        return {k: int(getattr(counters, k)) for k in counters.__dataclass_fields__}
+    return {k: int(v) for k, v in vars(counters).items() if isinstance(v, int)}
+
+
+class SerialIngest:
+    """Reads the gateway port in a thread and hands each new report to ``on_reading``.
+
+    Duplicates (same node id and sequence number) are dropped here. ``on_reading`` is called on
+    the reader thread; pass ``loop.call_soon_threadsafe``-wrapped callables from asyncio.
+    """
+
+    def __init__(self, port: str, baud: int, on_reading: Callable[[Reading], None],
+                 retry_s: float = 1.0, read_timeout_s: float = 0.02) -> None:
+        from sitl.wire.codec import FrameDecoder
+
+        self.port = port
+        self.baud = baud
+        self.on_reading = on_reading
+        self.retry_s = retry_s
+        self.read_timeout_s = read_timeout_s
+        self.decoder = FrameDecoder()
+        self.counters = IngestCounters()
+        self.connected = threading.Event()
+        self._seen: deque[tuple[int, int]] = deque(maxlen=256)
+        self._seen_set: set[tuple[int, int]] = set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"lora-ingest {port}", daemon=True)
+        self._lock = threading.Lock()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        self._stop.set()
+        self._thread.join(timeout_s)
+
+    def snapshot(self) -> dict[str, Any]:
+        with self._lock:
+            self.counters.decoder = _decoder_counters(self.decoder)
+            return self.counters.as_dict()
+
+    def _open(self) -> serial.Serial | None:
+        try:
+            ser = serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
+        except (serial.SerialException, OSError) as exc:
+            self.counters.open_failures += 1
+            if self.counters.open_failures == 1 or self.counters.open_failures % 30 == 0:
+                log.error("LoRa port %s cannot be opened (%s); retrying every %.1f s",
+                          self.port, exc, self.retry_s)
+            return None
+        log.info("LoRa port %s open at %d baud", self.port, self.baud)
+        self.connected.set()
+        return ser
+
+    def feed(self, data: bytes, t_wall_s: float) -> list[Reading]:
+        """Decode bytes; returns (and delivers) the new, non-duplicate report readings."""
+        with self._lock:
+            self.counters.bytes_in += len(data)
+            frames = self.decoder.feed(data)
+        out = []
+        for frame in frames:
+            reading = reading_from_frame(frame, t_wall_s)
+            if reading is None:
+                self.counters.non_report_frames += 1
+                continue
+            self.counters.frames += 1
+            key = (reading.node_id, reading.seq)
+            if key in self._seen_set:
+                self.counters.duplicates += 1
+                continue
+            if len(self._seen) == self._seen.maxlen:
+                self._seen_set.discard(self._seen[0])
+            self._seen.append(key)
+            self._seen_set.add(key)
+            out.append(reading)
+            self.on_reading(reading)
+        return out
+
+    def _run(self) -> None:
+        ser: serial.Serial | None = None
+        while not self._stop.is_set():
+            if ser is None:
+                ser = self._open()
+                if ser is None:
+                    self._stop.wait(self.retry_s)
+                    continue
+            try:
+                data = ser.read(4096)
+            except (serial.SerialException, OSError, TypeError) as exc:
+                self.counters.read_errors += 1
+                log.error("LoRa port %s read failed (%s): unplugged? reopening", self.port, exc)
+                self.connected.clear()
+                try:
+                    ser.close()
+                except (serial.SerialException, OSError):
+                    pass
+                ser = None
+                self._stop.wait(self.retry_s)
+                continue
+            if data:
+                try:
+                    self.feed(data, time.monotonic())
+                except Exception:  # noqa: BLE001 - bad input must never end the reader
+                    log.exception("LoRa decode failed on %d bytes; skipped", len(data))
+        if ser is not None:
+            ser.close()
+
+
+def summarize_slot(readings: list[Reading]) -> dict[str, Any]:
+    """Combine the reports of one slot: received if any heard the beacon; mean RSSI/SNR/P_rx in dB."""
+    heard = [r for r in readings if r.received]
+    if not heard:
+        return {"received": False, "rssi_dbm": math.nan, "snr_db": math.nan, "prx_dbm": math.nan}
+    n = len(heard)
+    return {
+        "received": True,
+        "rssi_dbm": sum(r.rssi_dbm for r in heard) / n,
+        "snr_db": sum(r.snr_db for r in heard) / n,
+        "prx_dbm": sum(r.prx_dbm for r in heard) / n,
+    }

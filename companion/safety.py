@@ -1,0 +1,327 @@
+"""The companion's safety logic as a pure state machine: no MAVSDK, no clocks, no sockets.
+
+It owns the decisions DESIGN.md's safety model asks for — the own geofence, pilot override, the
+slot watchdog, lost LoRa (hover, then an expanding-square search), lost autopilot link, battery and
+mission budget — and answers each event with a :class:`Directive` that the thin MAVSDK layer
+(`companion/vehicle.py`) carries out. Every transition is unit-tested without a vehicle.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from companion.config import Geofence
+
+log = logging.getLogger(__name__)
+
+
+class Phase(StrEnum):
+    """What the companion is doing."""
+
+    STANDBY = "standby"
+    """not commanding yet (startup, waiting for handover)"""
+    SEARCH = "search"
+    """homing: the policy decides each slot"""
+    LORA_HOVER = "lora_hover"
+    """reports lost for N slots: hover one slot"""
+    LORA_PATTERN = "lora_pattern"
+    """still lost: expanding-square search around the last good position"""
+    FOUND = "found"
+    """flying to / hovering over the estimate"""
+    LINK_LOST = "link_lost"
+    """no heartbeat: commanding paused"""
+    ENDED = "ended"
+    """commanding is over (Hold, RTL, pilot override); telemetry may still be recorded"""
+
+
+class Action(StrEnum):
+    """What the I/O layer must do."""
+
+    VELOCITY = "velocity"
+    """send this NED velocity setpoint (offboard)"""
+    HOLD = "hold"
+    """request Hold (stop offboard) and end the mission"""
+    RTL = "rtl"
+    """request return to launch and end the mission"""
+    RELEASE = "release"
+    """stop commanding at once and touch nothing: the pilot has the vehicle"""
+    ASK_POLICY = "ask_policy"
+    """search normally: ask the policy for this slot's move"""
+    NONE = "none"
+    """nothing to change"""
+
+
+@dataclass(frozen=True)
+class Directive:
+    action: Action
+    vel_en_m_s: tuple[float, float] = (0.0, 0.0)
+    reason: str = ""
+
+
+def clip_to_fence(fence: Geofence, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float],
+                  horizon_s: float, margin_m: float) -> tuple[tuple[float, float], bool]:
+    """Clip a velocity so that flying it for ``horizon_s`` stays ``margin_m`` inside the fence.
+
+    Returns (velocity, clipped). Outside the allowed disc, any non-zero command becomes a
+    return toward the centre at the commanded speed.
+    """
+    r_lim = max(fence.radius_m - margin_m, 0.0)
+    px = pos_en_m[0] - fence.center_en_m[0]
+    py = pos_en_m[1] - fence.center_en_m[1]
+    vx, vy = vel_en_m_s
+    speed = math.hypot(vx, vy)
+    if speed == 0.0:
+        return (0.0, 0.0), False
+    dist = math.hypot(px, py)
+    if dist > r_lim:
+        if dist == 0.0:
+            return (0.0, 0.0), True
+        return (-px / dist * speed, -py / dist * speed), True
+    dx, dy = vx * horizon_s, vy * horizon_s
+    if math.hypot(px + dx, py + dy) <= r_lim:
+        return (vx, vy), False
+    # largest s in [0, 1] with |p + s d| = r_lim (p is inside, so one root is >= 0)
+    a = dx * dx + dy * dy
+    b = 2.0 * (px * dx + py * dy)
+    c = px * px + py * py - r_lim * r_lim
+    s = (-b + math.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a)
+    s = min(max(s, 0.0), 1.0)
+    return (vx * s, vy * s), True
+
+
+@dataclass
+class ExpandingSquare:
+    """The standard expanding-square search (legs N, E, S, W; the leg grows every two legs)."""
+
+    center_en_m: tuple[float, float]
+    leg_m: float
+    reach_m: float
+    """a waypoint counts as reached within this distance"""
+    _index: int = 0
+    _waypoint: tuple[float, float] | None = None
+
+    def waypoint(self, k: int) -> tuple[float, float]:
+        """The corner after leg k (0-based)."""
+        e, n = self.center_en_m
+        dirs = ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0))
+        for i in range(k + 1):
+            length = self.leg_m * (i // 2 + 1)
+            de, dn = dirs[i % 4]
+            e, n = e + de * length, n + dn * length
+        return e, n
+
+    def velocity(self, pos_en_m: tuple[float, float], speed_m_s: float) -> tuple[float, float]:
+        """Velocity toward the current corner; advances to the next corner when it is reached."""
+        if self._waypoint is None:
+            self._waypoint = self.waypoint(self._index)
+        for _ in range(4):
+            de = self._waypoint[0] - pos_en_m[0]
+            dn = self._waypoint[1] - pos_en_m[1]
+            d = math.hypot(de, dn)
+            if d > self.reach_m:
+                return de / d * speed_m_s, dn / d * speed_m_s
+            self._index += 1
+            self._waypoint = self.waypoint(self._index)
+        return 0.0, 0.0
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """The numbers the state machine needs (taken from CompanionConfig)."""
+
+    fence: Geofence
+    speed_m_s: float
+    slot_s: float
+    max_mission_s: float
+    battery_reserve: float
+    lost_lora_slots: int
+    pattern_leg_m: float
+    on_found: str = "hold"
+    found_hover_tolerance_m: float = 10.0
+    fence_margin_m: float | None = None
+    """keep this far inside the fence (default: one slot of flight)"""
+
+    @property
+    def margin_m(self) -> float:
+        return self.fence_margin_m if self.fence_margin_m is not None else self.speed_m_s * self.slot_s
+
+
+@dataclass
+class Supervisor:
+    """The mission's safety state machine. Feed it events; do what its directives say."""
+
+    p: SafetyParams
+    phase: Phase = Phase.STANDBY
+    end_reason: str | None = None
+    requested_mode: str | None = None
+    """the flight mode we asked for last (OFFBOARD, HOLD, RETURN_TO_LAUNCH)"""
+    t_start_s: float | None = None
+    lost_slots: int = 0
+    last_good_en_m: tuple[float, float] | None = None
+    pattern: ExpandingSquare | None = None
+    found_target_en_m: tuple[float, float] | None = None
+    misses: int = 0
+    events: list[str] = field(default_factory=list)
+    _phase_before_link_loss: Phase | None = None
+
+    # -- life cycle -------------------------------------------------------------------------
+    @property
+    def commanding(self) -> bool:
+        """True while our setpoints drive the vehicle (we must keep deciding every slot)."""
+        return self.phase not in (Phase.STANDBY, Phase.ENDED)
+
+    def _note(self, text: str) -> None:
+        log.info("safety: %s", text)
+        self.events.append(text)
+
+    def _end(self, action: Action, reason: str) -> Directive:
+        self.phase = Phase.ENDED
+        self.end_reason = reason
+        if action is Action.HOLD:
+            self.requested_mode = "HOLD"
+        elif action is Action.RTL:
+            self.requested_mode = "RETURN_TO_LAUNCH"
+        self._note(f"end ({action.value}): {reason}")
+        return Directive(action, reason=reason)
+
+    def start(self, t_s: float, pos_en_m: tuple[float, float]) -> None:
+        """Offboard is active under our control; the search begins at vehicle time t_s."""
+        self.phase = Phase.SEARCH
+        self.requested_mode = "OFFBOARD"
+        self.t_start_s = t_s
+        self.last_good_en_m = pos_en_m
+        self._note(f"search started at t={t_s:.1f}s")
+
+    def stop(self, reason: str) -> Directive:
+        """An operator stop (SIGINT/SIGTERM): Hold if we command, else leave the pilot alone."""
+        if self.commanding:
+            return self._end(Action.HOLD, reason)
+        self.end_reason = self.end_reason or reason
+        return Directive(Action.NONE, reason=reason)
+
+    # -- vehicle events ---------------------------------------------------------------------
+    def on_mode(self, mode: str) -> Directive:
+        """A flight mode report. A change we did not request while commanding ends commanding at once."""
+        if self.phase in (Phase.STANDBY, Phase.LINK_LOST):
+            return Directive(Action.NONE)
+        if self.phase is Phase.ENDED:
+            return Directive(Action.NONE)
+        if mode == self.requested_mode:
+            return Directive(Action.NONE)
+        reason = f"pilot override: flight mode changed to {mode} (we had requested {self.requested_mode})"
+        d = self._end(Action.RELEASE, reason)
+        self.requested_mode = None
+        return d
+
+    def on_link(self, alive: bool, mode: str | None) -> Directive:
+        """Heartbeat lost (alive=False) or back (alive=True, with the vehicle's mode then)."""
+        if not alive:
+            if self.commanding and self.phase is not Phase.LINK_LOST:
+                self._phase_before_link_loss = self.phase
+                self.phase = Phase.LINK_LOST
+                self._note("autopilot link lost: commanding paused (zero velocity)")
+                return Directive(Action.VELOCITY, (0.0, 0.0), "autopilot link lost")
+            return Directive(Action.NONE)
+        if self.phase is not Phase.LINK_LOST:
+            return Directive(Action.NONE)
+        if mode == "OFFBOARD":
+            self.phase = self._phase_before_link_loss or Phase.SEARCH
+            self._note("autopilot link back, still in offboard under our control: resuming")
+            return Directive(Action.NONE, reason="link restored")
+        reason = f"autopilot link back but the vehicle is in {mode}: not taking control back"
+        d = self._end(Action.RELEASE, reason)
+        self.requested_mode = None
+        return d
+
+    # -- slot events ------------------------------------------------------------------------
+    def on_slot(self, t_s: float, pos_en_m: tuple[float, float], received: bool,
+                battery_fraction: float | None) -> Directive:
+        """A slot boundary: budgets, lost-LoRa handling. ASK_POLICY means search normally."""
+        if not self.commanding or self.phase is Phase.LINK_LOST:
+            return Directive(Action.NONE)
+        if self.t_start_s is not None and t_s - self.t_start_s >= self.p.max_mission_s:
+            return self._end(Action.RTL, f"mission budget of {self.p.max_mission_s:.0f} s spent: returning")
+        if battery_fraction is not None and battery_fraction < self.p.battery_reserve:
+            return self._end(Action.RTL, f"battery {battery_fraction:.0%} below the reserve "
+                                         f"{self.p.battery_reserve:.0%}: returning")
+        if self.phase is Phase.FOUND:
+            return self.found_step(pos_en_m)
+        if received:
+            self.lost_slots = 0
+            self.last_good_en_m = pos_en_m
+            if self.phase in (Phase.LORA_HOVER, Phase.LORA_PATTERN):
+                self.phase = Phase.SEARCH
+                self.pattern = None
+                self._note("LoRa reports back: resuming homing")
+            return Directive(Action.ASK_POLICY)
+        self.lost_slots += 1
+        if self.phase is Phase.SEARCH:
+            if self.lost_slots < self.p.lost_lora_slots:
+                return Directive(Action.ASK_POLICY)
+            self.phase = Phase.LORA_HOVER
+            self._note(f"no LoRa report for {self.lost_slots} slots: hovering")
+            return Directive(Action.VELOCITY, (0.0, 0.0), "lost LoRa: hover")
+        if self.phase is Phase.LORA_HOVER:
+            self.phase = Phase.LORA_PATTERN
+            centre = self.last_good_en_m or pos_en_m
+            self.pattern = ExpandingSquare(centre, self.p.pattern_leg_m, self.p.speed_m_s * self.p.slot_s / 2)
+            self._note(f"still no LoRa: expanding-square search around ({centre[0]:.0f}, {centre[1]:.0f}) m")
+        if self.pattern is None:
+            self.pattern = ExpandingSquare(self.last_good_en_m or pos_en_m, self.p.pattern_leg_m,
+                                           self.p.speed_m_s * self.p.slot_s / 2)
+        vel = self.pattern.velocity(pos_en_m, self.p.speed_m_s)
+        return self.fence_directive(pos_en_m, vel, "lost LoRa: search pattern")
+
+    def fence_directive(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float],
+                        reason: str) -> Directive:
+        """A velocity directive after the own geofence has clipped it (the clip is logged)."""
+        vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.slot_s, self.p.margin_m)
+        if clipped:
+            reason = (f"{reason}; geofence clip ({vel_en_m_s[0]:.1f}, {vel_en_m_s[1]:.1f}) -> "
+                      f"({vel[0]:.1f}, {vel[1]:.1f}) m/s")
+            log.warning("geofence: %s at (%.0f, %.0f) m", reason, pos_en_m[0], pos_en_m[1])
+        return Directive(Action.VELOCITY, vel, reason)
+
+    def on_policy(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float], found: bool,
+                  estimate_en_m: tuple[float, float] | None) -> Directive:
+        """The policy's decision for this slot, made safe."""
+        self.misses = 0
+        if not self.commanding or self.phase is not Phase.SEARCH:
+            return Directive(Action.NONE)
+        if found:
+            target = estimate_en_m if estimate_en_m is not None else pos_en_m
+            inside = self.p.fence.contains(*target)
+            if not inside:
+                target = pos_en_m
+            self.found_target_en_m = target
+            self.phase = Phase.FOUND
+            self._note(f"person found: hovering over ({target[0]:.0f}, {target[1]:.0f}) m")
+            return self.found_step(pos_en_m)
+        return self.fence_directive(pos_en_m, vel_en_m_s, "policy")
+
+    def found_step(self, pos_en_m: tuple[float, float]) -> Directive:
+        """Fly to the estimate; once there, Hold (or return, by option)."""
+        if self.found_target_en_m is None:
+            self.found_target_en_m = pos_en_m
+        de = self.found_target_en_m[0] - pos_en_m[0]
+        dn = self.found_target_en_m[1] - pos_en_m[1]
+        d = math.hypot(de, dn)
+        if d <= self.p.found_hover_tolerance_m:
+            if self.p.on_found == "return":
+                return self._end(Action.RTL, "person found: returning to launch")
+            return self._end(Action.HOLD, "person found: holding over the estimate")
+        speed = min(self.p.speed_m_s, d / self.p.slot_s)
+        return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate")
+
+    def on_late_decision(self) -> Directive:
+        """The watchdog: the slot's decision missed its deadline."""
+        if not self.commanding:
+            return Directive(Action.NONE)
+        self.misses += 1
+        if self.misses == 1:
+            self._note("watchdog: decision late, zero velocity")
+            return Directive(Action.VELOCITY, (0.0, 0.0), "watchdog: late decision")
+        return self._end(Action.HOLD, f"watchdog: {self.misses} missed deadlines in a row")
