@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0
+#: nu of a path that is far clear of the terrain (J(nu) = 0 below -0.78)
+NU_CLEAR = -5.0
 
 
 class FrozenParams(dict):
@@ -97,7 +99,8 @@ class Terrain:
         ``tx_enu_m`` is one ground point (3,), ``rx_enu_m`` is (N, 3). Samples run from the
         transmitter to where the straight path has climbed above the highest terrain
         (beyond that nothing can block it), at about one cell spacing, capped at
-        ``max_samples``. Returns -inf where no sample comes near the path.
+        ``max_samples``. Clipped below at ``NU_CLEAR`` (= -5: far clear of the first Fresnel
+        zone, zero diffraction loss) so maps of nu interpolate without infinities.
         """
         tx = np.asarray(tx_enu_m, dtype=float)
         rx = np.atleast_2d(np.asarray(rx_enu_m, dtype=float))
@@ -110,7 +113,7 @@ class Terrain:
         frac_clear = np.clip(frac_clear, 0.0, 1.0)
         reach_m = d_h * frac_clear
         n_samp = int(np.clip(np.ceil(reach_m.max(initial=0.0) / self.cell_m), 1, max_samples))
-        nu_max = np.full(rx.shape[0], -np.inf)
+        nu_max = np.full(rx.shape[0], NU_CLEAR)
         if reach_m.max(initial=0.0) <= 0.0:
             return nu_max
         # sample fractions in (0, frac_clear], never exactly at either end

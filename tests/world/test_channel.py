@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+from sitl.world.channel import Channel, RadioParams
+from sitl.world.scenario import load_scenario
+from sitl.world.shadowing import exponential_field
+from sitl.world.terrain import Terrain
+
+
+def _flat_channel(**radio):
+    t = Terrain(np.zeros((201, 201)), 50.0, (-5000.0, -5000.0))
+    return Channel(t, (0.0, 0.0), RadioParams(**radio), altitude_m=300.0, seed=3)
+
+
+def test_path_loss_grows_with_distance_in_los():
+    ch = _flat_channel()
+    d = np.array([100.0, 500.0, 1000.0, 2000.0, 4000.0])
+    pts = np.column_stack([d, np.zeros_like(d), np.full_like(d, 300.0)])
+    mean, los = ch.mean_and_los(pts)
+    assert los.all()
+    assert np.all(np.diff(mean) < 0)
+    # log-distance slope: 10 n dB per decade of slant distance
+    slant = np.hypot(d, 299.0)
+    slope = (mean[-1] - mean[2]) / np.log10(slant[-1] / slant[2])
+    assert slope == pytest.approx(-10 * 2.2, rel=0.02)
+
+
+def test_shadowing_sigma_and_decorrelation():
+    dc = 80.0
+    f = exponential_field((-4000, 4000, -4000, 4000), dc, np.random.default_rng(42))
+    v = f.values
+    assert v.std() == pytest.approx(1.0, abs=0.05)
+    lag = int(round(dc / f.cell_m))
+    rho = np.mean(v[:, :-lag] * v[:, lag:]) / v.var()
+    assert rho == pytest.approx(np.exp(-1), abs=0.05)
+    # the same place gives the same shadowing within a mission (bilinear lookup is deterministic)
+    e = np.array([12.3, 500.0]); n = np.array([-40.0, 77.0])
+    assert np.array_equal(f.at(e, n), f.at(e, n))
+    # and the channel's shadowing scales the field by sigma
+    ch = _flat_channel(sigma_los_db=5.0)
+    pts = np.column_stack([np.linspace(-4000, 4000, 3000), np.linspace(-3000, 3500, 3000), np.full(3000, 300.0)])
+    assert ch.shadowing_db(pts).std() == pytest.approx(5.0, rel=0.15)
+
+
+def test_packets_lost_below_the_demodulation_floor():
+    ch = _flat_channel(tx_power_dbm=-40.0)  # far too weak at 4 km
+    far = np.tile([[4000.0, 0.0, 300.0]], (2000, 1))
+    pkt = ch.sample(far, np.random.default_rng(0))
+    snr_true = pkt.prx_true_dbm - ch.radio.noise_dbm
+    assert np.array_equal(pkt.received, snr_true >= ch.radio.demod_floor_db)
+    assert np.isnan(pkt.rssi_dbm[~pkt.received]).all()
+    near = np.tile([[50.0, 0.0, 300.0]], (200, 1))
+    assert ch.sample(near, np.random.default_rng(0)).received.all()
+
+
+def test_reported_values_are_quantised_like_the_chip():
+    ch = _flat_channel()
+    pts = np.column_stack([np.linspace(100, 3000, 500), np.zeros(500), np.full(500, 300.0)])
+    pkt = ch.sample(pts, np.random.default_rng(1))
+    ok = pkt.received
+    assert np.all(pkt.snr_db[ok] * 4 == np.rint(pkt.snr_db[ok] * 4))
+    assert np.all(pkt.rssi_dbm[ok & (pkt.snr_db >= 0)] == np.rint(pkt.rssi_dbm[ok & (pkt.snr_db >= 0)]))
+
+
+def test_fading_is_rician_in_los_and_rayleigh_in_nlos():
+    ch = _flat_channel(rician_k_db=6.0, nakagami_m_nlos=1.0)
+    rng = np.random.default_rng(5)
+    los = ch.fading_db(np.ones(200_000, dtype=bool), rng)
+    nlos = ch.fading_db(np.zeros(200_000, dtype=bool), rng)
+    lin_l, lin_n = 10 ** (los / 10), 10 ** (nlos / 10)
+    assert lin_l.mean() == pytest.approx(1.0, abs=0.01) and lin_n.mean() == pytest.approx(1.0, abs=0.01)
+    # Rayleigh power is exponential: P(|h|^2 < 0.1) = 1 - e^-0.1; Rician with K = 4 is far less deep
+    assert np.mean(lin_n < 0.1) == pytest.approx(1 - np.exp(-0.1), abs=0.01)
+    assert np.mean(lin_l < 0.1) < 0.02
+
+
+def test_canyon_channel_mean_power_peaks_over_the_person():
+    sc = load_scenario("canyon")
+    ch = sc.build_channel()
+    pe, pn = sc.person_en_m
+    over = ch.mean_power_dbm([[pe, pn, 300.0]])[0]
+    start = ch.mean_power_dbm([[0.0, 0.0, 300.0]])[0]
+    assert over > start + 30.0
+    assert ch.los([[pe, pn, 300.0]])[0] and not ch.los([[0.0, 0.0, 300.0]])[0]
+    # the exact (off-map) path agrees with the map at the flight altitude
+    pts = np.array([[300.0, 200.0, 300.0], [-900.0, 1500.0, 300.0]])
+    exact, _ = ch._exact(pts)
+    assert np.allclose(ch.mean_power_dbm(pts), exact, atol=3.0)
