@@ -34,7 +34,8 @@ def test_shadowing_sigma_and_decorrelation():
     rho = np.mean(v[:, :-lag] * v[:, lag:]) / v.var()
     assert rho == pytest.approx(np.exp(-1), abs=0.05)
     # the same place gives the same shadowing within a mission (bilinear lookup is deterministic)
-    e = np.array([12.3, 500.0]); n = np.array([-40.0, 77.0])
+    e = np.array([12.3, 500.0])
+    n = np.array([-40.0, 77.0])
     assert np.array_equal(f.at(e, n), f.at(e, n))
     # and the channel's shadowing scales the field by sigma
     ch = _flat_channel(sigma_los_db=5.0)
