@@ -16,6 +16,7 @@ geofence circle.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 from collections import OrderedDict
@@ -33,6 +34,7 @@ HOVER_SPEED_FRACTION = 0.1
 
 _CHANNEL_CACHE: OrderedDict[tuple, Any] = OrderedDict()
 _CHANNEL_CACHE_SIZE = 64
+_SHADOW_CACHE: OrderedDict[tuple, Any] = OrderedDict()
 
 
 class TaskError(ValueError):
@@ -103,6 +105,27 @@ class Task:
             radio=radio_facts,
         )
 
+    def with_shadow_seed(self, shadow_seed: int | None) -> Task:
+        """The same task with a fresh shadowing field drawn from ``shadow_seed`` (None: unchanged).
+
+        The mean-power and LoS maps are shared with this task; only the correlated
+        shadowing realisation changes, which is what makes episodes of one scenario
+        statistically independent without rebuilding a map (tens of ms instead of seconds).
+        """
+        if shadow_seed is None:
+            return self
+        key = (id(self.channel), int(shadow_seed))
+
+        def build():
+            from sitl.world.shadowing import exponential_field
+
+            ch = copy.copy(self.channel)
+            rng = np.random.default_rng(np.random.SeedSequence([int(shadow_seed), 4]))
+            ch.shadow = exponential_field(self.channel.terrain.extent_m, self.channel.radio.decorrelation_m, rng)
+            return ch
+
+        return replace(self, channel=_cache_get(_SHADOW_CACHE, key, build, 8))
+
     # -- slot physics, vectorised over drones sharing this task ---------------------------------
 
     def clip_to_fence(self, pos_en_m: np.ndarray) -> np.ndarray:
@@ -152,6 +175,7 @@ def _cache_get(cache: OrderedDict, key: tuple, build, size: int):
 
 def clear_caches() -> None:
     _CHANNEL_CACHE.clear()
+    _SHADOW_CACHE.clear()
 
 
 def _resolve_scenario(scenario: Any):
@@ -177,9 +201,10 @@ def make_task(scenario: Any = "plain", **options: Any) -> Task:
     Options (all optional): ``seed`` (scenario seed: terrain and shadowing map),
     ``person_en_m``, ``start_en_m``, ``radio`` (a RadioParams, or a dict of field overrides),
     ``loss_probability``, ``altitude_m``, ``speed_m_s``, ``slot_s``, ``found_radius_m``,
-    ``max_slots``, ``fence_radius_m``.
+    ``max_slots``, ``fence_radius_m``, ``shadow_seed`` (a fresh shadowing field on the same
+    map, see :meth:`Task.with_shadow_seed`).
     """
-    known = {"seed", "person_en_m", "start_en_m", "radio", "loss_probability", "altitude_m", "speed_m_s",
+    known = {"shadow_seed", "seed", "person_en_m", "start_en_m", "radio", "loss_probability", "altitude_m", "speed_m_s",
              "slot_s", "found_radius_m", "max_slots", "fence_radius_m"}
     unknown = set(options) - known
     if unknown:
@@ -202,7 +227,8 @@ def make_task(scenario: Any = "plain", **options: Any) -> Task:
             changes[key] = type(getattr(sc, key))(options[key])
     if changes:
         sc = replace(sc, **changes)
-    return task_from_scenario(sc, fence_radius_m=options.get("fence_radius_m"))
+    task = task_from_scenario(sc, fence_radius_m=options.get("fence_radius_m"))
+    return task.with_shadow_seed(options.get("shadow_seed"))
 
 
 def task_from_scenario(sc: Any, fence_radius_m: float | None = None) -> Task:
@@ -218,7 +244,7 @@ def task_from_scenario(sc: Any, fence_radius_m: float | None = None) -> Task:
     floor_dbm = float(lora.sensitivity_dbm(sc.radio.sf, sc.radio.bw_hz, sc.radio.noise_figure_db))
     peak = float(channel.mean_power_dbm(np.array([[person[0], person[1], sc.altitude_m]]))[0])
     if fence_radius_m is None:
-        fence_radius_m = 1.5 * float(sc.area_radius_m) + max(math.hypot(*person), math.hypot(*start))
+        fence_radius_m = float(sc.area_radius_m)
     return Task(
         scenario=sc,
         channel=channel,
