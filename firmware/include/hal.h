@@ -1,0 +1,47 @@
+/*
+ * hal.h - the board seam between the firmware logic and the hardware.
+ *
+ * Two implementations are linked in, never both: hal_avr.c (ATmega328P at F_CPU,
+ * SX1278 on SPI with NSS on PB2 and DIO0 on PD2/INT0, one USART at 9600 8N1) and
+ * host/hal_host.c (a fake board for gcc unit tests that logs every SPI byte and
+ * plays an SX1278 register file). The driver and the three programs only call these.
+ *
+ * No watchdog is used: progress is guaranteed by construction (no unbounded waits on
+ * the radio, the UART queue or the NMEA stream), and the simavr tests check it.
+ */
+#ifndef HAL_H
+#define HAL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+/* Board bring-up: tick timer (1 ms), SPI master, INT0 on DIO0 rising edge, USART, sei. */
+void hal_init(void);
+
+/* SPI: one transaction is select, N transfers, deselect. NSS is active low. */
+void hal_spi_select(void);
+void hal_spi_deselect(void);
+uint8_t hal_spi_transfer(uint8_t mosi);
+
+/* DIO0: true once per rising edge seen since the last call (latched by the INT0 ISR). */
+bool hal_dio0_take(void);
+
+/* Milliseconds since hal_init; wraps after 49.7 days (compare with subtraction). */
+uint32_t hal_millis(void);
+
+/* UART transmit queue: copies all bytes, sleeping while the queue is full.
+ * Returns the number of bytes queued (== len). */
+size_t hal_uart_write(const uint8_t *data, size_t len);
+/* Sleep until every queued byte has left the shift register. */
+void hal_uart_flush(void);
+/* UART receive: non-blocking; false when no byte is waiting. */
+bool hal_uart_read(uint8_t *byte);
+/* Bytes dropped because the receive ring was full (never reset). */
+uint16_t hal_uart_rx_overruns(void);
+
+/* Sleep (CPU idle) until the next interrupt: the 1 ms tick, DIO0 or a UART byte.
+ * Returns at once when a DIO0 edge is already latched. */
+void hal_sleep(void);
+
+#endif /* HAL_H */

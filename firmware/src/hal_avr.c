@@ -1,0 +1,203 @@
+/*
+ * hal_avr.c - hal.h on the ATmega328P.
+ *
+ * Pins: SX1278 NSS on PB2 (also the SPI SS pin, so it must be an output for master
+ * mode), MOSI PB3, MISO PB4, SCK PB5, DIO0 on PD2/INT0 (rising edge). USART0 at
+ * UART_BAUD 8N1 with U2X; RX and TX are interrupt driven through small rings.
+ * Timer0 in CTC mode gives the 1 ms tick. Sleep is IDLE so the tick, SPI and USART
+ * keep running (POWER_SAVE would stop a synchronously clocked timer).
+ */
+#include "hal.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include <util/atomic.h>
+
+#ifndef F_CPU
+#error "F_CPU must be defined by the Makefile"
+#endif
+#ifndef UART_BAUD
+#define UART_BAUD 9600ul
+#endif
+
+#define TICK_PRESCALER 64ul
+#define TICK_HZ 1000ul
+#define TICK_OCR ((F_CPU / TICK_PRESCALER / TICK_HZ) - 1ul)
+#define UBRR_U2X ((F_CPU / (8ul * UART_BAUD)) - 1ul)
+
+#define RX_RING 64u /* power of two */
+#define TX_RING 64u /* power of two */
+
+static volatile uint32_t g_millis;
+static volatile bool g_dio0;
+static volatile uint8_t g_rx_buf[RX_RING];
+static volatile uint8_t g_rx_head;
+static volatile uint8_t g_rx_tail;
+static volatile uint16_t g_rx_overruns;
+static volatile uint8_t g_tx_buf[TX_RING];
+static volatile uint8_t g_tx_head;
+static volatile uint8_t g_tx_tail;
+
+ISR(TIMER0_COMPA_vect)
+{
+    g_millis++;
+}
+
+ISR(INT0_vect)
+{
+    g_dio0 = true;
+}
+
+ISR(USART_RX_vect)
+{
+    uint8_t status = UCSR0A;
+    uint8_t byte = UDR0;
+    uint8_t next = (uint8_t)((g_rx_head + 1u) & (RX_RING - 1u));
+    if ((status & ((1u << FE0) | (1u << DOR0))) != 0u || next == g_rx_tail) {
+        g_rx_overruns++;
+        return;
+    }
+    g_rx_buf[g_rx_head] = byte;
+    g_rx_head = next;
+}
+
+ISR(USART_UDRE_vect)
+{
+    if (g_tx_tail == g_tx_head) {
+        UCSR0B &= (uint8_t)~(1u << UDRIE0);
+        return;
+    }
+    UDR0 = g_tx_buf[g_tx_tail];
+    g_tx_tail = (uint8_t)((g_tx_tail + 1u) & (TX_RING - 1u));
+}
+
+void hal_init(void)
+{
+    cli();
+    /* Timer0: CTC, prescaler 64, compare A every 1 ms. */
+    TCCR0A = (uint8_t)(1u << WGM01);
+    OCR0A = (uint8_t)TICK_OCR;
+    TIMSK0 = (uint8_t)(1u << OCIE0A);
+    TCCR0B = (uint8_t)((1u << CS01) | (1u << CS00));
+
+    /* SPI master, mode 0, F_CPU/2 = 8 MHz (SX1278 allows 10 MHz). NSS idles high. */
+    PORTB |= (uint8_t)(1u << PB2);
+    DDRB |= (uint8_t)((1u << PB2) | (1u << PB3) | (1u << PB5));
+    DDRB &= (uint8_t)~(1u << PB4);
+    SPCR = (uint8_t)((1u << SPE) | (1u << MSTR));
+    SPSR = (uint8_t)(1u << SPI2X);
+
+    /* DIO0 on INT0: input, rising edge. Configure the sense before unmasking and clear
+     * a flag latched while the pin was floating. */
+    DDRD &= (uint8_t)~(1u << PD2);
+    EICRA = (uint8_t)((1u << ISC01) | (1u << ISC00));
+    EIFR = (uint8_t)(1u << INTF0);
+    EIMSK = (uint8_t)(1u << INT0);
+
+    /* USART0: U2X first (the baud divisor is latched on the UBRR0L write). */
+    UCSR0A = (uint8_t)(1u << U2X0);
+    UBRR0H = (uint8_t)(UBRR_U2X >> 8);
+    UBRR0L = (uint8_t)UBRR_U2X;
+    UCSR0C = (uint8_t)((1u << UCSZ01) | (1u << UCSZ00));
+    UCSR0B = (uint8_t)((1u << RXEN0) | (1u << TXEN0) | (1u << RXCIE0));
+
+    set_sleep_mode(SLEEP_MODE_IDLE);
+    sei();
+}
+
+void hal_spi_select(void)
+{
+    PORTB &= (uint8_t)~(1u << PB2);
+}
+
+void hal_spi_deselect(void)
+{
+    PORTB |= (uint8_t)(1u << PB2);
+}
+
+uint8_t hal_spi_transfer(uint8_t mosi)
+{
+    SPDR = mosi;
+    while ((SPSR & (1u << SPIF)) == 0u) {
+    }
+    return SPDR;
+}
+
+bool hal_dio0_take(void)
+{
+    bool seen;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        seen = g_dio0;
+        g_dio0 = false;
+    }
+    return seen;
+}
+
+uint32_t hal_millis(void)
+{
+    uint32_t ms;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        ms = g_millis;
+    }
+    return ms;
+}
+
+size_t hal_uart_write(const uint8_t *data, size_t len)
+{
+    for (size_t i = 0; i < len; i++) {
+        uint8_t next = (uint8_t)((g_tx_head + 1u) & (TX_RING - 1u));
+        while (next == g_tx_tail) {
+            hal_sleep(); /* the UDRE interrupt frees a slot */
+        }
+        g_tx_buf[g_tx_head] = data[i];
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+        {
+            g_tx_head = next;
+            UCSR0B |= (uint8_t)(1u << UDRIE0);
+        }
+    }
+    return len;
+}
+
+void hal_uart_flush(void)
+{
+    while (g_tx_tail != g_tx_head) {
+        hal_sleep();
+    }
+}
+
+bool hal_uart_read(uint8_t *byte)
+{
+    if (g_rx_tail == g_rx_head) {
+        return false;
+    }
+    *byte = g_rx_buf[g_rx_tail];
+    g_rx_tail = (uint8_t)((g_rx_tail + 1u) & (RX_RING - 1u));
+    return true;
+}
+
+uint16_t hal_uart_rx_overruns(void)
+{
+    uint16_t n;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        n = g_rx_overruns;
+    }
+    return n;
+}
+
+void hal_sleep(void)
+{
+    cli();
+    if (g_dio0 || g_rx_tail != g_rx_head) {
+        sei();
+        return;
+    }
+    sleep_enable();
+    sei(); /* the instruction after SEI always runs: no wake-up is lost */
+    sleep_cpu();
+    sleep_disable();
+}
