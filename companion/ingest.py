@@ -44,41 +44,25 @@ class Reading:
     gw_lon_deg: float = math.nan
 
 
-def _get(obj: Any, *names: str, default: Any = None) -> Any:
-    for name in names:
-        if isinstance(obj, dict) and name in obj:
-            return obj[name]
-        if hasattr(obj, name):
-            return getattr(obj, name)
-    return default
+def reading_from_frame(frame: Any, t_wall_s: float) -> Reading:
+    """Turn a decoded wire frame (Report or RelayedReport of sitl.wire.codec) into a Reading."""
+    from sitl.wire import codec
 
-
-def reading_from_frame(frame: Any, t_wall_s: float) -> Reading | None:
-    """Turn a decoded wire frame into a Reading; None for frames that are not beacon reports."""
-    report = _get(frame, "report", default=None) or _get(frame, "fields", default=None) or frame
-    kind = _get(frame, "kind", "type", "frame_type", default=None)
-    if kind is not None and str(getattr(kind, "name", kind)).lower() not in ("report", "1"):
-        return None
-    raw = _get(frame, "raw", "data", "frame_bytes", default=b"") or b""
-    missed = bool(_get(report, "missed", "lost", "beacon_missed", default=False))
-    rssi = _get(report, "rssi_dbm", default=None)
-    snr = _get(report, "snr_db", default=None)
-    received = not missed and rssi is not None and snr is not None
-    rssi_f = float(rssi) if received else math.nan
-    snr_f = float(snr) if received else math.nan
-    if received and not (math.isfinite(rssi_f) and math.isfinite(snr_f)):
-        received = False
+    report = frame.report if isinstance(frame, codec.RelayedReport) else frame
+    received = bool(report.received)
+    rssi = float(report.rssi_dbm) if received else math.nan
+    snr = float(report.snr_db) if received else math.nan
     return Reading(
         t_wall_s=t_wall_s,
-        node_id=int(_get(report, "node_id", "node", default=0)),
-        seq=int(_get(report, "seq", "sequence", "beacon_seq", default=-1)),
+        node_id=int(report.node_id),
+        seq=int(report.seq),
         received=received,
-        rssi_dbm=rssi_f,
-        snr_db=snr_f,
-        prx_dbm=prx_dbm(rssi_f, snr_f) if received else math.nan,
-        raw_hex=bytes(raw).hex(),
-        gw_lat_deg=float(_get(report, "lat_deg", "gw_lat_deg", default=math.nan)),
-        gw_lon_deg=float(_get(report, "lon_deg", "gw_lon_deg", default=math.nan)),
+        rssi_dbm=rssi,
+        snr_db=snr,
+        prx_dbm=prx_dbm(rssi, snr) if received else math.nan,
+        raw_hex=codec.encode_frame(frame).hex(),
+        gw_lat_deg=report.lat_deg if report.gps_fix_valid else math.nan,
+        gw_lon_deg=report.lon_deg if report.gps_fix_valid else math.nan,
     )
 
 
@@ -88,7 +72,6 @@ class IngestCounters:
 
     bytes_in: int = 0
     frames: int = 0
-    non_report_frames: int = 0
     duplicates: int = 0
     open_failures: int = 0
     read_errors: int = 0
@@ -96,20 +79,8 @@ class IngestCounters:
     """the wire decoder's own counters (bad CRC, bad length, resyncs, ...)"""
 
     def as_dict(self) -> dict[str, Any]:
-        return {"bytes_in": self.bytes_in, "frames": self.frames, "non_report_frames": self.non_report_frames,
-                "duplicates": self.duplicates, "open_failures": self.open_failures,
+        return {"bytes_in": self.bytes_in, "frames": self.frames, "duplicates": self.duplicates, "open_failures": self.open_failures,
                 "read_errors": self.read_errors, **{f"decoder_{k}": v for k, v in self.decoder.items()}}
-
-
-def _decoder_counters(decoder: Any) -> dict[str, int]:
-    counters = getattr(decoder, "counters", None)
-    if counters is None:
-        return {}
-    if isinstance(counters, dict):
-        return {str(k): int(v) for k, v in counters.items()}
-    if hasattr(counters, "__dataclass_fields__"):
-        return {k: int(getattr(counters, k)) for k in counters.__dataclass_fields__}
-    return {k: int(v) for k, v in vars(counters).items() if isinstance(v, int)}
 
 
 class SerialIngest:
@@ -146,7 +117,7 @@ class SerialIngest:
 
     def snapshot(self) -> dict[str, Any]:
         with self._lock:
-            self.counters.decoder = _decoder_counters(self.decoder)
+            self.counters.decoder = dict(self.decoder.counters())
             return self.counters.as_dict()
 
     def _open(self) -> serial.Serial | None:
@@ -170,9 +141,6 @@ class SerialIngest:
         out = []
         for frame in frames:
             reading = reading_from_frame(frame, t_wall_s)
-            if reading is None:
-                self.counters.non_report_frames += 1
-                continue
             self.counters.frames += 1
             key = (reading.node_id, reading.seq)
             if key in self._seen_set:

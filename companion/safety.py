@@ -23,6 +23,8 @@ class Phase(StrEnum):
 
     STANDBY = "standby"
     """not commanding yet (startup, waiting for handover)"""
+    CLIMB = "climb"
+    """in offboard under our control, climbing to the search altitude"""
     SEARCH = "search"
     """homing: the policy decides each slot"""
     LORA_HOVER = "lora_hover"
@@ -187,6 +189,12 @@ class Supervisor:
         self._note(f"end ({action.value}): {reason}")
         return Directive(action, reason=reason)
 
+    def begin_offboard(self) -> None:
+        """The vehicle is in offboard under our control (before the climb to the search altitude)."""
+        self.phase = Phase.CLIMB
+        self.requested_mode = "OFFBOARD"
+        self._note("offboard active under companion control")
+
     def start(self, t_s: float, pos_en_m: tuple[float, float]) -> None:
         """Offboard is active under our control; the search begins at vehicle time t_s."""
         self.phase = Phase.SEARCH
@@ -240,7 +248,7 @@ class Supervisor:
     def on_slot(self, t_s: float, pos_en_m: tuple[float, float], received: bool,
                 battery_fraction: float | None) -> Directive:
         """A slot boundary: budgets, lost-LoRa handling. ASK_POLICY means search normally."""
-        if not self.commanding or self.phase is Phase.LINK_LOST:
+        if self.phase in (Phase.STANDBY, Phase.ENDED, Phase.LINK_LOST, Phase.CLIMB):
             return Directive(Action.NONE)
         if self.t_start_s is not None and t_s - self.t_start_s >= self.p.max_mission_s:
             return self._end(Action.RTL, f"mission budget of {self.p.max_mission_s:.0f} s spent: returning")
@@ -288,7 +296,6 @@ class Supervisor:
     def on_policy(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float], found: bool,
                   estimate_en_m: tuple[float, float] | None) -> Directive:
         """The policy's decision for this slot, made safe."""
-        self.misses = 0
         if not self.commanding or self.phase is not Phase.SEARCH:
             return Directive(Action.NONE)
         if found:
@@ -316,9 +323,13 @@ class Supervisor:
         speed = min(self.p.speed_m_s, d / self.p.slot_s)
         return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate")
 
+    def on_decided(self) -> None:
+        """A slot's decision was carried out: the watchdog's count of consecutive misses restarts."""
+        self.misses = 0
+
     def on_late_decision(self) -> Directive:
         """The watchdog: the slot's decision missed its deadline."""
-        if not self.commanding:
+        if self.phase in (Phase.STANDBY, Phase.ENDED, Phase.LINK_LOST):
             return Directive(Action.NONE)
         self.misses += 1
         if self.misses == 1:

@@ -1,0 +1,93 @@
+"""``python -m companion``: fly the autonomous LoRa search, or replay a flight record.
+
+Subcommands: ``fly`` (the default: ``python -m companion --mavlink ... --lora ...`` flies) and
+``replay DIR``. Exit codes of ``fly``: 0 found, or stopped by the operator (SIGINT/SIGTERM) or by
+a pilot override; 3 ended without finding (mission budget, battery); 2 configuration/startup error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import sys
+
+from companion import config as config_mod
+
+EPILOG = """\
+examples:
+  # against the simulator (python -m sitl run --scenario canyon --lora-pty-link /tmp/lorasar-lora)
+  python -m companion --policy bayes --takeoff --record /tmp/flight1
+  # on the drone's companion computer, after the pilot has flown up and selected offboard
+  python -m companion --config /etc/lorasar/companion.toml --wait-for-handover
+  # check that a record replays to the same decisions
+  python -m companion replay /tmp/flight1
+
+safety: the companion streams setpoints >= 1 s before offboard, clips every move to its own
+geofence, stops commanding at once on any mode change it did not ask for (and never takes control
+back), hovers and searches an expanding square when reports stop, returns on low battery or when
+the mission budget is spent, and puts the vehicle in Hold on SIGINT/SIGTERM or a late decision.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m companion",
+        description="Fly a UAV autonomously to a lost person's LoRa beacon (MAVSDK offboard velocity at "
+                    "a fixed altitude), or replay a flight record.",
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+    sub = parser.add_subparsers(dest="command", metavar="{fly,replay}")
+    fly = sub.add_parser("fly", help="fly the search (the default subcommand)",
+                         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+                         description="Fly the search. Settings: defaults < --config FILE.toml < options.")
+    config_mod.add_arguments(fly)
+    rep = sub.add_parser("replay", help="re-run the policy on a flight record; exit 1 if any action differs")
+    rep.add_argument("record_dir", metavar="DIR", help="folder written by --record")
+    rep.add_argument("--policy", default=None, help="replay with another policy than the recorded one")
+    rep.add_argument("--log-level", default="INFO")
+    return parser
+
+
+def _logging(level: str) -> None:
+    logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO), stream=sys.stderr,
+                        format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in ("fly", "replay", "-h", "--help"):
+        argv.insert(0, "fly")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command == "replay":
+        _logging(args.log_level)
+        from companion.replay import replay
+
+        try:
+            out = replay(args.record_dir, args.policy)
+        except (FileNotFoundError, ValueError, LookupError) as exc:
+            logging.getLogger("companion").error("%s", exc)
+            return 2
+        print(json.dumps(out))  # noqa: T201 - the command's result
+        return 1 if out["mismatches"] or out["checked"] == 0 else 0
+    try:
+        cfg = config_mod.from_args(args)
+    except config_mod.ConfigError as exc:
+        _logging("INFO")
+        logging.getLogger("companion").error("%s", exc)
+        return 2
+    _logging(cfg.log_level)
+    from companion.mission import Mission
+    from companion.policy_loader import PolicyLoadError
+
+    try:
+        mission = Mission(cfg)
+    except (PolicyLoadError, OSError) as exc:
+        logging.getLogger("companion").error("%s", exc)
+        return 2
+    return asyncio.run(mission.run())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

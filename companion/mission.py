@@ -1,0 +1,480 @@
+"""The search mission: startup, the slot loop on the vehicle's clock, safety directives, the ending.
+
+The loop per slot: wait for the slot boundary on the vehicle clock; gather the report frames
+that arrived; build the observation from the *measured* position; let the Supervisor decide
+(budgets, lost LoRa) and, while homing, ask the policy (in a worker thread, so a stalled policy
+cannot stall the watchdog); command the velocity; write the slot to the record. Independent
+tasks keep the setpoint's altitude term fresh, watch the heartbeat and watch the deadlines.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import json
+import logging
+import math
+import signal
+import time
+from concurrent.futures import ThreadPoolExecutor
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from companion.config import CompanionConfig
+from companion.ingest import Reading, SerialIngest, summarize_slot
+from companion.policy_loader import en_to_latlon, load_policy, make_context, reset_policy
+from companion.record import FlightRecord
+from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
+from companion.vehicle import Vehicle, VehicleError
+from policies.api import Move, SlotObservation
+
+log = logging.getLogger(__name__)
+
+EXIT_OK = 0
+EXIT_NOT_FOUND = 3
+EXIT_ERROR = 2
+TAKEOFF_ALT_M = 20.0
+"""takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
+
+
+class Mission:
+    def __init__(self, cfg: CompanionConfig) -> None:
+        self.cfg = cfg
+        self.fence = cfg.fence()
+        self.sup = Supervisor(SafetyParams(
+            fence=self.fence, speed_m_s=cfg.speed_m_s, slot_s=cfg.slot_s, max_mission_s=cfg.max_mission_s,
+            battery_reserve=cfg.battery_reserve, lost_lora_slots=cfg.lost_lora_slots,
+            pattern_leg_m=cfg.pattern_leg_m, on_found=cfg.on_found,
+            found_hover_tolerance_m=cfg.found_hover_tolerance_m))
+        self.vehicle = Vehicle(cfg.mavlink)
+        self.vehicle.on_mode = self._on_mode
+        self.record = FlightRecord(cfg.record) if cfg.record else None
+        self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights)
+        self.pending: list[tuple[Reading, float | None]] = []
+        self.stop_event = asyncio.Event()
+        self.stop_reason: str | None = None
+        self.vel_en_m_s = (0.0, 0.0)
+        self.streaming = False
+        self.history: list[SlotObservation] = []
+        self.slot = 0
+        self.t0_s: float | None = None
+        self.decided_slot = -1
+        self.deadline_t_s: float | None = None
+        self.deadline_slot = 0
+        self.estimate: dict[str, Any] | None = None
+        self.latencies_s: list[float] = []
+        self.decision_s: list[float] = []
+        self.ingest: SerialIngest | None = None
+        self.start_utc = datetime.now(UTC).isoformat()
+        self._policy_future: asyncio.Future | None = None
+
+    # -- events from other threads / tasks -----------------------------------------------------
+    def _on_signal(self, name: str) -> None:
+        if self.stop_reason is None:
+            log.warning("%s received: Hold, flush the record, exit", name)
+            self.stop_reason = f"operator stop ({name})"
+        self.stop_event.set()
+
+    def _on_reading(self, reading: Reading) -> None:
+        self.pending.append((reading, self.vehicle.state.t_boot_s))
+
+    def _on_mode(self, mode: str) -> None:
+        d = self.sup.on_mode(mode)
+        if d.action is Action.RELEASE:
+            self.streaming = False  # stop our resends at once; MAVSDK stops its own on the mode change
+            self._event(d.reason)
+
+    def _event(self, text: str, **fields: Any) -> None:
+        log.info("%s", text)
+        if self.record is not None:
+            self.record.event(self.vehicle.state.t_boot_s, text, **fields)
+
+    # -- setpoints -----------------------------------------------------------------------------
+    def _down_m_s(self) -> float:
+        pos = self.vehicle.state.pos_enu_m
+        if pos is None:
+            return 0.0
+        vd = self.cfg.alt_gain_per_s * (pos[2] - self.cfg.altitude_m)
+        return max(-self.cfg.max_climb_m_s, min(self.cfg.max_climb_m_s, vd))
+
+    async def _send(self) -> None:
+        if not self.streaming:
+            return
+        ve, vn = self.vel_en_m_s
+        await self.vehicle.set_velocity((vn, ve, self._down_m_s()))
+
+    async def _keeper(self) -> None:
+        """Resend the current setpoint at 20 Hz (wall) with a fresh altitude term."""
+        while True:
+            await asyncio.sleep(0.05)
+            if self.streaming:
+                try:
+                    await self._send()
+                except VehicleError as exc:
+                    log.warning("setpoint resend failed: %s", exc)
+
+    async def _link_watch(self) -> None:
+        alive = True
+        while True:
+            await asyncio.sleep(0.1)
+            silent_s = time.monotonic() - self.vehicle.state.last_heartbeat_wall_s
+            if alive and silent_s > self.cfg.link_timeout_s:
+                alive = False
+                self._event(f"no heartbeat for {silent_s:.1f} s: autopilot link lost")
+                await self._execute(self.sup.on_link(False, None))
+            elif not alive and silent_s < 1.0:
+                alive = True
+                await asyncio.sleep(0.3)  # let the mode stream catch up with the new heartbeats
+                d = self.sup.on_link(True, self.vehicle.state.mode)
+                self._event(f"autopilot link back (mode {self.vehicle.state.mode}): {d.reason}")
+                if d.action is Action.RELEASE:
+                    self.streaming = False
+
+    async def _watchdog(self) -> None:
+        """A slot's decision not carried out by its deadline: zero velocity, then Hold."""
+        while True:
+            await asyncio.sleep(0.02)
+            t = self.vehicle.state.t_boot_s
+            if self.deadline_t_s is None or t is None or not self.sup.commanding:
+                continue
+            if t > self.deadline_t_s and self.decided_slot < self.deadline_slot:
+                d = self.sup.on_late_decision()
+                self._event(f"watchdog: slot {self.deadline_slot} decision late: {d.action.value}",
+                            slot=self.deadline_slot)
+                self.deadline_t_s += self.cfg.slot_s
+                self.deadline_slot += 1
+                await self._execute(d)
+
+    async def _execute(self, d: Directive) -> None:
+        if d.action is Action.VELOCITY:
+            self.vel_en_m_s = d.vel_en_m_s
+            await self._send()
+        elif d.action is Action.HOLD:
+            self.streaming = False
+            self._event(f"Hold: {d.reason}")
+            await self.vehicle.hold()
+        elif d.action is Action.RTL:
+            self.streaming = False
+            self._event(f"return to launch: {d.reason}")
+            await self.vehicle.return_to_launch()
+        elif d.action is Action.RELEASE:
+            self.streaming = False
+
+    # -- startup -------------------------------------------------------------------------------
+    async def _startup(self) -> None:
+        cfg = self.cfg
+        deadline = time.monotonic() + cfg.health_timeout_s
+        while self.ingest is not None and not self.ingest.connected.is_set():
+            if time.monotonic() > deadline:
+                raise VehicleError(f"LoRa port {cfg.lora} did not open within {cfg.health_timeout_s:.0f} s")
+            await asyncio.sleep(0.2)
+        await self.vehicle.wait_healthy(max(deadline - time.monotonic(), 1.0), need_armable=cfg.start == "takeoff")
+        limit = await self.vehicle.read_param_float("MPC_XY_VEL_MAX")
+        if limit is not None and cfg.speed_m_s > limit + 1e-6:
+            log.warning("requested speed %.1f m/s exceeds the vehicle's MPC_XY_VEL_MAX %.1f m/s: "
+                        "the vehicle will fly slower; the history holds measured positions", cfg.speed_m_s, limit)
+            self._event("speed above MPC_XY_VEL_MAX", speed_m_s=cfg.speed_m_s, mpc_xy_vel_max=limit)
+        if cfg.start == "takeoff":
+            await self.vehicle.arm_and_takeoff(min(TAKEOFF_ALT_M, cfg.altitude_m), timeout_s=120.0)
+            await self._enter_offboard()
+        else:
+            await self._handover()
+        await self._climb()
+
+    async def _prestream(self, wall_s: float = 1.2) -> None:
+        """Setpoints for >= 1 s (wall and vehicle time) before asking for offboard, as PX4 requires."""
+        self.vel_en_m_s = (0.0, 0.0)
+        t_start = self.vehicle.state.t_boot_s or 0.0
+        w_start = time.monotonic()
+        while True:
+            await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
+            await asyncio.sleep(0.05)
+            t = self.vehicle.state.t_boot_s or 0.0
+            if time.monotonic() - w_start >= wall_s and t - t_start >= 1.0:
+                return
+            if time.monotonic() - w_start > 30.0:
+                raise VehicleError("vehicle clock does not advance while streaming setpoints")
+
+    async def _enter_offboard(self) -> None:
+        await self._prestream()
+        await self.vehicle.start_offboard()
+        deadline = time.monotonic() + 5.0
+        while self.vehicle.state.mode != "OFFBOARD":
+            await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
+            if time.monotonic() > deadline:
+                raise VehicleError(f"offboard accepted but the vehicle reports {self.vehicle.state.mode}")
+            await asyncio.sleep(0.05)
+        self.streaming = True
+        self.sup.begin_offboard()
+        self._event("offboard active")
+
+    async def _handover(self) -> None:
+        cfg, st = self.cfg, self.vehicle.state
+        log.info("waiting for handover: the pilot flies the vehicle up; the companion never arms")
+        while not (st.armed and st.in_air):
+            if self.stop_event.is_set():
+                raise VehicleError("stopped while waiting for handover")
+            await asyncio.sleep(0.2)
+        log.info("vehicle airborne; confirm handover (%s)", cfg.handover_confirm)
+        if cfg.handover_confirm == "offboard":
+            # setpoints must already stream so that the pilot's switch to offboard is accepted
+            while st.mode != "OFFBOARD":
+                if self.stop_event.is_set():
+                    raise VehicleError("stopped while waiting for the pilot to select offboard")
+                await self.vehicle.set_velocity((0.0, 0.0, 0.0))
+                await asyncio.sleep(0.1)
+            self.streaming = True
+            self.sup.begin_offboard()
+            self._event("handover: pilot selected offboard")
+            return
+        if cfg.handover_confirm == "key":
+            print("press Enter to hand the vehicle to the companion", flush=True)  # noqa: T201 - operator prompt
+            await asyncio.get_running_loop().run_in_executor(None, input)
+        else:
+            while not Path(cfg.handover_confirm).exists():
+                if self.stop_event.is_set():
+                    raise VehicleError("stopped while waiting for the handover flag file")
+                await asyncio.sleep(0.2)
+        self._event("handover confirmed by the operator")
+        await self._enter_offboard()
+
+    async def _climb(self) -> None:
+        st = self.vehicle.state
+        while st.pos_enu_m is None or abs(st.pos_enu_m[2] - self.cfg.altitude_m) > 5.0:
+            if not self.sup.commanding or self.stop_event.is_set():
+                return
+            await asyncio.sleep(0.05)
+
+    # -- the slot loop -------------------------------------------------------------------------
+    def _take_readings(self) -> list[Reading]:
+        out = [r for r, _ in self.pending]
+        self.pending.clear()
+        return out
+
+    async def _wait_boundary(self, t_b: float) -> bool:
+        """Wait for the vehicle clock to reach t_b; False when told to stop or the search ended."""
+        while not self.stop_event.is_set() and self.sup.phase is not Phase.ENDED:
+            if await self.vehicle.wait_clock(t_b, timeout_s=0.1):
+                return True
+        return False
+
+    async def _decide(self, history: list[SlotObservation]) -> Any | None:
+        """Ask the policy in a worker thread; None when it is not done by the slot's deadline."""
+        loop = asyncio.get_running_loop()
+        if self._policy_future is not None and not self._policy_future.done():
+            future = self._policy_future
+        else:
+            future = loop.run_in_executor(None, self.policy.act, list(history))
+            self._policy_future = future
+        rate = self.vehicle.state.clock_rate()
+        wall_s = self.cfg.watchdog_fraction * self.cfg.slot_s / max(rate, 1e-3)
+        try:
+            return await asyncio.wait_for(asyncio.shield(future), timeout=wall_s + 0.5)
+        except TimeoutError:
+            return None
+
+    async def _slots(self) -> None:
+        cfg, st = self.cfg, self.vehicle.state
+        pos = st.pos_enu_m or (0.0, 0.0, cfg.altitude_m)
+        now = st.t_boot_s or 0.0
+        arrivals = [t for _, t in self.pending if t is not None]
+        # put slot boundaries half a slot after the beacons, so each slot catches one report
+        phase_t = (arrivals[-1] + cfg.slot_s / 2) if arrivals else now
+        k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
+        self.t0_s = phase_t + k0 * cfg.slot_s
+        self.pending.clear()
+        reset_policy(self.policy, make_context(cfg, (pos[0], pos[1])), cfg.seed)
+        if self.record is not None:
+            self.record.header(config=dataclasses.asdict(cfg), context=dataclasses.asdict(
+                make_context(cfg, (pos[0], pos[1]))), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,
+                home_lat_deg=st.home_lat_deg, home_lon_deg=st.home_lon_deg, start_utc=self.start_utc)
+        self.sup.start(self.t0_s, (pos[0], pos[1]))
+        self.deadline_t_s = self.t0_s + cfg.watchdog_fraction * cfg.slot_s
+        self.deadline_slot = 0
+        last_move = int(Move.H)
+        k = 0
+        while self.sup.commanding and not self.stop_event.is_set():
+            t_b = self.t0_s + k * cfg.slot_s
+            if not await self._wait_boundary(t_b):
+                break
+            if self.sup.phase is Phase.LINK_LOST:
+                await asyncio.sleep(0.05)
+                continue
+            if st.t_boot_s is not None and st.t_boot_s > t_b + cfg.slot_s:
+                skipped = int((st.t_boot_s - t_b) // cfg.slot_s)
+                self._event(f"slot loop behind the vehicle clock: skipping {skipped} slots", slot=k)
+                k += skipped
+                continue
+            readings = self._take_readings()
+            pos = st.pos_enu_m or pos
+            summary = summarize_slot(readings)
+            obs = SlotObservation(slot=k, t_s=t_b - self.t0_s, pos_enu_m=tuple(pos), received=summary["received"],
+                                  rssi_dbm=summary["rssi_dbm"], snr_db=summary["snr_db"],
+                                  prx_dbm=summary["prx_dbm"], last_move=last_move)
+            self.history.append(obs)
+            pos_en = (pos[0], pos[1])
+            d = self.sup.on_slot(obs.t_s, pos_en, obs.received, st.battery_fraction)
+            entry: dict[str, Any] = {"asked_policy": False, "move": None, "policy_vel_en_m_s": None,
+                                     "info": None, "late": False}
+            if d.action is Action.ASK_POLICY:
+                t_ask = time.perf_counter()
+                cmd = await self._decide(self.history)
+                self.decision_s.append(time.perf_counter() - t_ask)
+                entry["asked_policy"] = True
+                if cmd is None:
+                    entry["late"] = True
+                    d = Directive(Action.NONE, reason="policy late (watchdog)")
+                    last_move = int(Move.H)
+                else:
+                    self._policy_future = None
+                    est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
+                    est_en = (est.east_m, est.north_m) if est is not None else None
+                    entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
+                                 found=bool(cmd.found))
+                    if est is not None:
+                        entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
+                                             "radius95_m": est.radius95_m}
+                    if cmd.found:
+                        self._set_estimate(est, pos_en)
+                    d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, cmd.found, est_en)
+                    last_move = int(cmd.move) if cmd.move is not None else int(Move.H)
+            else:
+                last_move = int(Move.H)
+            if d.action is not Action.NONE or not entry["late"]:
+                await self._execute(d)
+                if readings and d.action is Action.VELOCITY:
+                    self.latencies_s.append(time.monotonic() - readings[-1].t_wall_s)
+            if not entry["late"]:
+                self.decided_slot = k
+                self.sup.on_decided()
+                self.deadline_t_s = t_b + cfg.slot_s * (1 + cfg.watchdog_fraction)
+                self.deadline_slot = k + 1
+            entry.update(self._slot_entry(k, t_b, pos, readings, obs, d))
+            if self.record is not None:
+                self.record.slot(entry)
+            self._progress(k, obs, d)
+            k += 1
+        self.slot = k
+
+    def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,
+                    d: Directive) -> dict[str, Any]:
+        st = self.vehicle.state
+        return {
+            "slot": k, "t_s": t_b - (self.t0_s or 0.0), "t_boot_s": st.t_boot_s, "pos_enu_m": list(pos),
+            "lat_deg": st.lat_deg, "lon_deg": st.lon_deg, "alt_m": pos[2],
+            "frames": [r.raw_hex for r in readings], "seqs": [r.seq for r in readings],
+            "received": obs.received, "rssi_dbm": obs.rssi_dbm, "snr_db": obs.snr_db, "prx_dbm": obs.prx_dbm,
+            "obs": dataclasses.asdict(obs), "phase": self.sup.phase.value, "action": d.action.value,
+            "cmd_vel_en_m_s": list(d.vel_en_m_s), "reason": d.reason, "mode": st.mode,
+            "battery": st.battery_fraction,
+            "ingest": self.ingest.snapshot() if self.ingest is not None else None,
+        }
+
+    def _progress(self, k: int, obs: SlotObservation, d: Directive) -> None:
+        prx = f"{obs.prx_dbm:6.1f} dBm" if obs.received else "  lost    "
+        log.info("slot %3d  pos (%7.0f, %7.0f) m  P_rx %s  %-10s %s (%.1f, %.1f) m/s", k, obs.pos_enu_m[0],
+                 obs.pos_enu_m[1], prx, self.sup.phase.value, d.action.value, d.vel_en_m_s[0], d.vel_en_m_s[1])
+
+    def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:
+        st = self.vehicle.state
+        east, north = (est.east_m, est.north_m) if est is not None else pos_en
+        radius = est.radius95_m if est is not None else self.cfg.found_radius_m
+        lat, lon = (en_to_latlon(east, north, st.home_lat_deg, st.home_lon_deg)
+                    if math.isfinite(st.home_lat_deg) else (math.nan, math.nan))
+        self.estimate = {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}
+
+    # -- the whole mission ---------------------------------------------------------------------
+    async def _body(self) -> None:
+        await self._startup()
+        if self.sup.commanding and not self.stop_event.is_set():
+            await self._slots()
+        if self.stop_event.is_set():
+            await self._execute(self.sup.stop(self.stop_reason or "operator stop"))
+        if self.estimate is not None and self.sup.end_reason and "found" in self.sup.end_reason:
+            e = self.estimate
+            text = f"PERSON FOUND lat {e['lat_deg']:.6f} lon {e['lon_deg']:.6f} r95 {e['radius95_m']:.0f}m"
+            sent = await self.vehicle.status_text(text)
+            self._event(text, statustext_sent=sent, estimate=e)
+
+    async def _safe_state(self) -> None:
+        """Never leave a silent stream of the last setpoint: Hold if we still command."""
+        if self.sup.commanding or self.streaming:
+            self.streaming = False
+            self.vel_en_m_s = (0.0, 0.0)
+            reason = self.sup.end_reason or "companion stopping"
+            self.sup.phase = Phase.ENDED
+            try:
+                await self.vehicle.hold()
+                self._event(f"safe state: Hold ({reason})")
+            except Exception as exc:  # noqa: BLE001 - last resort, log and go on closing
+                log.error("could not put the vehicle in Hold: %s", exc)
+
+    def result(self, error: str | None) -> dict[str, Any]:
+        found = bool(self.sup.end_reason and "found" in self.sup.end_reason)
+        lat_sorted = sorted(self.latencies_s)
+        return {
+            "found": found, "slots": self.slot, "reason": error or self.sup.end_reason or self.stop_reason,
+            "estimate": self.estimate, "policy": self.cfg.policy, "events": self.sup.events[-20:],
+            "record": str(self.record.folder) if self.record else None, "start_utc": self.start_utc,
+            "ingest": self.ingest.snapshot() if self.ingest is not None else None,
+            "frame_to_setpoint_ms_median": (lat_sorted[len(lat_sorted) // 2] * 1e3) if lat_sorted else None,
+            "fence": {"center_en_m": list(self.fence.center_en_m), "radius_m": self.fence.radius_m},
+            "error": error,
+        }
+
+    async def run(self) -> int:
+        loop = asyncio.get_running_loop()
+        loop.set_default_executor(ThreadPoolExecutor(max_workers=16, thread_name_prefix="companion"))
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, self._on_signal, sig.name)
+        self.ingest = SerialIngest(self.cfg.lora, self.cfg.baud,
+                                   lambda r: loop.call_soon_threadsafe(self._on_reading, r))
+        self.ingest.start()
+        error: str | None = None
+        try:
+            await self.vehicle.connect(self.cfg.health_timeout_s)
+            async with asyncio.TaskGroup() as tg:
+                tasks = self.vehicle.start_streams(tg)
+                tasks += [tg.create_task(self._keeper()), tg.create_task(self._link_watch()),
+                          tg.create_task(self._watchdog())]
+                try:
+                    await self._body()
+                    await self._linger()
+                except VehicleError as exc:
+                    error = str(exc)
+                    log.error("%s", exc)
+                finally:
+                    await self._safe_state()
+                    for task in tasks:
+                        task.cancel()
+        except VehicleError as exc:
+            error = str(exc)
+            log.error("%s", exc)
+        finally:
+            self.ingest.stop()
+            res = self.result(error)
+            if self.record is not None:
+                self.record.finish(res)
+            self.vehicle.close()
+            print(json.dumps(res, default=str), flush=True)  # noqa: T201 - the result line on stdout
+        if error:
+            return EXIT_ERROR
+        return EXIT_OK if res["found"] or self.stop_reason or "override" in (res["reason"] or "") \
+            else EXIT_NOT_FOUND
+
+    async def _linger(self) -> None:
+        """After a pilot override: keep recording telemetry (1 Hz vehicle time) until told to exit."""
+        if not (self.sup.end_reason and "override" in self.sup.end_reason) or self.stop_event.is_set():
+            return
+        log.info("pilot has the vehicle; recording telemetry until SIGINT/SIGTERM")
+        st = self.vehicle.state
+        while not self.stop_event.is_set():
+            if self.record is not None and st.pos_enu_m is not None:
+                self.record.telemetry(t_boot_s=st.t_boot_s, pos_enu_m=list(st.pos_enu_m), mode=st.mode,
+                                      lat_deg=st.lat_deg, lon_deg=st.lon_deg)
+            try:
+                async with asyncio.timeout(1.0 / max(st.clock_rate(), 1e-3)):
+                    await self.stop_event.wait()
+            except TimeoutError:
+                pass

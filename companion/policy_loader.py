@@ -1,0 +1,79 @@
+"""Build the policy the companion flies: a registry name, ``module:Class`` or ``path/file.py:Class``."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import logging
+from pathlib import Path
+from typing import Any
+
+from policies.api import SearchContext
+
+log = logging.getLogger(__name__)
+
+class PolicyLoadError(LookupError):
+    """The policy (or its weights) cannot be built; the message names it."""
+
+
+def load_policy(name: str, seed: int = 0, weights: str | None = None) -> Any:
+    """The policy object for ``name``; errors name the policy, module or weights file."""
+    if ":" in name:
+        target, _, cls_name = name.rpartition(":")
+        if target.endswith(".py"):
+            path = Path(target)
+            if not path.exists():
+                raise PolicyLoadError(f"policy file {path} does not exist")
+            spec = importlib.util.spec_from_file_location(f"companion_user_policy_{path.stem}", path)
+            if spec is None or spec.loader is None:
+                raise PolicyLoadError(f"policy file {path} cannot be imported")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        else:
+            try:
+                module = importlib.import_module(target)
+            except ImportError as exc:
+                raise PolicyLoadError(f"policy module {target!r} cannot be imported: {exc}") from exc
+        cls = getattr(module, cls_name, None)
+        if cls is None:
+            raise PolicyLoadError(f"policy class {cls_name!r} not found in {target}")
+        return cls()
+    import policies
+
+    kwargs: dict[str, Any] = {}
+    if weights is not None:
+        kwargs["weights"] = weights
+    try:
+        return policies.make(name, **kwargs)
+    except policies.PolicyUnavailable as exc:
+        raise PolicyLoadError(str(exc)) from exc
+    except (FileNotFoundError, OSError) as exc:
+        raise PolicyLoadError(f"policy {name!r}: weights cannot be loaded: {exc}") from exc
+
+
+def make_context(cfg: Any, start_en_m: tuple[float, float]) -> SearchContext:
+    """The SearchContext a policy is reset with (the same for the mission and for replay)."""
+    fence = cfg.fence()
+    truth = tuple(cfg.truth_en_m) if (cfg.simulation and cfg.truth_en_m is not None) else None
+    return SearchContext(
+        slot_s=float(cfg.slot_s), speed_m_s=float(cfg.speed_m_s), altitude_m=float(cfg.altitude_m),
+        start_enu_m=(float(start_en_m[0]), float(start_en_m[1])),
+        fence_center_en_m=fence.center_en_m, fence_radius_m=fence.radius_m,
+        found_radius_m=float(cfg.found_radius_m), max_slots=int(cfg.max_mission_s / cfg.slot_s),
+        simulation=bool(cfg.simulation), truth_en_m=truth,
+    )
+
+
+def reset_policy(policy: Any, ctx: SearchContext, seed: int) -> None:
+    try:
+        policy.reset(ctx, seed=seed)
+    except TypeError:
+        policy.reset(ctx)
+
+
+def en_to_latlon(east_m: float, north_m: float, home_lat_deg: float, home_lon_deg: float) -> tuple[float, float]:
+    """Local tangent-plane (east, north) metres to latitude/longitude around home (shared geodesy)."""
+    from sitl.world.geodesy import enu_to_geodetic
+
+    lat, lon, _ = enu_to_geodetic((east_m, north_m, 0.0), home_lat_deg, home_lon_deg)
+    return float(lat), float(lon)

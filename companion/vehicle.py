@@ -1,0 +1,286 @@
+"""The thin MAVSDK layer: connect, health, takeoff, offboard velocity, Hold/RTL, telemetry streams.
+
+Uses the in-process ``mavsdk`` 4.x binding (``mavsdk.asyncio``) as a companion-computer component.
+Every await has a timeout. Telemetry streams run as tasks of a caller's TaskGroup and keep a
+:class:`VehicleState` current; the vehicle clock is LOCAL_POSITION_NED.time_boot_ms (simulated
+time under SITL), read through MavlinkDirect together with the measured position.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, System
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+CALL_TIMEOUT_S = 5.0
+
+
+class VehicleError(RuntimeError):
+    """The autopilot cannot be reached or refused something; the message says what and where."""
+
+
+async def timed(aw: Awaitable[T], timeout_s: float, what: str) -> T:
+    """Await with a timeout; a timeout becomes VehicleError naming the call."""
+    try:
+        async with asyncio.timeout(timeout_s):
+            return await aw
+    except TimeoutError as exc:
+        raise VehicleError(f"{what}: no answer within {timeout_s:.1f} s") from exc
+
+
+@dataclass
+class VehicleState:
+    """The latest telemetry; updated by the stream tasks."""
+
+    mode: str = "UNKNOWN"
+    armed: bool = False
+    in_air: bool = False
+    t_boot_s: float | None = None
+    """vehicle clock (LOCAL_POSITION_NED.time_boot_ms / 1000)"""
+    pos_ned_m: tuple[float, float, float] | None = None
+    vel_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    rel_alt_m: float = math.nan
+    home_lat_deg: float = math.nan
+    home_lon_deg: float = math.nan
+    battery_fraction: float | None = None
+    last_heartbeat_wall_s: float = 0.0
+    clock_samples: list[tuple[float, float]] = field(default_factory=list)
+    """(wall, vehicle) pairs for the clock-rate estimate"""
+
+    @property
+    def pos_enu_m(self) -> tuple[float, float, float] | None:
+        if self.pos_ned_m is None:
+            return None
+        n, e, d = self.pos_ned_m
+        return (e, n, -d)
+
+    def clock_rate(self) -> float:
+        """Vehicle seconds per wall second (the SITL speed factor), 1.0 until measured."""
+        if len(self.clock_samples) < 2:
+            return 1.0
+        (w0, v0), (w1, v1) = self.clock_samples[0], self.clock_samples[-1]
+        if w1 - w0 < 0.5 or v1 <= v0:
+            return 1.0
+        return (v1 - v0) / (w1 - w0)
+
+
+class Vehicle:
+    """One autopilot seen through MAVSDK."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.state = VehicleState()
+        self.sdk: Mavsdk | None = None
+        self.system: System | None = None
+        self._clock_event = asyncio.Event()
+        self.on_mode: Callable[[str], None] | None = None
+
+    # -- connection ------------------------------------------------------------------------
+    async def connect(self, timeout_s: float) -> None:
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self.sdk = Mavsdk(config)
+        try:
+            await timed(self.sdk.add_any_connection(self.url), CALL_TIMEOUT_S, f"opening {self.url}")
+        except Exception as exc:
+            raise VehicleError(f"cannot open the MAVLink connection {self.url}: {exc}") from exc
+        log.info("waiting up to %.0f s for an autopilot on %s", timeout_s, self.url)
+        system = await timed(self.sdk.first_autopilot(timeout_s=timeout_s), timeout_s + 2.0,
+                             f"first autopilot on {self.url}")
+        if system is None:
+            raise VehicleError(f"no autopilot heartbeat on {self.url} within {timeout_s:.0f} s")
+        self.system = system
+        self.telemetry = TelemetryAsync(system)
+        self.action = ActionAsync(system)
+        self.offboard = OffboardAsync(system)
+        self.param = ParamAsync(system)
+        self.direct = MavlinkDirectAsync(system)
+        self.state.last_heartbeat_wall_s = time.monotonic()
+        log.info("autopilot found on %s", self.url)
+
+    def close(self) -> None:
+        if self.sdk is not None:
+            self.sdk.destroy()
+            self.sdk = None
+
+    # -- streams ---------------------------------------------------------------------------
+    def start_streams(self, tg: asyncio.TaskGroup) -> list[asyncio.Task]:
+        return [tg.create_task(_guard(name, coro), name=name) for name, coro in (
+            ("mode", self._mode_stream()), ("heartbeat", self._heartbeat_stream()),
+            ("local", self._local_stream()), ("position", self._position_stream()),
+            ("battery", self._battery_stream()), ("in_air", self._in_air_stream()),
+            ("armed", self._armed_stream()), ("home", self._home_stream()),
+        )]
+
+    async def _mode_stream(self) -> None:
+        async for mode in self.telemetry.subscribe_flight_mode():
+            name = getattr(mode, "name", str(mode))
+            if name != self.state.mode:
+                log.info("flight mode %s -> %s", self.state.mode, name)
+                self.state.mode = name
+                if self.on_mode is not None:
+                    self.on_mode(name)
+
+    async def _heartbeat_stream(self) -> None:
+        async for msg in self.direct.subscribe_message("HEARTBEAT"):
+            if msg.component_id == 1:
+                self.state.last_heartbeat_wall_s = time.monotonic()
+
+    async def _local_stream(self) -> None:
+        async for msg in self.direct.subscribe_message("LOCAL_POSITION_NED"):
+            try:
+                f = json.loads(msg.fields_json)
+                t = float(f["time_boot_ms"]) / 1000.0
+                self.state.pos_ned_m = (float(f["x"]), float(f["y"]), float(f["z"]))
+                self.state.vel_ned_m_s = (float(f["vx"]), float(f["vy"]), float(f["vz"]))
+            except (KeyError, ValueError, TypeError) as exc:
+                log.warning("LOCAL_POSITION_NED unreadable (%s): %s", exc, msg.fields_json[:120])
+                continue
+            self.state.t_boot_s = t
+            samples = self.state.clock_samples
+            samples.append((time.monotonic(), t))
+            if len(samples) > 200:
+                del samples[:100]
+            self._clock_event.set()
+
+    async def _position_stream(self) -> None:
+        async for pos in self.telemetry.subscribe_position():
+            self.state.lat_deg = pos.latitude_deg
+            self.state.lon_deg = pos.longitude_deg
+            self.state.rel_alt_m = pos.relative_altitude_m
+
+    async def _battery_stream(self) -> None:
+        async for bat in self.telemetry.subscribe_battery():
+            pct = bat.remaining_percent
+            if pct is not None and math.isfinite(pct):
+                # MAVSDK 4.x reports remaining_percent on a 0..100 scale
+                self.state.battery_fraction = pct / 100.0
+
+    async def _in_air_stream(self) -> None:
+        async for in_air in self.telemetry.subscribe_in_air():
+            self.state.in_air = bool(in_air)
+
+    async def _armed_stream(self) -> None:
+        async for armed in self.telemetry.subscribe_armed():
+            self.state.armed = bool(armed)
+
+    async def _home_stream(self) -> None:
+        async for home in self.telemetry.subscribe_home():
+            self.state.home_lat_deg = home.latitude_deg
+            self.state.home_lon_deg = home.longitude_deg
+
+    async def wait_clock(self, t_s: float, timeout_s: float) -> bool:
+        """Wait until the vehicle clock reaches t_s; False on wall-clock timeout."""
+        deadline = time.monotonic() + timeout_s
+        while self.state.t_boot_s is None or self.state.t_boot_s < t_s:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._clock_event.clear()
+            try:
+                async with asyncio.timeout(remaining):
+                    await self._clock_event.wait()
+            except TimeoutError:
+                return False
+        return True
+
+    # -- startup ---------------------------------------------------------------------------
+    async def wait_healthy(self, timeout_s: float, need_armable: bool) -> None:
+        """Wait for the health checks; on timeout, name the ones still failing."""
+        checks = ["is_local_position_ok", "is_global_position_ok", "is_home_position_ok"]
+        if need_armable:
+            checks.append("is_armable")
+        failing = list(checks)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                health = await timed(self.telemetry.health(), CALL_TIMEOUT_S, "telemetry health")
+            except VehicleError:
+                continue
+            failing = [c for c in checks if not getattr(health, c, False)]
+            if not failing:
+                log.info("health OK (%s)", ", ".join(checks))
+                return
+            await asyncio.sleep(0.2)
+        raise VehicleError(f"health checks still failing after {timeout_s:.0f} s: {', '.join(failing)}")
+
+    async def read_param_float(self, name: str) -> float | None:
+        try:
+            return float(await timed(self.param.get_param_float(name), CALL_TIMEOUT_S, f"param {name}"))
+        except Exception as exc:  # noqa: BLE001 - a missing parameter is a warning, not a failure
+            log.warning("cannot read parameter %s: %s", name, exc)
+            return None
+
+    async def arm_and_takeoff(self, takeoff_alt_m: float, timeout_s: float) -> None:
+        await timed(self.action.set_takeoff_altitude(takeoff_alt_m), CALL_TIMEOUT_S, "set takeoff altitude")
+        await timed(self.action.arm(), CALL_TIMEOUT_S, "arm")
+        log.info("armed; taking off to %.0f m", takeoff_alt_m)
+        await timed(self.action.takeoff(), CALL_TIMEOUT_S, "takeoff")
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            pos = self.state.pos_enu_m
+            if self.state.in_air and pos is not None and pos[2] >= 0.9 * takeoff_alt_m:
+                return
+            await asyncio.sleep(0.05)
+        raise VehicleError(f"takeoff did not reach {0.9 * takeoff_alt_m:.0f} m within {timeout_s:.0f} s")
+
+    # -- commanding ------------------------------------------------------------------------
+    async def set_velocity(self, vel_ned_m_s: tuple[float, float, float]) -> None:
+        n, e, d = vel_ned_m_s
+        await timed(self.offboard.set_velocity_ned(VelocityNedYaw(n, e, d, float("nan"))), CALL_TIMEOUT_S,
+                    "offboard velocity setpoint")
+
+    async def start_offboard(self) -> None:
+        await timed(self.offboard.start(), CALL_TIMEOUT_S, "offboard start")
+
+    async def hold(self) -> None:
+        """Leave offboard into Hold (MAVSDK's offboard stop requests Hold); fall back to action.hold."""
+        try:
+            await timed(self.offboard.stop(), CALL_TIMEOUT_S, "offboard stop")
+        except Exception as exc:  # noqa: BLE001 - try the other way to Hold
+            log.warning("offboard stop failed (%s); requesting Hold", exc)
+        if self.state.mode != "HOLD":
+            await timed(self.action.hold(), CALL_TIMEOUT_S, "hold")
+
+    async def return_to_launch(self) -> None:
+        await timed(self.action.return_to_launch(), CALL_TIMEOUT_S, "return to launch")
+
+    async def status_text(self, text: str) -> bool:
+        """Send a MAVLink STATUSTEXT from our component (seen by the GCS); False if it failed."""
+        if self.system is None:
+            return False
+        fields = {"severity": 6, "text": text[:50], "id": 0, "chunk_seq": 0}
+        msg = MavlinkMessage(message_name="STATUSTEXT", system_id=0, component_id=0, target_system_id=0,
+                             target_component_id=0, fields_json=json.dumps(fields))
+        try:
+            await timed(self.direct.send_message(msg), CALL_TIMEOUT_S, "STATUSTEXT")
+            return True
+        except Exception as exc:  # noqa: BLE001 - a status text is best effort
+            log.warning("STATUSTEXT not sent: %s", exc)
+            return False
+
+
+async def _guard(name: str, coro: Awaitable[Any]) -> None:
+    """Run a telemetry stream; a failing stream is logged, never takes the mission down with it."""
+    try:
+        await coro
+    except asyncio.CancelledError:
+        raise
+    except Exception:  # noqa: BLE001 - a stream failure must not end the mission's safety handling
+        log.exception("telemetry stream %s failed", name)
