@@ -1,0 +1,133 @@
+"""The safety state machine, without a vehicle."""
+
+import math
+
+import pytest
+
+from companion.config import Geofence
+from companion.safety import Action, ExpandingSquare, Phase, SafetyParams, Supervisor, clip_to_fence
+
+
+def params(**kw):
+    base = dict(fence=Geofence((0.0, 0.0), 1000.0), speed_m_s=20.0, slot_s=2.0, max_mission_s=100.0,
+                battery_reserve=0.25, lost_lora_slots=3, pattern_leg_m=80.0)
+    base.update(kw)
+    return SafetyParams(**base)
+
+
+def searching(**kw) -> Supervisor:
+    sup = Supervisor(params(**kw))
+    sup.begin_offboard()
+    sup.start(10.0, (0.0, 0.0))
+    return sup
+
+
+def test_clip_keeps_inside_and_scales_outward_moves():
+    fence = Geofence((0.0, 0.0), 1000.0)
+    vel, clipped = clip_to_fence(fence, (950.0, 0.0), (20.0, 0.0), 2.0, 40.0)
+    assert clipped
+    assert vel[0] == pytest.approx(5.0)  # 950 + 5 * 2 = 960 = radius - margin
+    vel, clipped = clip_to_fence(fence, (0.0, 0.0), (20.0, 0.0), 2.0, 40.0)
+    assert not clipped and vel == (20.0, 0.0)
+    # outside the allowed disc: any move becomes a return toward the centre
+    vel, clipped = clip_to_fence(fence, (0.0, 990.0), (20.0, 0.0), 2.0, 40.0)
+    assert clipped and vel[1] == pytest.approx(-20.0) and vel[0] == pytest.approx(0.0)
+
+
+def test_always_east_never_leaves_the_fence():
+    sup = searching()
+    pos = (0.0, 0.0)
+    for _ in range(200):
+        d = sup.on_policy(pos, (20.0, 0.0), False, None)
+        assert d.action is Action.VELOCITY
+        pos = (pos[0] + d.vel_en_m_s[0] * 2.0, pos[1] + d.vel_en_m_s[1] * 2.0)
+        assert math.hypot(*pos) <= 1000.0 - 40.0 + 1e-6
+    assert pos[0] > 900.0  # it did go east, up to the margin
+
+
+def test_unrequested_mode_change_releases_for_good():
+    sup = searching()
+    assert sup.on_mode("OFFBOARD").action is Action.NONE
+    d = sup.on_mode("POSCTL")
+    assert d.action is Action.RELEASE and "pilot override" in d.reason
+    assert not sup.commanding and sup.phase is Phase.ENDED
+    # nothing afterwards brings commanding back
+    assert sup.on_mode("OFFBOARD").action is Action.NONE
+    assert sup.on_slot(20.0, (0.0, 0.0), True, 0.9).action is Action.NONE
+    assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None).action is Action.NONE
+    assert not sup.commanding
+
+
+def test_requested_hold_is_not_an_override():
+    sup = searching()
+    d = sup.stop("operator stop (SIGTERM)")
+    assert d.action is Action.HOLD
+    assert sup.on_mode("HOLD").action is Action.NONE
+    assert sup.end_reason.startswith("operator stop")
+
+
+def test_watchdog_zero_then_hold_and_reset_on_time():
+    sup = searching()
+    d = sup.on_late_decision()
+    assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0)
+    sup.on_decided()
+    assert sup.on_late_decision().action is Action.VELOCITY  # count restarted
+    d = sup.on_late_decision()
+    assert d.action is Action.HOLD and sup.phase is Phase.ENDED
+
+
+def test_lost_lora_hover_pattern_resume():
+    sup = searching(lost_lora_slots=3)
+    pos = (100.0, 50.0)
+    assert sup.on_slot(12.0, pos, True, 0.9).action is Action.ASK_POLICY
+    assert sup.on_slot(14.0, (120.0, 50.0), False, 0.9).action is Action.ASK_POLICY
+    assert sup.on_slot(16.0, (140.0, 50.0), False, 0.9).action is Action.ASK_POLICY
+    d = sup.on_slot(18.0, (160.0, 50.0), False, 0.9)
+    assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and sup.phase is Phase.LORA_HOVER
+    d = sup.on_slot(20.0, (160.0, 50.0), False, 0.9)
+    assert sup.phase is Phase.LORA_PATTERN
+    assert sup.pattern.center_en_m == (100.0, 50.0)  # around the last good position
+    assert d.action is Action.VELOCITY and math.hypot(*d.vel_en_m_s) == pytest.approx(20.0)
+    d = sup.on_slot(22.0, (150.0, 60.0), True, 0.9)
+    assert d.action is Action.ASK_POLICY and sup.phase is Phase.SEARCH and sup.lost_slots == 0
+
+
+def test_expanding_square_legs_grow():
+    sq = ExpandingSquare((0.0, 0.0), 100.0, 10.0)
+    corners = [sq.waypoint(k) for k in range(6)]
+    assert corners == [(0.0, 100.0), (100.0, 100.0), (100.0, -100.0), (-100.0, -100.0), (-100.0, 200.0),
+                       (200.0, 200.0)]
+    vel = sq.velocity((0.0, 95.0), 20.0)  # first corner reached: heads for the second (east)
+    assert vel[0] > 19.0
+
+
+def test_link_loss_pauses_and_resumes_only_in_offboard():
+    sup = searching()
+    d = sup.on_link(False, None)
+    assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and sup.phase is Phase.LINK_LOST
+    assert sup.on_slot(30.0, (0.0, 0.0), True, 0.9).action is Action.NONE
+    sup.on_link(True, "OFFBOARD")
+    assert sup.phase is Phase.SEARCH and sup.commanding
+    sup.on_link(False, None)
+    d = sup.on_link(True, "HOLD")
+    assert d.action is Action.RELEASE and not sup.commanding
+
+
+def test_battery_and_budget_return():
+    sup = searching()
+    d = sup.on_slot(20.0, (0.0, 0.0), True, 0.2)
+    assert d.action is Action.RTL and "battery" in d.reason
+    sup = searching(max_mission_s=100.0)
+    assert sup.on_slot(109.0, (0.0, 0.0), True, 0.9).action is Action.ASK_POLICY
+    d = sup.on_slot(110.0, (0.0, 0.0), True, 0.9)
+    assert d.action is Action.RTL and "budget" in d.reason
+    assert sup.on_mode("RETURN_TO_LAUNCH").action is Action.NONE
+
+
+def test_found_flies_to_estimate_then_holds():
+    sup = searching(on_found="hold")
+    d = sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0))
+    assert sup.phase is Phase.FOUND and d.action is Action.VELOCITY
+    assert d.vel_en_m_s[0] == pytest.approx(12.0) and d.vel_en_m_s[1] == pytest.approx(16.0)
+    d = sup.on_slot(14.0, (28.0, 38.0), True, 0.9)
+    assert d.action is Action.HOLD and "found" in sup.end_reason
