@@ -1,0 +1,173 @@
+"""``python -m sitl run``: the simulated drone (or a followed real one) plus the LoRa world."""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+import time
+
+log = logging.getLogger("sitl.run")
+
+FENCE_MARGIN = 1.25
+"""The vehicle's own geofence (GF_MAX_HOR_DIST) sits this far beyond the scenario's area radius."""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run", help="run the PX4-flavoured MAVLink vehicle and the LoRa gateway stream",
+        description=("Simulate the drone: a MAVLink 2 vehicle that MAVSDK flies like PX4 SITL, the "
+                     "person's beacon, the channel and the gateways' report frames on a pseudo-terminal. "
+                     "Runs until SIGINT/SIGTERM, then exits 0 and flushes the record."))
+    p.add_argument("--scenario", required=True, help="built-in scenario name or a .toml path")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="simulated seconds per wall second (MAVSDK flies reliably up to 8, see sitl/vehicle/README.md)")
+    p.add_argument("--mavlink", default="udpout:127.0.0.1:14540",
+                   help="companion link (MAVSDK connects with udpin://127.0.0.1:14540)")
+    p.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="ground-station link, or 'none'")
+    p.add_argument("--allow-remote", action="store_true", help="allow MAVLink hosts other than loopback")
+    p.add_argument("--lora-link", choices=["python", "simavr", "none"], default="python",
+                   help="gateway implementation behind the pty: Python twins, firmware under simavr, or none")
+    p.add_argument("--lora-pty-link", default=None, help="create this symlink to the gateway pty")
+    p.add_argument("--record", default=None, help="write one JSON line per slot (state and ground truth)")
+    p.add_argument("--vehicle", choices=["sim", "external"], default="sim",
+                   help="simulate the vehicle, or follow an external one (--follow)")
+    p.add_argument("--follow", default=None, help="MAVLink URL of the external vehicle, e.g. udpin:127.0.0.1:14551")
+    p.add_argument("--pilot-override-at-s", type=float, default=None,
+                   help="simulated time at which the pilot flips the RC switch to POSCTL")
+    p.add_argument("--gps-failure-at-s", type=float, default=None, help="simulated time at which GPS fails")
+    p.add_argument("--log-level", default="WARNING", help="logging level (DEBUG, INFO, WARNING)")
+    p.set_defaults(func=run)
+
+
+def _announce(line: str) -> None:
+    sys.stdout.write(line + "\n")
+    sys.stdout.flush()
+
+
+def _make_lora(kind: str, scenario, pty_link: str | None, seed: int):
+    """The LoRa link sink, or None; the link module may not exist yet in every checkout."""
+    if kind == "none":
+        return None
+    try:
+        from sitl.link.lora_link import LoraLink
+    except ImportError as exc:
+        log.warning("LoRa link %r unavailable (%s); running without the gateway stream", kind, exc)
+        return None
+    return LoraLink(scenario, kind=kind, pty_link=pty_link, seed=seed)
+
+
+def run(args) -> int:
+    logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from sitl.vehicle.server import LinkError, normalise_url
+    from sitl.vehicle.slots import GroundTruth, Recorder, SlotPipeline
+    from sitl.world.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except (ScenarioError, OSError) as exc:
+        print(f"sitl run: {exc}", file=sys.stderr)
+        return 2
+    if args.seed is not None:
+        scenario = scenario.with_seed(args.seed)
+    try:
+        companion_url = normalise_url(args.mavlink, args.allow_remote)
+        gcs_url = None if args.gcs in (None, "", "none") else normalise_url(args.gcs, args.allow_remote)
+        follow_url = normalise_url(args.follow, args.allow_remote) if args.follow else None
+    except LinkError as exc:
+        print(f"sitl run: {exc}", file=sys.stderr)
+        return 2
+    if args.vehicle == "external" and not follow_url:
+        print("sitl run: --vehicle external needs --follow URL", file=sys.stderr)
+        return 2
+
+    sinks = [GroundTruth(scenario)] if args.record else []
+    lora = _make_lora(args.lora_link, scenario, args.lora_pty_link, scenario.seed)
+    if lora is not None:
+        sinks.append(lora)
+        _announce(f"LORA_PTY {getattr(lora, 'pty_path', 'unknown')}")
+    try:
+        recorder = Recorder(args.record) if args.record else None
+    except OSError as exc:
+        print(f"sitl run: {exc}", file=sys.stderr)
+        return 2
+    pipeline = SlotPipeline(sinks, recorder)
+    if sinks and args.record:
+        _ = sinks[0].channel  # build the channel map before announcing readiness
+
+    stopper = []
+
+    def _on_signal(signum, _frame):
+        log.info("signal %d: stopping", signum)
+        for stop in stopper:
+            stop()
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    try:
+        if args.vehicle == "external":
+            return _run_external(args, scenario, follow_url, pipeline, stopper)
+        return _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper)
+    finally:
+        pipeline.close()
+
+
+def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper) -> int:
+    from sitl.vehicle.autopilot import Autopilot
+    from sitl.vehicle.params import ParamStore, default_params
+    from sitl.vehicle.server import Link, LinkError, VehicleServer
+    from sitl.vehicle.slots import VehicleSnapshot
+    from sitl.vehicle.telemetry import Home, TelemetryBuilder
+
+    params = ParamStore(default_params(scenario.altitude_m, scenario.speed_m_s,
+                                       FENCE_MARGIN * scenario.area_radius_m))
+    ap = Autopilot(params)
+    tm = TelemetryBuilder(ap, Home(scenario.home_lat_deg, scenario.home_lon_deg), time.time())
+    links = [Link("companion", companion_url)] + ([Link("gcs", gcs_url)] if gcs_url else [])
+
+    def on_slot(slot: int) -> None:
+        lat, lon, alt = tm.geodetic()
+        pipeline.on_slot(VehicleSnapshot(
+            slot=slot, t_s=round(ap.t_s, 6), pos_enu_m=tuple(float(v) for v in ap.pos_enu_m),
+            vel_enu_m_s=tuple(float(v) for v in ap.vel_enu_m_s), lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
+            mode=ap.mode.px4_name, armed=ap.armed, battery_fraction=ap.battery_fraction))
+
+    scheduled = []
+    if args.pilot_override_at_s is not None:
+        scheduled.append((args.pilot_override_at_s, ap.do_pilot_override))
+    if args.gps_failure_at_s is not None:
+        def gps_off() -> None:
+            ap.gps_ok = False
+            ap.events.append((4, "GPS failure (scheduled fault)"))
+        scheduled.append((args.gps_failure_at_s, gps_off))
+    server = VehicleServer(ap, tm, links, speed=args.speed, slot_s=scenario.slot_s, on_slot=on_slot,
+                           scheduled=scheduled)
+    stopper.append(server.stop)
+    try:
+        for link in links:
+            link.open()
+    except LinkError as exc:
+        print(f"sitl run: {exc}", file=sys.stderr)
+        return 2
+    _announce(f"MAVLINK companion={companion_url} gcs={gcs_url or 'none'} speed={args.speed:g} "
+              f"scenario={scenario.name}")
+    server.run()
+    return 0
+
+
+def _run_external(args, scenario, follow_url, pipeline, stopper) -> int:
+    from sitl.vehicle.follow import ExternalFollower
+    from sitl.vehicle.server import LinkError
+
+    follower = ExternalFollower(follow_url, scenario, pipeline)
+    stopper.append(follower.stop)
+    try:
+        follower.open()
+    except LinkError as exc:
+        print(f"sitl run: {exc}", file=sys.stderr)
+        return 2
+    _announce(f"FOLLOW {follow_url} scenario={scenario.name}")
+    follower.run()
+    return 0

@@ -1,0 +1,408 @@
+"""The vehicle's flight logic on simulated time: modes, commands, offboard, failsafes, geofence.
+
+Pure: no sockets, no wall clock. The server feeds it commands and setpoints and calls
+``step(dt_s)``; it answers every command with a MAV_RESULT and queues STATUSTEXT events.
+Behaviour follows PX4 where a companion can observe it (see README.md in this folder).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.vehicle.modes import FlightMode
+from sitl.vehicle.params import ParamStore
+from sitl.world import kinematics as kin
+
+log = logging.getLogger(__name__)
+
+ACCEPTED = mav.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mav.MAV_RESULT_DENIED
+UNSUPPORTED = mav.MAV_RESULT_UNSUPPORTED
+
+PRE_OFFBOARD_STREAM_S = 1.0
+"""Setpoints must have streamed this long before OFFBOARD is accepted."""
+POS_GAIN_1_S = 1.0
+"""Horizontal position error to velocity setpoint gain in position-holding modes."""
+YAW_RATE_MAX_RAD_S = math.radians(90.0)
+FORCE_DISARM_MAGIC = 21196.0
+"""COMPONENT_ARM_DISARM param2 that forces a disarm in the air (MAVLink convention)."""
+LANDED_ALT_M = 0.05
+
+# Type-mask bits of SET_POSITION_TARGET_LOCAL_NED (POSITION_TARGET_TYPEMASK)
+_IGNORE_X, _IGNORE_Y, _IGNORE_Z = 1, 2, 4
+_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ = 8, 16, 32
+_IGNORE_ACCEL = 64 | 128 | 256
+_IGNORE_YAW, _IGNORE_YAW_RATE = 1024, 2048
+_FRAMES = {mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED,
+           mav.MAV_FRAME_BODY_OFFSET_NED}
+
+# COM_OBL_RC_ACT and GF_ACTION values mapped onto the modes this vehicle has
+_OBL_ACTIONS = {0: FlightMode.POSCTL, 1: FlightMode.POSCTL, 2: FlightMode.POSCTL, 3: FlightMode.RTL,
+                4: FlightMode.LAND, 5: FlightMode.HOLD}
+_GF_ACTIONS = {2: FlightMode.HOLD, 3: FlightMode.RTL, 4: FlightMode.LAND, 5: FlightMode.LAND}
+
+
+@dataclass
+class Setpoint:
+    """An offboard setpoint in local NED, each part None when the type mask ignores it."""
+
+    pos_ned_m: tuple[float | None, float | None, float | None]
+    vel_ned_m_s: tuple[float | None, float | None, float | None]
+    yaw_rad: float | None
+    yaw_rate_rad_s: float | None
+
+
+class Autopilot:
+    """One simulated multicopter and its PX4-like commander."""
+
+    def __init__(self, params: ParamStore, start_enu_m=(0.0, 0.0)):
+        self.params = params
+        self.t_s = 0.0
+        self._kin_key = None
+        self._kin_cache = None
+        self.kin_state = kin.MulticopterState.at(np.asarray(start_enu_m, dtype=float)[:2], self._kin_params())
+        self.armed = False
+        self.mode = FlightMode.HOLD
+        self.yaw_rad = 0.0
+        self.accel_enu_m_s2 = np.zeros(3)
+        self.events: list[tuple[int, str]] = []
+        self.gps_ok = True
+        self.mavlink_lost = False
+        self.pilot_override = False
+        self._hold_enu_m = self.kin_state.pos_enu_m[0].copy()
+        self._takeoff_alt_m = 0.0
+        self._setpoint: Setpoint | None = None
+        self._sp_last_s = -math.inf
+        self._sp_stream_start_s = math.inf
+        self._failsafe_due: tuple[float, FlightMode, str] | None = None
+        self._armed_at_s = 0.0
+        self._landed_at_s: float | None = None
+        self._took_off = False
+        self._fence_breached = False
+        self._battery_warned = 0
+        self._rtl_returning = False
+        self._rtl_alt_m = 0.0
+
+    # ----- state the telemetry reads -------------------------------------------------------
+    @property
+    def pos_enu_m(self) -> np.ndarray:
+        return self.kin_state.pos_enu_m[0]
+
+    @property
+    def vel_enu_m_s(self) -> np.ndarray:
+        return self.kin_state.vel_enu_m_s[0]
+
+    @property
+    def battery_fraction(self) -> float:
+        return float(self.kin_state.battery_fraction[0])
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.pos_enu_m[2] <= LANDED_ALT_M)
+
+    @property
+    def landed_state(self) -> int:
+        if self.landed and (not self.armed or self.mode not in (FlightMode.TAKEOFF,)):
+            return mav.MAV_LANDED_STATE_ON_GROUND
+        if self.mode is FlightMode.TAKEOFF and self.armed:
+            return mav.MAV_LANDED_STATE_TAKEOFF
+        if self.mode is FlightMode.LAND or (self.mode is FlightMode.RTL and self._rtl_phase() == "descend"):
+            return mav.MAV_LANDED_STATE_LANDING
+        return mav.MAV_LANDED_STATE_IN_AIR
+
+    def power_w(self) -> float:
+        if not self.armed:
+            return 0.0
+        return float(kin.power_w(self.kin_state.vel_enu_m_s, np.zeros((1, 2)), self._kin_params())[0])
+
+    def prearm_problems(self) -> list[str]:
+        """Why the vehicle may not arm now (empty when armable)."""
+        problems = []
+        if not self.gps_ok:
+            problems.append("GPS fix lost")
+        if self.battery_fraction <= self.params["BAT_CRIT_THR"]:
+            problems.append("battery critical")
+        if not self.landed:
+            problems.append("not landed")
+        return problems
+
+    def offboard_stream_ok(self) -> bool:
+        fresh = self.t_s - self._sp_last_s <= self.params["COM_OF_LOSS_T"]
+        return fresh and self.t_s - self._sp_stream_start_s >= PRE_OFFBOARD_STREAM_S
+
+    # ----- commands ------------------------------------------------------------------------
+    def _say(self, severity: int, text: str) -> None:
+        log.info("vehicle: %s", text)
+        self.events.append((severity, text[:50]))
+
+    def arm(self) -> int:
+        if self.armed:
+            return ACCEPTED
+        problems = self.prearm_problems()
+        if self.mode is FlightMode.OFFBOARD and not self.offboard_stream_ok():
+            problems.append("no offboard signal")
+        if self.mode in (FlightMode.RTL, FlightMode.LAND):
+            problems.append(f"arming not allowed in {self.mode.px4_name}")
+        if problems:
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Arming denied: " + ", ".join(problems))
+            return DENIED
+        self.armed, self._armed_at_s, self._took_off, self._landed_at_s = True, self.t_s, False, None
+        self._say(mav.MAV_SEVERITY_INFO, "Armed")
+        return ACCEPTED
+
+    def disarm(self, force: bool = False, reason: str = "by command") -> int:
+        if not self.armed:
+            return ACCEPTED
+        if not self.landed and not force:
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return DENIED
+        if not self.landed:
+            self._say(mav.MAV_SEVERITY_EMERGENCY, "Forced disarm in air: vehicle fell")
+            pos = self.kin_state.pos_enu_m.copy()
+            pos[0, 2] = 0.0
+            self.kin_state = kin.MulticopterState(pos, np.zeros((1, 3)), self.kin_state.battery_j,
+                                                  self.kin_state.battery_capacity_j)
+        self.armed = False
+        self._failsafe_due = None
+        self._say(mav.MAV_SEVERITY_INFO, f"Disarmed {reason}")
+        return ACCEPTED
+
+    def takeoff(self, alt_m: float = math.nan) -> int:
+        if not self.armed:
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed")
+            return DENIED
+        if not self.landed:
+            self._say(mav.MAV_SEVERITY_WARNING, "Takeoff denied: already flying")
+            return DENIED
+        self._takeoff_alt_m = float(alt_m) if math.isfinite(alt_m) and alt_m > 0 else self.params["MIS_TAKEOFF_ALT"]
+        self._enter(FlightMode.TAKEOFF)
+        return ACCEPTED
+
+    def set_mode(self, mode: FlightMode, source: str = "command") -> int:
+        if mode is FlightMode.OFFBOARD and not self.offboard_stream_ok():
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Offboard denied: no setpoint stream for 1 s")
+            return DENIED
+        if mode in (FlightMode.RTL, FlightMode.LAND) and not self.armed:
+            self._say(mav.MAV_SEVERITY_WARNING, f"{mode.px4_name} denied: disarmed")
+            return DENIED
+        if mode is FlightMode.TAKEOFF:
+            return self.takeoff() if self.armed else (self._enter(mode) or ACCEPTED)
+        self._enter(mode)
+        return ACCEPTED
+
+    def do_pilot_override(self) -> None:
+        """As if the pilot moved the RC mode switch to Position: POSCTL, companion locked out of nothing."""
+        self.pilot_override = True
+        self._say(mav.MAV_SEVERITY_WARNING, "Pilot took over: RC switch to POSCTL")
+        self._enter(FlightMode.POSCTL)
+
+    def inject_failure(self, unit: int, failure_type: int) -> int:
+        if self.params["SYS_FAILURE_EN"] != 1:
+            self._say(mav.MAV_SEVERITY_WARNING, "Failure injection disabled (SYS_FAILURE_EN)")
+            return DENIED
+        ok = failure_type == mav.FAILURE_TYPE_OK
+        if failure_type not in (mav.FAILURE_TYPE_OK, mav.FAILURE_TYPE_OFF):
+            return UNSUPPORTED
+        if unit == mav.FAILURE_UNIT_SENSOR_GPS:
+            self.gps_ok = ok
+            self._say(mav.MAV_SEVERITY_WARNING, "GPS " + ("restored" if ok else "failure injected"))
+            return ACCEPTED
+        if unit == mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL:
+            self.mavlink_lost = not ok
+            self._say(mav.MAV_SEVERITY_WARNING, "MAVLink signal " + ("restored" if ok else "lost (injected)"))
+            return ACCEPTED
+        return UNSUPPORTED
+
+    def on_setpoint(self, frame: int, type_mask: int, pos_ned_m, vel_ned_m_s, yaw_rad: float,
+                    yaw_rate_rad_s: float) -> bool:
+        """Take one SET_POSITION_TARGET_LOCAL_NED; False when this vehicle cannot follow it."""
+        if frame not in _FRAMES:
+            return False
+        pos = tuple(None if type_mask & bit else float(v) for bit, v in
+                    zip((_IGNORE_X, _IGNORE_Y, _IGNORE_Z), pos_ned_m, strict=True))
+        vel = tuple(None if type_mask & bit else float(v) for bit, v in
+                    zip((_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ), vel_ned_m_s, strict=True))
+        if all(v is None for v in pos + vel):
+            return False  # acceleration/attitude-only setpoints are not flown by this vehicle
+        if frame in (mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
+            c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+            if vel[0] is not None and vel[1] is not None:
+                vel = (c * vel[0] - s * vel[1], s * vel[0] + c * vel[1], vel[2])
+            if pos[0] is not None and pos[1] is not None:
+                pos = (c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2])
+        if frame in (mav.MAV_FRAME_LOCAL_OFFSET_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
+            here = (self.pos_enu_m[1], self.pos_enu_m[0], -self.pos_enu_m[2])
+            pos = tuple(None if p is None else p + h for p, h in zip(pos, here, strict=True))
+        if pos[2] is None and vel[2] is None and (self._setpoint is None or self._setpoint.pos_ned_m[2] is None):
+            pos = (pos[0], pos[1], -float(self.pos_enu_m[2]))  # hold the altitude it had
+        elif pos[2] is None and vel[2] is None:
+            pos = (pos[0], pos[1], self._setpoint.pos_ned_m[2])
+        self._setpoint = Setpoint(pos, vel, None if type_mask & _IGNORE_YAW else float(yaw_rad),
+                                  None if type_mask & _IGNORE_YAW_RATE else float(yaw_rate_rad_s))
+        if self.t_s - self._sp_last_s > self.params["COM_OF_LOSS_T"]:
+            self._sp_stream_start_s = self.t_s
+        self._sp_last_s = self.t_s
+        return True
+
+    # ----- mode logic ----------------------------------------------------------------------
+    def _enter(self, mode: FlightMode) -> None:
+        if mode is not self.mode:
+            self._say(mav.MAV_SEVERITY_INFO, f"Mode {mode.px4_name}")
+        self.mode = mode
+        self._failsafe_due = None
+        self._hold_enu_m = self.pos_enu_m.copy()
+
+    def _rtl_phase(self) -> str:
+        dist_m = float(np.hypot(*self.pos_enu_m[:2]))
+        if dist_m > 1.0 and self.pos_enu_m[2] < self.params["RTL_RETURN_ALT"] - 1.0 and not self._rtl_returning:
+            return "climb"
+        if dist_m > 1.0:
+            return "return"
+        return "descend"
+
+    def _kin_params(self) -> kin.MulticopterParams:
+        p = self.params
+        key = (p["MPC_XY_VEL_MAX"], p["MPC_ACC_HOR"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"])
+        if key != self._kin_key:
+            self._kin_key = key
+            self._kin_cache = kin.MulticopterParams(max_speed_xy_m_s=key[0], accel_xy_m_s2=key[1],
+                                                    max_climb_m_s=key[2], max_descent_m_s=key[3])
+        return self._kin_cache
+
+    def _hold_xy(self, target_enu_m, speed_limit_m_s: float | None = None) -> np.ndarray:
+        v = POS_GAIN_1_S * (np.asarray(target_enu_m[:2]) - self.pos_enu_m[:2])
+        if speed_limit_m_s is not None:
+            n = float(np.hypot(*v))
+            if n > speed_limit_m_s:
+                v *= speed_limit_m_s / n
+        return v
+
+    def _land_vz(self) -> float:
+        if self.pos_enu_m[2] > self.params["MPC_LAND_ALT2"]:
+            return -self.params["MPC_Z_VEL_MAX_DN"]
+        return -self.params["MPC_LAND_SPEED"]
+
+    def _guidance(self) -> tuple[np.ndarray, float]:
+        """Horizontal velocity setpoint (east, north) and altitude setpoint or vertical speed."""
+        mode, hold = self.mode, self._hold_enu_m
+        if mode is FlightMode.TAKEOFF:
+            return self._hold_xy(hold), ("alt", self._takeoff_alt_m)
+        if mode is FlightMode.LAND:
+            return self._hold_xy(hold), ("vz", self._land_vz())
+        if mode is FlightMode.RTL:
+            phase = self._rtl_phase()
+            if phase == "climb":
+                return self._hold_xy(hold), ("alt", self.params["RTL_RETURN_ALT"])
+            if phase == "return":
+                self._rtl_returning = True
+                return self._hold_xy((0.0, 0.0), self.params["MPC_XY_CRUISE"]), ("alt", self._rtl_alt_m)
+            return self._hold_xy((0.0, 0.0)), ("vz", self._land_vz())
+        if mode is FlightMode.OFFBOARD and self._setpoint is not None:
+            sp = self._setpoint
+            n_sp, e_sp, d_sp = sp.pos_ned_m
+            vn, ve, vd = sp.vel_ned_m_s
+            v = np.array([ve or 0.0, vn or 0.0])
+            if n_sp is not None and e_sp is not None:
+                v = v + self._hold_xy((e_sp, n_sp))
+            if d_sp is not None:
+                return v, ("alt", -d_sp)
+            return v, ("vz", -(vd or 0.0))
+        if self.landed and not self._took_off:
+            return np.zeros(2), ("vz", 0.0)
+        return self._hold_xy(hold), ("alt", hold[2])
+
+    def _failsafes(self) -> None:
+        p = self.params
+        if self.mode is FlightMode.OFFBOARD and self.t_s - self._sp_last_s > p["COM_OF_LOSS_T"]:
+            action = _OBL_ACTIONS.get(int(p["COM_OBL_RC_ACT"]), FlightMode.POSCTL)
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Failsafe: offboard lost, Hold")
+            self._enter(FlightMode.HOLD)
+            if action is not FlightMode.HOLD:
+                self._failsafe_due = (self.t_s + p["COM_FAIL_ACT_T"], action, "offboard lost")
+        if self._failsafe_due and self.t_s >= self._failsafe_due[0]:
+            _, action, why = self._failsafe_due
+            self._say(mav.MAV_SEVERITY_CRITICAL, f"Failsafe ({why}): {action.px4_name}")
+            self._enter(action)
+        if p["GF_MAX_HOR_DIST"] > 0:
+            outside = float(np.hypot(*self.pos_enu_m[:2])) > p["GF_MAX_HOR_DIST"]
+            if outside and not self._fence_breached:
+                self._say(mav.MAV_SEVERITY_CRITICAL, "Geofence breached")
+                action = _GF_ACTIONS.get(int(p["GF_ACTION"]))
+                if action is not None and not self.landed:
+                    self._enter(action)
+            self._fence_breached = outside
+        if not self.gps_ok and not self.landed and self.mode is not FlightMode.LAND:
+            self._say(mav.MAV_SEVERITY_CRITICAL, "No global position: landing")
+            self._enter(FlightMode.LAND)
+        frac = self.battery_fraction
+        if frac <= p["BAT_LOW_THR"] and self._battery_warned == 0:
+            self._battery_warned = 1
+            self._say(mav.MAV_SEVERITY_WARNING, f"Low battery: {frac * 100:.0f}% remaining")
+        if frac <= p["BAT_CRIT_THR"] and self._battery_warned == 1 and not self.landed:
+            self._battery_warned = 2
+            self._say(mav.MAV_SEVERITY_CRITICAL, "Critical battery: returning")
+            if self.mode not in (FlightMode.LAND, FlightMode.RTL):
+                self._enter(FlightMode.RTL)
+        if frac <= 0.0 and not self.landed and self.mode is not FlightMode.LAND:
+            self._say(mav.MAV_SEVERITY_EMERGENCY, "Battery empty: landing")
+            self._enter(FlightMode.LAND)
+
+    def step(self, dt_s: float) -> None:
+        """Advance the vehicle by dt_s seconds of simulated time."""
+        self.t_s += dt_s
+        if self.armed:
+            self._failsafes()
+        if self.mode is not FlightMode.RTL:
+            self._rtl_returning = False
+            self._rtl_alt_m = self.params["RTL_RETURN_ALT"]
+        elif not self._rtl_returning:
+            self._rtl_alt_m = max(self.params["RTL_RETURN_ALT"], float(self.pos_enu_m[2]))
+        v_xy, (kind, value) = self._guidance()
+        p = self._kin_params()
+        if kind == "alt":
+            sp, alt = [v_xy[0], v_xy[1], 0.0], value
+        else:
+            sp, alt = [v_xy[0], v_xy[1], value], None
+        before = self.kin_state.vel_enu_m_s[0].copy()
+        self.kin_state = kin.step(self.kin_state, np.array([sp]), dt_s, p, alt_sp_m=alt,
+                                  powered=np.array([self.armed]))
+        self.accel_enu_m_s2 = (self.kin_state.vel_enu_m_s[0] - before) / dt_s
+        self._update_yaw(dt_s)
+        self._landing_logic()
+
+    def _update_yaw(self, dt_s: float) -> None:
+        sp = self._setpoint if self.mode is FlightMode.OFFBOARD else None
+        if sp is not None and sp.yaw_rad is not None:
+            err = (sp.yaw_rad - self.yaw_rad + math.pi) % (2 * math.pi) - math.pi
+            self.yaw_rad += max(-YAW_RATE_MAX_RAD_S * dt_s, min(YAW_RATE_MAX_RAD_S * dt_s, err))
+        elif sp is not None and sp.yaw_rate_rad_s is not None:
+            self.yaw_rad += max(-YAW_RATE_MAX_RAD_S, min(YAW_RATE_MAX_RAD_S, sp.yaw_rate_rad_s)) * dt_s
+        self.yaw_rad = (self.yaw_rad + math.pi) % (2 * math.pi) - math.pi
+
+    def _landing_logic(self) -> None:
+        if not self.armed:
+            return
+        if self.pos_enu_m[2] > 0.5:
+            self._took_off = True
+        if self.mode is FlightMode.TAKEOFF and abs(self.pos_enu_m[2] - self._takeoff_alt_m) < 0.5:
+            self._say(mav.MAV_SEVERITY_INFO, "Takeoff complete")
+            self._enter(FlightMode.HOLD)
+        if self.landed and self._took_off:
+            if self._landed_at_s is None:
+                self._landed_at_s = self.t_s
+                self._say(mav.MAV_SEVERITY_INFO, "Landing detected")
+            delay = self.params["COM_DISARM_LAND"]
+            if delay > 0 and self.t_s - self._landed_at_s >= delay:
+                self.disarm(reason="after landing")
+        elif not self.landed:
+            self._landed_at_s = None
+        delay = self.params["COM_DISARM_PRFLT"]
+        if (self.armed and not self._took_off and delay > 0 and self.mode is not FlightMode.TAKEOFF
+                and self.t_s - self._armed_at_s >= delay):
+            self.disarm(reason="auto preflight: no takeoff")
