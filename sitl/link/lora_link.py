@@ -1,0 +1,211 @@
+"""The LoRa link in simulation: node beacon -> channel -> FL twin [-> drone-to-station link -> GL twin] -> bytes.
+
+Once per slot ``LoraLink.step`` takes the drone's state and returns the serial bytes the
+companion would read (with their simulated emission times) plus the ground truth of the
+slot. It owns no port and no clock: the caller writes ``SlotOutput.events`` to a pty (see
+``sitl.link.pty``) when the simulated time comes, and records them (``sitl.link.record``).
+
+Random draws, in this order per slot, all from the generator passed in: the person's
+channel ``sample`` at the drone; in ground mode with a received or missed report, the
+station channel ``sample`` at the drone; then the fault draws (garbage, corruption).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+
+from sitl.wire import codec
+from sitl.wire.codec import Beacon, encode_beacon
+from sitl.wire.gateways import FlGatewayTwin, GlGatewayTwin, GpsFix
+
+log = logging.getLogger(__name__)
+
+#: SX1278 time on air (SF9, 125 kHz, CR 4/5, 8-symbol preamble, CRC, explicit header): SPEC.md
+BEACON_TOA_S = 0.123904
+REPORT_TOA_S = 0.246784
+
+
+class PacketSource(Protocol):
+    """What LoraLink needs of ``sitl.world.channel.Channel``."""
+
+    def sample(self, drone_enu_m, rng: np.random.Generator, extra_loss_probability: float = 0.0): ...
+
+
+class LinkConfigError(ValueError):
+    """A LoraLink option is out of range."""
+
+
+@dataclass(frozen=True)
+class LinkFaults:
+    """Faults injected on top of the channel model, for fault tests."""
+
+    extra_loss_probability: float = 0.0
+    """probability of losing a beacon in addition to the channel's own losses"""
+    blackout_slots: tuple[int, int] | None = None
+    """slots a..b (inclusive) in which no LoRa packet gets through (beacon nor FL->GL)"""
+    garbage_probability: float = 0.0
+    """per slot, probability of writing random bytes to the serial line before the frame"""
+    garbage_max_bytes: int = 48
+    """most garbage bytes injected at once"""
+    corrupt_probability: float = 0.0
+    """per emitted frame, probability of flipping one bit of it on the serial line"""
+
+    def __post_init__(self) -> None:
+        for name in ("extra_loss_probability", "garbage_probability", "corrupt_probability"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise LinkConfigError(f"LinkFaults.{name} must be in [0, 1], got {value}")
+        if self.garbage_max_bytes < 1:
+            raise LinkConfigError(f"LinkFaults.garbage_max_bytes must be >= 1, got {self.garbage_max_bytes}")
+        if self.blackout_slots is not None and self.blackout_slots[0] > self.blackout_slots[1]:
+            raise LinkConfigError(f"LinkFaults.blackout_slots must be (a, b) with a <= b, got {self.blackout_slots}")
+
+    def in_blackout(self, slot: int) -> bool:
+        return self.blackout_slots is not None and self.blackout_slots[0] <= slot <= self.blackout_slots[1]
+
+
+@dataclass(frozen=True)
+class DroneState:
+    """Where the drone (and its FL gateway) is when the slot's beacon goes out."""
+
+    t_s: float
+    """simulated time of the beacon transmission"""
+    enu_m: tuple[float, float, float]
+    """local east/north/up around home, metres"""
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    """altitude above mean sea level (what the GPS reports)"""
+    gps_valid: bool = True
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    """Bytes that appear on the serial line at simulated time ``t_s``."""
+
+    t_s: float
+    data: bytes
+
+
+@dataclass
+class SlotOutput:
+    """One slot of the link: the serial bytes and the ground truth behind them."""
+
+    slot: int
+    seq: int
+    beacon_received: bool
+    pkt_rssi: int
+    """the FL's PktRssiValue (-1 when the beacon was lost)"""
+    pkt_snr: int
+    """the FL's PktSnrValue as int8 (0 when lost)"""
+    report: bytes | None
+    """the FL's REPORT frame (received or MISSED_BEACON), or None"""
+    gl_received: bool | None = None
+    """ground mode: whether the FL->GL packet got through"""
+    gl_pkt_rssi: int = -1
+    gl_pkt_snr: int = 0
+    frames: list[bytes] = field(default_factory=list)
+    """the well-formed frames written to the serial line this slot"""
+    events: list[LinkEvent] = field(default_factory=list)
+
+
+class LoraLink:
+    """Beacons, channel, gateway twins; one call per slot. ``mode``: "onboard" (FL UART) or "ground" (GL USB)."""
+
+    def __init__(
+        self,
+        channel: PacketSource,
+        rng: np.random.Generator,
+        *,
+        mode: Literal["onboard", "ground"] = "onboard",
+        station_channel: PacketSource | None = None,
+        node_id: int = 1,
+        first_seq: int = 0,
+        slot_s: float = 2.0,
+        utc_time_of_day_at_t0_s: float = 36_000.0,
+        faults: LinkFaults | None = None,
+    ) -> None:
+        if mode not in ("onboard", "ground"):
+            raise LinkConfigError(f"LoraLink mode must be 'onboard' or 'ground', got {mode!r}")
+        if mode == "ground" and station_channel is None:
+            raise LinkConfigError("LoraLink mode 'ground' needs a station_channel (drone -> rescue station)")
+        if not 0 <= node_id <= 255:
+            raise LinkConfigError(f"LoraLink node_id must be 0..255, got {node_id}")
+        if slot_s <= 0:
+            raise LinkConfigError(f"LoraLink slot_s must be > 0, got {slot_s}")
+        self.channel = channel
+        self.station_channel = station_channel
+        self.rng = rng
+        self.mode = mode
+        self.node_id = node_id
+        self.first_seq = first_seq
+        self.slot_s = float(slot_s)
+        self.utc_t0_s = float(utc_time_of_day_at_t0_s)
+        self.faults = faults or LinkFaults()
+        self.fl = FlGatewayTwin()
+        self.gl = GlGatewayTwin()
+        self.beacons_sent = 0
+        self.beacons_received = 0
+        self.frames_emitted = 0
+        self.garbage_bytes = 0
+
+    def gps_fix(self, drone: DroneState, t_s: float) -> GpsFix:
+        tod_s = math.fmod(self.utc_t0_s + t_s, 86_400.0)
+        return GpsFix.from_geodetic(drone.lat_deg, drone.lon_deg, drone.alt_m, tod_s, valid=drone.gps_valid)
+
+    def step(self, slot: int, drone: DroneState) -> SlotOutput:
+        enu = np.asarray(drone.enu_m, dtype=float).reshape(1, 3)
+        seq = (self.first_seq + slot) & 0xFFFF
+        beacon = encode_beacon(Beacon(self.node_id, seq))
+        self.beacons_sent += 1
+        pkt = self.channel.sample(enu, self.rng, extra_loss_probability=self.faults.extra_loss_probability)
+        blackout = self.faults.in_blackout(slot)
+        received = bool(pkt.received[0]) and not blackout
+        pkt_rssi = int(pkt.pkt_rssi[0]) if received else -1
+        pkt_snr = int(pkt.pkt_snr[0]) if received else 0
+        if received:
+            self.beacons_received += 1
+            t_frame = drone.t_s + BEACON_TOA_S
+            report = self.fl.on_beacon(beacon, pkt_rssi, pkt_snr, self.gps_fix(drone, drone.t_s))
+        else:
+            # the firmware's deadline: 1.5 slots after the previous beacon's reception
+            t_frame = drone.t_s + BEACON_TOA_S + 0.5 * self.slot_s
+            report = self.fl.on_slot_timeout(self.gps_fix(drone, t_frame))
+        out = SlotOutput(slot, seq, received, pkt_rssi, pkt_snr, report)
+        frame = report
+        if self.mode == "ground" and report is not None:
+            frame, t_frame = self._relay(out, enu, report, blackout, t_frame)
+        if frame is not None:
+            out.frames.append(frame)
+            self.frames_emitted += 1
+            self._emit(out, t_frame, frame)
+        return out
+
+    def _relay(self, out: SlotOutput, enu: np.ndarray, report: bytes, blackout: bool, t_s: float):
+        link = self.station_channel.sample(enu, self.rng)
+        out.gl_received = bool(link.received[0]) and not blackout
+        if not out.gl_received:
+            return None, t_s
+        out.gl_pkt_rssi, out.gl_pkt_snr = int(link.pkt_rssi[0]), int(link.pkt_snr[0])
+        return self.gl.on_packet(report, out.gl_pkt_rssi, out.gl_pkt_snr), t_s + REPORT_TOA_S
+
+    def _emit(self, out: SlotOutput, t_s: float, frame: bytes) -> None:
+        f = self.faults
+        if f.garbage_probability and self.rng.random() < f.garbage_probability:
+            n = int(self.rng.integers(1, f.garbage_max_bytes + 1))
+            junk = self.rng.bytes(n)
+            self.garbage_bytes += n
+            out.events.append(LinkEvent(t_s, junk))
+        if f.corrupt_probability and self.rng.random() < f.corrupt_probability:
+            bad = bytearray(frame)
+            i = int(self.rng.integers(len(codec.SYNC), len(bad)))
+            bad[i] ^= 1 << int(self.rng.integers(0, 8))
+            out.frames.remove(frame)
+            out.events.append(LinkEvent(t_s, bytes(bad)))
+            return
+        out.events.append(LinkEvent(t_s, frame))

@@ -1,0 +1,143 @@
+"""LoraLink: beacons through the channel and the gateway twins, read back with pyserial from a pty."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sitl.link.lora_link import DroneState, LinkConfigError, LinkFaults, LoraLink
+from sitl.wire import codec
+from sitl.wire.codec import FrameDecoder, RelayedReport, Report
+from sitl.wire.gateways import GpsFix, rssi_dbm_from_registers
+
+HOME_LAT, HOME_LON = 31.588333, 50.026944
+
+
+def drone_at(slot: int, east_m: float, north_m: float = 0.0, up_m: float = 300.0, slot_s: float = 2.0,
+             gps_valid: bool = True) -> DroneState:
+    lat = HOME_LAT + north_m / 111_320.0
+    lon = HOME_LON + east_m / (111_320.0 * np.cos(np.radians(HOME_LAT)))
+    return DroneState(slot * slot_s, (east_m, north_m, up_m), lat, lon, 300.0 + up_m, gps_valid)
+
+
+def path(n: int, step_m: float = 200.0) -> list[DroneState]:
+    return [drone_at(k, k * step_m) for k in range(n)]
+
+
+def write_slot(port, out) -> None:
+    for ev in out.events:
+        port.write(ev.data)
+
+
+def test_onboard_frames_on_pty_match_the_channel(pty_reader, fake_channel, frame_reader) -> None:
+    port, reader = pty_reader
+    ch = fake_channel(tx_enu_m=(0.0, 0.0, 0.0), range_m=2500.0)
+    link = LoraLink(ch, np.random.default_rng(0), node_id=9, first_seq=65530)
+    states = path(20)  # drone flies out to 3.8 km: the beacon is lost beyond 2.5 km
+    outs = [link.step(k, s) for k, s in enumerate(states)]
+    for out in outs:
+        write_slot(port, out)
+    frames = frame_reader(reader, len(outs))
+    assert len(frames) == len(outs)
+    for k, (frame, state) in enumerate(zip(frames, states, strict=True)):
+        assert isinstance(frame, Report)
+        ok, pkt_rssi, pkt_snr = ch.expected(state.enu_m)
+        assert frame.node_id == 9 and frame.seq == (65530 + k) & 0xFFFF
+        assert frame.missed_beacon == (not ok)
+        if ok:
+            assert frame.snr_q == pkt_snr
+            assert frame.rssi_dbm == rssi_dbm_from_registers(pkt_rssi, pkt_snr)
+        fix = GpsFix.from_geodetic(state.lat_deg, state.lon_deg, state.alt_m, 0.0)
+        assert (frame.lat_e7, frame.lon_e7, frame.alt_mm) == (fix.lat_e7, fix.lon_e7, fix.alt_mm)
+        assert frame.gps_fix_valid
+    assert sum(f.missed_beacon for f in frames) == sum(not ch.expected(s.enu_m)[0] for s in states) > 0
+    assert frames[1].gps_time_ms - frames[0].gps_time_ms == 2000
+
+
+def test_real_channel_sample_agrees_with_the_frames() -> None:
+    from sitl.world import load_scenario
+
+    sc = load_scenario("plain")
+    ch = sc.build_channel()
+    states = [drone_at(k, k * 40.0, 50.0) for k in range(60)]
+    link = LoraLink(ch, np.random.default_rng(11))
+    outs = [link.step(k, s) for k, s in enumerate(states)]
+    twin_rng = np.random.default_rng(11)  # the link draws one channel sample per slot, nothing else
+    dec = FrameDecoder()
+    frames = dec.feed(b"".join(ev.data for out in outs for ev in out.events))
+    assert len(frames) == len(outs) and dec.errors == 0
+    received = 0
+    for frame, state in zip(frames, states, strict=True):
+        pkt = ch.sample(np.array([state.enu_m]), twin_rng)
+        assert frame.missed_beacon == (not bool(pkt.received[0]))
+        if pkt.received[0]:
+            received += 1
+            assert frame.snr_q == int(pkt.pkt_snr[0])
+            assert frame.snr_db == pytest.approx(float(pkt.snr_db[0]))
+            assert abs(frame.rssi_dbm - float(pkt.rssi_dbm[0])) <= 0.5
+    assert received > 0
+
+
+def test_ground_mode_relays_and_loses_with_the_station_link(fake_channel) -> None:
+    person = fake_channel(tx_enu_m=(0.0, 0.0, 0.0), range_m=10_000.0)
+    station = fake_channel(tx_enu_m=(-500.0, 0.0, 3.0), range_m=2000.0)
+    link = LoraLink(person, np.random.default_rng(1), mode="ground", station_channel=station)
+    states = path(15)  # station link lost beyond 1.5 km east of home
+    outs = [link.step(k, s) for k, s in enumerate(states)]
+    frames = FrameDecoder().feed(b"".join(ev.data for o in outs for ev in o.events))
+    expected_through = [station.expected(s.enu_m)[0] for s in states]
+    assert [o.gl_received for o in outs] == expected_through
+    assert len(frames) == sum(expected_through) > 0
+    for frame, out in zip(frames, [o for o in outs if o.gl_received], strict=True):
+        assert isinstance(frame, RelayedReport)
+        assert frame.report.seq == out.seq and frame.gl_snr_q == out.gl_pkt_snr
+        assert frame.gl_rssi_dbm == rssi_dbm_from_registers(out.gl_pkt_rssi, out.gl_pkt_snr)
+        assert codec.encode_report(frame.report) == out.report
+        assert out.events[0].t_s == pytest.approx(out.slot * 2.0 + 0.123904 + 0.246784)
+
+
+def test_blackout_and_extra_loss(fake_channel) -> None:
+    ch = fake_channel(range_m=1e9)
+    faults = LinkFaults(blackout_slots=(3, 5))
+    link = LoraLink(ch, np.random.default_rng(2), faults=faults)
+    outs = [link.step(k, s) for k, s in enumerate(path(8, 10.0))]
+    frames = FrameDecoder().feed(b"".join(ev.data for o in outs for ev in o.events))
+    assert [f.missed_beacon for f in frames] == [False, False, False, True, True, True, False, False]
+    assert [f.seq for f in frames] == list(range(8))
+    missed_t = [o.events[0].t_s - o.slot * 2.0 for o in outs]
+    assert missed_t[3] == pytest.approx(0.123904 + 1.0) and missed_t[0] == pytest.approx(0.123904)
+
+    ground = LoraLink(ch, np.random.default_rng(2), mode="ground", station_channel=fake_channel(range_m=1e9),
+                      faults=faults)
+    g_outs = [ground.step(k, s) for k, s in enumerate(path(8, 10.0))]
+    assert [bool(o.events) for o in g_outs] == [True, True, True, False, False, False, True, True]
+
+    lossy = LoraLink(ch, np.random.default_rng(3), faults=LinkFaults(extra_loss_probability=1.0))
+    outs = [lossy.step(k, s) for k, s in enumerate(path(4, 10.0))]
+    assert all(not o.beacon_received for o in outs)
+    assert all(o.report is None for o in outs)  # nothing heard yet: the FL sends no missed report
+
+
+def test_garbage_and_corruption_raise_counters_but_good_frames_get_through(pty_reader, fake_channel, frame_reader) -> None:
+    port, reader = pty_reader
+    faults = LinkFaults(garbage_probability=0.6, corrupt_probability=0.2, extra_loss_probability=0.3)
+    link = LoraLink(fake_channel(range_m=1e9), np.random.default_rng(4), faults=faults)
+    outs = [link.step(k, s) for k, s in enumerate(path(150, 5.0))]
+    for out in outs:
+        write_slot(port, out)
+    good = [codec.decode_frame(f) for o in outs for f in o.frames]
+    corrupted = sum(1 for o in outs if o.report is not None and not o.frames)
+    dec = FrameDecoder()
+    frames = frame_reader(reader, len(good), decoder=dec)
+    assert frames == good
+    assert link.garbage_bytes > 0 and corrupted > 5
+    assert dec.errors >= corrupted and dec.resyncs > 0 and dec.bytes_skipped >= link.garbage_bytes
+
+
+def test_bad_options_are_refused(fake_channel) -> None:
+    with pytest.raises(LinkConfigError, match="station_channel"):
+        LoraLink(fake_channel(), np.random.default_rng(0), mode="ground")
+    with pytest.raises(LinkConfigError, match="garbage_probability"):
+        LinkFaults(garbage_probability=1.5)
+    with pytest.raises(LinkConfigError, match="blackout_slots"):
+        LinkFaults(blackout_slots=(5, 2))
