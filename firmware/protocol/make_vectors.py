@@ -20,7 +20,9 @@ from sitl.wire.gateways import (
     GlGatewayTwin,
     GpsFix,
     nmea_coordinate,
+    nmea_gga,
     nmea_minutes_to_e7,
+    nmea_rmc,
     rssi_dbm_from_registers,
     signed_snr,
 )
@@ -216,6 +218,26 @@ def nmea_cases() -> list[dict]:
     return out
 
 
+def nmea_fix_cases() -> list[dict]:
+    """What the SITL's NMEA writer sends for a position, and the fix a gateway must take from it."""
+    out = []
+    for name, lat, lon, alt, tod, valid in [
+        ("nmea_fix_zurich", 47.39774201, 8.54559400, 788.04, 45296.789, True),
+        ("nmea_fix_south_west_below_msl", -34.6037220, -58.3815910, -4.26, 86399.999, True),
+        ("nmea_fix_canyon_home", 31.58833333, 50.02694444, 1012.35, 3600.0, True),
+        ("nmea_fix_equator_meridian", 0.0000001, -0.0000001, 0.05, 0.004, True),
+        ("nmea_fix_none", 0.0, 0.0, 0.0, 7322.5, False),
+    ]:
+        fix = GpsFix.from_geodetic(lat, lon, alt, tod, valid=valid)
+        out.append({"kind": "nmea_fix", "name": name,
+                    "gga": nmea_gga(lat, lon, alt, tod, valid).decode("ascii"),
+                    "rmc": nmea_rmc(lat, lon, tod, valid=valid).decode("ascii"),
+                    "fix": {"valid": fix.valid, "lat_e7": fix.lat_e7, "lon_e7": fix.lon_e7,
+                            "alt_mm": fix.alt_mm, "gps_time_ms": fix.gps_time_ms},
+                    "reason": "GGA gives position, altitude and time; RMC the same time and position"})
+    return out
+
+
 def gateway_cases() -> list[dict]:
     fix = GpsFix.from_geodetic(47.39774201, 8.54559400, 788.04, 45296.789)
     fix2 = GpsFix.from_geodetic(47.39810000, 8.54560000, 788.0, 45298.789)
@@ -262,7 +284,8 @@ def build() -> dict:
     return {
         "spec": "firmware/protocol/SPEC.md", "version": codec.VERSION,
         "generated_by": "firmware/protocol/make_vectors.py",
-        "cases": frame_cases() + stream_cases() + beacon_cases() + rssi_cases() + nmea_cases() + gateway_cases(),
+        "cases": frame_cases() + stream_cases() + beacon_cases() + rssi_cases() + nmea_cases() + nmea_fix_cases()
+                 + gateway_cases(),
     }
 
 

@@ -106,6 +106,54 @@ class GpsFix:
 NO_FIX = GpsFix(False)
 
 
+def nmea_checksum(body: str) -> str:
+    """Two hex digits: XOR of the characters between '$' and '*'."""
+    x = 0
+    for ch in body.encode("ascii"):
+        x ^= ch
+    return f"{x:02X}"
+
+
+def _nmea_time(utc_time_of_day_s: float) -> str:
+    cs = int(math.floor(utc_time_of_day_s * 100.0 + 1e-6)) % 8_640_000
+    s, frac = divmod(cs, 100)
+    return f"{s // 3600:02d}{s // 60 % 60:02d}{s % 60:02d}.{frac:02d}"
+
+
+def _nmea_coord(value_deg: float, is_lon: bool) -> str:
+    deg, minutes = nmea_coordinate(value_deg)
+    scale = 10**NMEA_MINUTE_DECIMALS
+    hemi = ("W" if value_deg < 0 else "E") if is_lon else ("S" if value_deg < 0 else "N")
+    width = 3 if is_lon else 2
+    return f"{deg:0{width}d}{minutes // scale:02d}.{minutes % scale:0{NMEA_MINUTE_DECIMALS}d},{hemi}"
+
+
+def nmea_gga(lat_deg: float, lon_deg: float, alt_m: float, utc_time_of_day_s: float, valid: bool = True,
+             satellites: int = 10, hdop: float = 0.9) -> bytes:
+    """One ``$GPGGA`` sentence carrying exactly the digits ``GpsFix.from_geodetic`` quantises to."""
+    if valid:
+        alt_dm = _round_half_away(alt_m * 10.0)
+        alt = f"{'-' if alt_dm < 0 else ''}{abs(alt_dm) // 10}.{abs(alt_dm) % 10}"
+        fields = [_nmea_coord(lat_deg, False), _nmea_coord(lon_deg, True), "1", f"{satellites:02d}",
+                  f"{hdop:.1f}", alt, "M", "0.0", "M", "", ""]
+    else:
+        fields = [",", ",", "0", "00", "99.9", "", "M", "", "M", "", ""]
+    body = ",".join(["GPGGA", _nmea_time(utc_time_of_day_s), *fields])
+    return f"${body}*{nmea_checksum(body)}\r\n".encode("ascii")
+
+
+def nmea_rmc(lat_deg: float, lon_deg: float, utc_time_of_day_s: float, ddmmyy: str = "141226",
+             valid: bool = True, speed_kn: float = 0.0, course_deg: float = 0.0) -> bytes:
+    """One ``$GPRMC`` sentence with the same time and position digits as ``nmea_gga``."""
+    if valid:
+        fields = ["A", _nmea_coord(lat_deg, False), _nmea_coord(lon_deg, True), f"{speed_kn:.1f}",
+                  f"{course_deg % 360.0:.1f}", ddmmyy, "", "", "A"]
+    else:
+        fields = ["V", ",", ",", "", "", ddmmyy, "", "", "N"]
+    body = ",".join(["GPRMC", _nmea_time(utc_time_of_day_s), *fields])
+    return f"${body}*{nmea_checksum(body)}\r\n".encode("ascii")
+
+
 class FlGatewayTwin:
     """The flying gateway: a beacon in, a REPORT frame out (sent on UART and over LoRa alike).
 

@@ -157,3 +157,36 @@ def test_glgw_sequence_vector() -> None:
         out = gl.on_packet(bytes.fromhex(ev["packet_hex"]), ev["pkt_rssi"], ev["pkt_snr_reg"])
         assert (out.hex() if out else None) == ev["out_hex"]
     assert gl.bad_packets == sum(ev["out_hex"] is None for ev in case["events"])
+
+
+def _parse_gga(sentence: str) -> dict:
+    """A small independent GGA reader (checksum, fields) to cross-check the writer and the fix."""
+    body, cs = sentence.strip()[1:].split("*")
+    x = 0
+    for ch in body.encode():
+        x ^= ch
+    assert f"{x:02X}" == cs
+    f = body.split(",")
+    assert f[0] == "GPGGA" and len(f) == 15
+    hhmmss, frac = f[1].split(".")
+    t_ms = ((int(hhmmss[:2]) * 60 + int(hhmmss[2:4])) * 60 + int(hhmmss[4:6])) * 1000 + int(frac.ljust(3, "0"))
+    if f[6] == "0":
+        return {"valid": False, "lat_e7": 0, "lon_e7": 0, "alt_mm": 0, "gps_time_ms": t_ms}
+
+    def coord(text: str, hemi: str) -> int:
+        whole, dec = text.split(".")
+        e7 = nmea_minutes_to_e7(int(whole[:-2]), int(whole[-2:] + dec), len(dec))
+        return -e7 if hemi in "SW" else e7
+
+    alt_int, alt_dec = f[9].split(".")
+    alt_mm = int(alt_int.lstrip("-") or 0) * 1000 + int(alt_dec.ljust(3, "0"))
+    return {"valid": True, "lat_e7": coord(f[2], f[3]), "lon_e7": coord(f[4], f[5]),
+            "alt_mm": -alt_mm if f[9].startswith("-") else alt_mm, "gps_time_ms": t_ms}
+
+
+@pytest.mark.parametrize("case", by_kind("nmea_fix"), ids=lambda c: c["name"])
+def test_nmea_fix_vector(case: dict) -> None:
+    assert _parse_gga(case["gga"]) == case["fix"]
+    rmc = case["rmc"].split(",")
+    gga = case["gga"].split(",")
+    assert rmc[1] == gga[1] and rmc[3:7] == gga[2:6]
