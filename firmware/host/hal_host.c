@@ -53,6 +53,10 @@ void host_advance_us(uint64_t dt_us)
 
 void host_uart_push(const uint8_t *data, size_t len)
 {
+    /* drop what the firmware already read, so long tests never fill the queue */
+    memmove(g_host.uart_rx, g_host.uart_rx + g_host.uart_rx_pos, g_host.uart_rx_len - g_host.uart_rx_pos);
+    g_host.uart_rx_len -= g_host.uart_rx_pos;
+    g_host.uart_rx_pos = 0;
     size_t room = HOST_UART_MAX - g_host.uart_rx_len;
     if (len > room) {
         len = room;

@@ -1,0 +1,169 @@
+/* test_nmea.c - NMEA parser: good sentences, bad checksums, truncation, garbage, overlong lines. */
+#include <stdio.h>
+#include <string.h>
+
+#include "golden_vectors.h"
+#include "minitest.h"
+#include "nmea.h"
+
+static nmea_result_t feed_str(nmea_parser_t *p, const char *s)
+{
+    nmea_result_t last = NMEA_NONE;
+    for (; *s != '\0'; s++) {
+        nmea_result_t r = nmea_feed(p, (uint8_t)*s);
+        if (r != NMEA_NONE) {
+            last = r;
+        }
+    }
+    return last;
+}
+
+/* "$" body "*HH\r\n" with the right checksum. */
+static void make_sentence(char *out, size_t cap, const char *body)
+{
+    uint8_t sum = 0;
+    for (const char *c = body; *c != '\0'; c++) {
+        sum ^= (uint8_t)*c;
+    }
+    snprintf(out, cap, "$%s*%02X\r\n", body, sum);
+}
+
+static void test_classic(void)
+{
+    nmea_parser_t p;
+    nmea_init(&p);
+    /* The textbook sentences, checksums as published. */
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\r\n"), NMEA_GGA,
+                 "classic GGA");
+    CHECK(p.fix.valid, "GGA fix valid");
+    CHECK_EQ_INT(p.fix.lat_e7, 481173000l, "lat 48 deg 07.038'");
+    CHECK_EQ_INT(p.fix.lon_e7, 115166667l, "lon 11 deg 31.000' (rounded)");
+    CHECK_EQ_INT(p.fix.alt_msl_mm, 545400l, "altitude");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, (12ul * 3600ul + 35ul * 60ul + 19ul) * 1000ul, "time");
+    CHECK_EQ_INT(p.fix.satellites, 8, "satellites");
+    CHECK_EQ_INT(p.fix.hdop_x100, 90, "hdop");
+    CHECK_EQ_INT(feed_str(&p, "$GPRMC,123520,A,4807.038,S,01131.000,W,022.4,084.4,230394,003.1,W*6A\r\n"),
+                 NMEA_ERR_CHECKSUM, "RMC with a changed body but the old checksum");
+    CHECK_EQ_INT(p.fix.lat_e7, 481173000l, "fix untouched by a bad sentence");
+    CHECK_EQ_INT(feed_str(&p, "$GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A\r\n"), NMEA_RMC,
+                 "classic RMC");
+    CHECK_EQ_INT(p.fix.date_ddmmyy, 230394ul, "RMC date");
+    CHECK_EQ_INT(p.fix.updates, 2, "two fixes applied");
+    CHECK_EQ_INT(p.n_bad_checksum, 1, "one bad checksum counted");
+}
+
+static void test_validity(void)
+{
+    nmea_parser_t p;
+    char s[128];
+    nmea_init(&p);
+    make_sentence(s, sizeof(s), "GNGGA,010203.45,3436.22332,S,05822.8955,W,2,12,0.7,-12.3,M,0.0,M,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_GGA, "GN talker GGA");
+    CHECK_EQ_INT(p.fix.lat_e7, -346037220l, "south");
+    CHECK_EQ_INT(p.fix.lon_e7, -583815917l, "west");
+    CHECK_EQ_INT(p.fix.alt_msl_mm, -12300l, "below MSL");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 3723450ul, "time with centiseconds");
+    make_sentence(s, sizeof(s), "GPGGA,010204.00,,,,,0,00,99.99,,,,,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_GGA, "GGA without fix");
+    CHECK(!p.fix.valid, "quality 0 clears validity");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 3724000ul, "time still tracked without a fix");
+    make_sentence(s, sizeof(s), "GPRMC,010205.00,A,4723.86452,N,00832.73564,E,0.0,0.0,141226,,,A");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_RMC, "RMC with mode field");
+    CHECK(p.fix.valid && p.fix.lat_e7 == 473977420l && p.fix.lon_e7 == 85455940l, "RMC position");
+    make_sentence(s, sizeof(s), "GPRMC,010206.00,V,,,,,,,141226,,,N");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_RMC, "RMC void");
+    CHECK(!p.fix.valid, "status V clears validity");
+    make_sentence(s, sizeof(s), "GPGSV,3,1,11,03,03,111,00,04,15,270,00,06,01,010,00,13,06,292,00");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_OTHER, "GSV ignored");
+    make_sentence(s, sizeof(s), "GPGGA,010207.00,48x7.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_ERR_FORMAT, "bad latitude digits");
+    make_sentence(s, sizeof(s), "GPGGA,010207.00,4807.038,Q,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_ERR_FORMAT, "bad hemisphere");
+    make_sentence(s, sizeof(s), "GPGGA,250000.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_ERR_FORMAT, "hour 25");
+    make_sentence(s, sizeof(s), "GPGGA,010207.00,9107.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_ERR_FORMAT, "latitude 91");
+    make_sentence(s, sizeof(s), "GPGGA,010207.00,4807.038,N");
+    CHECK_EQ_INT(feed_str(&p, s), NMEA_ERR_FORMAT, "too few fields");
+    CHECK(!p.fix.valid, "no bad sentence revived the fix");
+}
+
+static void test_robustness(void)
+{
+    nmea_parser_t p;
+    char good[128];
+    nmea_init(&p);
+    make_sentence(good, sizeof(good), "GPGGA,111111.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,\r\n"),
+                 NMEA_ERR_CHECKSUM, "missing checksum");
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*4\r\n"),
+                 NMEA_ERR_CHECKSUM, "one-digit checksum");
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*G7\r\n"),
+                 NMEA_ERR_CHECKSUM, "non-hex checksum");
+    /* Truncated line: a new '$' restarts, the cut line is never parsed. */
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,123519,4807.0"), NMEA_NONE, "partial line pending");
+    CHECK_EQ_INT(feed_str(&p, good), NMEA_GGA, "good line after a truncated one");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 40271000ul, "time from the good line");
+    /* The same sentence split byte by byte across many feeds is the same sentence. */
+    nmea_parser_t q;
+    nmea_init(&q);
+    nmea_result_t last = NMEA_NONE;
+    for (size_t i = 0; good[i] != '\0'; i++) {
+        last = nmea_feed(&q, (uint8_t)good[i]);
+    }
+    CHECK_EQ_INT(last, NMEA_GGA, "byte-wise feed");
+    /* Garbage: binary bytes before and inside a line. */
+    const uint8_t junk[] = {0x00, 0xFF, 0x13, '*', ',', 0x80, '\n', '\r'};
+    for (size_t i = 0; i < sizeof(junk); i++) {
+        CHECK_EQ_INT(nmea_feed(&p, junk[i]), NMEA_NONE, "junk outside a sentence is ignored");
+    }
+    CHECK_EQ_INT(feed_str(&p, "$GPGGA,1\x01" "23519*00\r\n"), NMEA_ERR_GARBAGE, "control byte in a line");
+    /* Overlong: 200 printable bytes without a newline, then the good line. */
+    char longline[256];
+    memset(longline, 'A', sizeof(longline));
+    longline[0] = '$';
+    longline[200] = '\n';
+    longline[201] = '\0';
+    CHECK_EQ_INT(feed_str(&p, longline), NMEA_ERR_OVERLONG, "overlong line dropped");
+    CHECK_EQ_INT(feed_str(&p, good), NMEA_GGA, "recovers after an overlong line");
+    CHECK_EQ_INT(p.n_overlong, 1, "overlong counted");
+
+    /* Pseudo-random byte storm (seeded LCG), with good lines mixed in: never stuck. */
+    uint32_t x = 12345u;
+    unsigned parsed = 0;
+    for (int round = 0; round < 200; round++) {
+        for (int i = 0; i < 300; i++) {
+            x = x * 1103515245u + 12345u;
+            uint8_t b = (uint8_t)(x >> 16);
+            if ((x >> 8 & 0x3Fu) == 0u) {
+                b = '$';
+            }
+            (void)nmea_feed(&p, b);
+        }
+        (void)nmea_feed(&p, '\n');
+        if (feed_str(&p, good) == NMEA_GGA) {
+            parsed++;
+        }
+    }
+    CHECK_EQ_INT(parsed, 200u, "every good line after a storm parses");
+}
+
+static void test_golden_coords(void)
+{
+    for (size_t i = 0; i < GV_COUNT(GV_NMEA); i++) {
+        int32_t e7 = 0;
+        bool ok = nmea_parse_coord(GV_NMEA[i].text, GV_NMEA[i].hemisphere, &e7);
+        CHECK(ok && e7 == GV_NMEA[i].coord_e7, "%s %c: ok=%d e7=%ld want %ld", GV_NMEA[i].text,
+              GV_NMEA[i].hemisphere, ok, (long)e7, (long)GV_NMEA[i].coord_e7);
+    }
+    CHECK(GV_COUNT(GV_NMEA) >= 5u, "golden NMEA cases present");
+}
+
+void suite_nmea(void)
+{
+    test_classic();
+    test_validity();
+    test_robustness();
+    test_golden_coords();
+}
