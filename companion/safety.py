@@ -17,6 +17,11 @@ from companion.config import Geofence
 
 log = logging.getLogger(__name__)
 
+FOUND_GAIN_PER_S = 0.35
+"""approach to the estimate: speed = gain x distance (capped at the search speed)"""
+FOUND_STILL_M_S = 2.0
+"""ground speed under which the drone counts as hovering over the estimate"""
+
 
 class Phase(StrEnum):
     """What the companion is doing."""
@@ -246,7 +251,7 @@ class Supervisor:
 
     # -- slot events ------------------------------------------------------------------------
     def on_slot(self, t_s: float, pos_en_m: tuple[float, float], received: bool,
-                battery_fraction: float | None) -> Directive:
+                battery_fraction: float | None, ground_speed_m_s: float = 0.0) -> Directive:
         """A slot boundary: budgets, lost-LoRa handling. ASK_POLICY means search normally."""
         if self.phase in (Phase.STANDBY, Phase.ENDED, Phase.LINK_LOST, Phase.CLIMB):
             return Directive(Action.NONE)
@@ -256,7 +261,7 @@ class Supervisor:
             return self._end(Action.RTL, f"battery {battery_fraction:.0%} below the reserve "
                                          f"{self.p.battery_reserve:.0%}: returning")
         if self.phase is Phase.FOUND:
-            return self.found_step(pos_en_m)
+            return self.found_step(pos_en_m, ground_speed_m_s)
         if received:
             self.lost_slots = 0
             self.last_good_en_m = pos_en_m
@@ -309,18 +314,20 @@ class Supervisor:
             return self.found_step(pos_en_m)
         return self.fence_directive(pos_en_m, vel_en_m_s, "policy")
 
-    def found_step(self, pos_en_m: tuple[float, float]) -> Directive:
-        """Fly to the estimate; once there, Hold (or return, by option)."""
+    def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float = 0.0) -> Directive:
+        """Fly to the estimate, slowing down; once there and nearly still, Hold (or return, by option)."""
         if self.found_target_en_m is None:
             self.found_target_en_m = pos_en_m
         de = self.found_target_en_m[0] - pos_en_m[0]
         dn = self.found_target_en_m[1] - pos_en_m[1]
         d = math.hypot(de, dn)
-        if d <= self.p.found_hover_tolerance_m:
+        if d <= self.p.found_hover_tolerance_m and ground_speed_m_s <= FOUND_STILL_M_S:
             if self.p.on_found == "return":
                 return self._end(Action.RTL, "person found: returning to launch")
             return self._end(Action.HOLD, "person found: holding over the estimate")
-        speed = min(self.p.speed_m_s, d / self.p.slot_s)
+        if d < 1e-6:
+            return Directive(Action.VELOCITY, (0.0, 0.0), "found: over the estimate, slowing")
+        speed = min(self.p.speed_m_s, FOUND_GAIN_PER_S * d)
         return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate")
 
     def on_decided(self) -> None:

@@ -128,6 +128,9 @@ def test_found_flies_to_estimate_then_holds():
     sup = searching(on_found="hold")
     d = sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0))
     assert sup.phase is Phase.FOUND and d.action is Action.VELOCITY
-    assert d.vel_en_m_s[0] == pytest.approx(12.0) and d.vel_en_m_s[1] == pytest.approx(16.0)
-    d = sup.on_slot(14.0, (28.0, 38.0), True, 0.9)
+    assert math.hypot(*d.vel_en_m_s) == pytest.approx(0.35 * 50.0)
+    assert d.vel_en_m_s[1] / d.vel_en_m_s[0] == pytest.approx(40.0 / 30.0)
+    d = sup.on_slot(14.0, (28.0, 38.0), True, 0.9, ground_speed_m_s=8.0)  # close but still moving fast
+    assert d.action is Action.VELOCITY and sup.phase is Phase.FOUND
+    d = sup.on_slot(16.0, (29.0, 39.0), True, 0.9, ground_speed_m_s=1.0)
     assert d.action is Action.HOLD and "found" in sup.end_reason
