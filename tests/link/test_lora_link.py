@@ -54,8 +54,10 @@ def test_onboard_frames_on_pty_match_the_channel(pty_reader, fake_channel, frame
     assert frames[1].gps_time_ms - frames[0].gps_time_ms == 2000
 
 
-def test_real_channel_sample_agrees_with_the_frames() -> None:
+def test_real_channel_sample_agrees_with_the_frames_read_by_pyserial(pty_reader, frame_reader) -> None:
     from sitl.world import load_scenario
+
+    port, reader = pty_reader
 
     sc = load_scenario("plain")
     ch = sc.build_channel()
@@ -63,8 +65,10 @@ def test_real_channel_sample_agrees_with_the_frames() -> None:
     link = LoraLink(ch, np.random.default_rng(11))
     outs = [link.step(k, s) for k, s in enumerate(states)]
     twin_rng = np.random.default_rng(11)  # the link draws one channel sample per slot, nothing else
+    for out in outs:
+        write_slot(port, out)
     dec = FrameDecoder()
-    frames = dec.feed(b"".join(ev.data for out in outs for ev in out.events))
+    frames = frame_reader(reader, len(outs), decoder=dec)
     assert len(frames) == len(outs) and dec.errors == 0
     received = 0
     for frame, state in zip(frames, states, strict=True):
