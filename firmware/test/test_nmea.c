@@ -160,8 +160,40 @@ static void test_golden_coords(void)
     CHECK(GV_COUNT(GV_NMEA) >= 5u, "golden NMEA cases present");
 }
 
+/* The SITL's NMEA writer output -> the fix a gateway must take from it. */
+static void test_golden_fixes(void)
+{
+    for (size_t i = 0; i < GV_COUNT(GV_NMEA_FIX); i++) {
+        const gv_nmea_fix_t *v = &GV_NMEA_FIX[i];
+        for (int order = 0; order < 3; order++) {
+            nmea_parser_t p;
+            nmea_init(&p);
+            /* GGA then RMC, RMC then GGA, GGA alone */
+            if (order == 1) {
+                (void)feed_str(&p, v->rmc);
+            }
+            nmea_result_t r = feed_str(&p, v->gga);
+            CHECK(r == NMEA_GGA, "%s: GGA parses (%d)", v->name, r);
+            if (order == 0) {
+                CHECK(feed_str(&p, v->rmc) == NMEA_RMC, "%s: RMC parses", v->name);
+            }
+            const nmea_fix_t *f = &p.fix;
+            CHECK(f->valid == v->fix.valid, "%s/%d: valid %d", v->name, order, f->valid);
+            CHECK(f->time_of_day_ms == v->fix.gps_time_ms, "%s/%d: time %lu want %lu", v->name, order,
+                  (unsigned long)f->time_of_day_ms, (unsigned long)v->fix.gps_time_ms);
+            if (v->fix.valid) {
+                CHECK(f->lat_e7 == v->fix.lat_e7 && f->lon_e7 == v->fix.lon_e7 && f->alt_msl_mm == v->fix.alt_mm,
+                      "%s/%d: position %ld %ld %ld", v->name, order, (long)f->lat_e7, (long)f->lon_e7,
+                      (long)f->alt_msl_mm);
+            }
+        }
+    }
+    CHECK(GV_COUNT(GV_NMEA_FIX) >= 3u, "golden NMEA fixes present");
+}
+
 void suite_nmea(void)
 {
+    test_golden_fixes();
     test_classic();
     test_validity();
     test_robustness();

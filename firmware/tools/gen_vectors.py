@@ -131,6 +131,14 @@ def emit(doc: dict) -> str:
 
     out.append("typedef struct { bool valid; int32_t lat_e7; int32_t lon_e7; int32_t alt_mm; uint32_t gps_time_ms; "
                "} gv_fix_t;")
+    out.append("typedef struct { const char *name; const char *gga; const char *rmc; gv_fix_t fix; } gv_nmea_fix_t;")
+    out.append("static const gv_nmea_fix_t GV_NMEA_FIX[] = {")
+    for c in by_kind.get("nmea_fix", []):
+        fx = c["fix"]
+        out.append(f"  {{{c_str(c['name'])}, {c_str(c['gga'])}, {c_str(c['rmc'])}, "
+                   f"{{{'true' if fx['valid'] else 'false'}, {fx['lat_e7']}l, {fx['lon_e7']}l, {fx['alt_mm']}l, "
+                   f"{fx['gps_time_ms']}ul}}}},")
+    out.append("};")
     out.append("typedef struct { bool beacon; gv_fix_t fix; uint8_t packet[64]; size_t packet_len; uint8_t pkt_rssi; "
                "uint8_t pkt_snr_reg; uint8_t out[64]; size_t out_len; } gv_fl_event_t;")
     out.append("static const gv_fl_event_t GV_FLGW_EVENTS[] = {")
