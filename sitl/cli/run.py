@@ -72,6 +72,9 @@ def run(args) -> int:
         return 2
     if args.seed is not None:
         scenario = scenario.with_seed(args.seed)
+    if not args.speed > 0:
+        print(f"sitl run: --speed must be > 0, got {args.speed}", file=sys.stderr)
+        return 2
     try:
         companion_url = normalise_url(args.mavlink, args.allow_remote)
         gcs_url = None if args.gcs in (None, "", "none") else normalise_url(args.gcs, args.allow_remote)
