@@ -55,13 +55,16 @@ def test_onboard_frames_on_pty_match_the_channel(pty_reader, fake_channel, frame
 
 
 def test_real_channel_sample_agrees_with_the_frames_read_by_pyserial(pty_reader, frame_reader) -> None:
-    from sitl.world import load_scenario
+    from dataclasses import replace
+
+    from sitl.world import Channel, load_scenario
 
     port, reader = pty_reader
-
     sc = load_scenario("plain")
-    ch = sc.build_channel()
-    states = [drone_at(k, k * 40.0, 50.0) for k in range(60)]
+    # a weak node (-20 dBm) so that the path crosses the demodulation floor: losses and SNR < 0
+    ch = Channel(sc.build_terrain(), sc.person_en_m, replace(sc.radio, tx_power_dbm=-20.0),
+                 altitude_m=sc.altitude_m, seed=3)
+    states = [drone_at(k, 2000.0 + k * 80.0, 0.0) for k in range(60)]
     link = LoraLink(ch, np.random.default_rng(11))
     outs = [link.step(k, s) for k, s in enumerate(states)]
     twin_rng = np.random.default_rng(11)  # the link draws one channel sample per slot, nothing else
@@ -70,7 +73,7 @@ def test_real_channel_sample_agrees_with_the_frames_read_by_pyserial(pty_reader,
     dec = FrameDecoder()
     frames = frame_reader(reader, len(outs), decoder=dec)
     assert len(frames) == len(outs) and dec.errors == 0
-    received = 0
+    received = negative_snr = 0
     for frame, state in zip(frames, states, strict=True):
         pkt = ch.sample(np.array([state.enu_m]), twin_rng)
         assert frame.missed_beacon == (not bool(pkt.received[0]))
@@ -79,7 +82,8 @@ def test_real_channel_sample_agrees_with_the_frames_read_by_pyserial(pty_reader,
             assert frame.snr_q == int(pkt.pkt_snr[0])
             assert frame.snr_db == pytest.approx(float(pkt.snr_db[0]))
             assert abs(frame.rssi_dbm - float(pkt.rssi_dbm[0])) <= 0.5
-    assert received > 0
+            negative_snr += frame.snr_q < 0
+    assert 0 < received < len(states) and negative_snr > 0
 
 
 def test_ground_mode_relays_and_loses_with_the_station_link(fake_channel) -> None:
