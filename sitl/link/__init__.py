@@ -1,6 +1,6 @@
 """The LoRa link in simulation: the gateway byte stream (``lora_link``), its pty (``pty``), record/replay (``record``)."""
 
-from sitl.link.lora_link import DroneState, LinkEvent, LinkFaults, LoraLink, SlotOutput
+from sitl.link.lora_link import DroneState, LinkEvent, LinkFaults, LoraLink, SerialScheduler, SlotOutput
 from sitl.link.pty import PtyPort
 from sitl.link.record import StreamRecorder, read_record, replay, replay_file
 
@@ -10,6 +10,7 @@ __all__ = [
     "LinkFaults",
     "LoraLink",
     "PtyPort",
+    "SerialScheduler",
     "SlotOutput",
     "StreamRecorder",
     "read_record",

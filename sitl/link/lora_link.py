@@ -209,3 +209,41 @@ class LoraLink:
             out.events.append(LinkEvent(t_s, bytes(bad)))
             return
         out.events.append(LinkEvent(t_s, frame))
+
+
+class SerialScheduler:
+    """Holds a link's events until simulated time reaches them, then writes (and records) them.
+
+    ``write`` is e.g. ``PtyPort.write``; ``record`` e.g. ``StreamRecorder.write`` (called as
+    ``record(t_s, data)``). The SITL calls ``add(link.step(...))`` once per slot and
+    ``pump(sim_now_s)`` from its main loop.
+    """
+
+    def __init__(self, write, record=None) -> None:
+        self._write = write
+        self._record = record
+        self._queue: list[LinkEvent] = []
+        self.events_written = 0
+
+    def add(self, out: SlotOutput) -> None:
+        self._queue.extend(out.events)
+        self._queue.sort(key=lambda ev: ev.t_s)
+
+    @property
+    def pending(self) -> int:
+        return len(self._queue)
+
+    def next_due_s(self) -> float | None:
+        return self._queue[0].t_s if self._queue else None
+
+    def pump(self, sim_now_s: float) -> int:
+        """Write every event due by ``sim_now_s``; returns how many."""
+        n = 0
+        while self._queue and self._queue[0].t_s <= sim_now_s:
+            ev = self._queue.pop(0)
+            self._write(ev.data)
+            if self._record is not None:
+                self._record(ev.t_s, ev.data)
+            n += 1
+        self.events_written += n
+        return n

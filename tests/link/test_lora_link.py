@@ -149,3 +149,20 @@ def test_bad_options_are_refused(fake_channel) -> None:
         LinkFaults(garbage_probability=1.5)
     with pytest.raises(LinkConfigError, match="blackout_slots"):
         LinkFaults(blackout_slots=(5, 2))
+
+
+def test_serial_scheduler_writes_events_when_sim_time_reaches_them(fake_channel) -> None:
+    from sitl.link.lora_link import SerialScheduler
+
+    link = LoraLink(fake_channel(range_m=1e9), np.random.default_rng(0), mode="ground",
+                    station_channel=fake_channel(range_m=1e9))
+    written: list[bytes] = []
+    recorded: list[float] = []
+    sched = SerialScheduler(written.append, lambda t_s, data: recorded.append(t_s))
+    for k, s in enumerate(path(3, 10.0)):
+        sched.add(link.step(k, s))
+    assert sched.pump(0.3) == 0 and sched.next_due_s() == pytest.approx(0.123904 + 0.246784)
+    assert sched.pump(0.4) == 1 and sched.pump(4.0) == 1 and sched.pending == 1
+    assert sched.pump(100.0) == 1 and len(written) == 3
+    assert [f.report.seq for f in FrameDecoder().feed(b"".join(written))] == [0, 1, 2]
+    assert recorded == sorted(recorded) and len(recorded) == 3
