@@ -1,0 +1,533 @@
+"""``python -m sitl mission FILE_OR_SCENARIO``: one closed-loop search, flown as in the field.
+
+Starts ``python -m sitl run`` and ``python -m companion`` as two processes: MAVLink over UDP
+loopback on free ports, the gateway's report frames over a pty that the companion reads with
+pyserial. It waits for the mission to end, stops both by PID, judges the flight against the
+world model, and prints one JSON line last (keys: found, slots, oracle_slots, ratio,
+trajectory_gap_m, estimate_error_m, success, policy, scenario, report, ...).
+
+A mission file (TOML) names the scenario and may add expectations and faults::
+
+    name = "canyon_override"         scenario = "canyon"      policy = "greedy"
+    seed = 1                         speed = 8                tags = ["safety"]
+    [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
+    [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
+                                     # max_ratio = 3.0, final_mode = "AUTO.LOITER", companion_exit = 0,
+                                     # never_commanded_after_override = true, min_garbage_errors = 1,
+                                     # max_distance_from_home_m = 2900
+    [faults]                         # pilot_override_slot = 10, lora_blackout_slots = [5, 15],
+                                     # link_drop_slot = 8, link_drop_s = 5.0 (simulated seconds),
+                                     # serial_garbage_bytes = 40 (before each frame), sigterm_slot = 12,
+                                     # low_battery_reserve = 0.97 (companion reserve: RTL when crossed)
+
+The pilot override and the link drop are MAVLink commands from a second client on the
+vehicle's ground-station port (MAV_CMD_USER_1, MAV_CMD_INJECT_FAILURE); the LoRa blackout and
+the serial garbage are injected by a pty relay between the SITL's gateway pty and the
+companion's. Exit code 1 when an expectation fails; 2 when the mission could not be flown.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+import tty
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+MISSION_KEYS = {"name", "description", "scenario", "policy", "seed", "speed", "tags", "companion", "expect",
+                "faults", "timeout_s", "lora_link"}
+EXPECT_KEYS = {"found", "found_within_slots", "max_estimate_error_m", "max_ratio", "final_mode", "companion_exit",
+               "never_commanded_after_override", "min_garbage_errors", "max_distance_from_home_m", "success",
+               "pattern_flown"}
+FAULT_KEYS = {"pilot_override_slot", "lora_blackout_slots", "link_drop_slot", "link_drop_s",
+              "serial_garbage_bytes", "sigterm_slot", "low_battery_reserve"}
+
+
+class MissionFileError(ValueError):
+    """A mission file is wrong; the message names the file and the key."""
+
+
+def add_parser(sub) -> None:
+    import argparse
+
+    p = sub.add_parser("mission", help="fly one closed-loop search: SITL + companion as two processes",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("target", metavar="FILE_OR_SCENARIO", help="a mission .toml, or a scenario name/file")
+    p.add_argument("--policy", default=None, help="policy for the companion (default: the mission's, else bayes)")
+    p.add_argument("--speed", type=float, default=None, help="SITL speed factor K (default: the mission's, else 8)")
+    p.add_argument("--report", default=None, help="folder for the logs and records (default: out/mission-<name>)")
+    p.add_argument("--seed", type=int, default=None, help="scenario seed override")
+    p.add_argument("--lora-link", choices=["python", "simavr"], default=None,
+                   help="gateway implementation behind the pty (default python)")
+    p.add_argument("--timeout-s", type=float, default=None, help="wall-clock limit (default from the budget)")
+    p.set_defaults(func=run)
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def load_mission(target: str) -> dict[str, Any]:
+    """A mission dict from a mission file, or a bare mission for a scenario name/file."""
+    path = Path(target)
+    if path.suffix == ".toml" and path.exists():
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise MissionFileError(f"{path}: not valid TOML: {exc}") from exc
+        if "scenario" not in data:
+            if "terrain" in data or "person" in data:  # a scenario file, not a mission file
+                return {"name": path.stem, "scenario": str(path)}
+            raise MissionFileError(f"{path}: key 'scenario': missing")
+        for table, known in (("", MISSION_KEYS), ("expect", EXPECT_KEYS), ("faults", FAULT_KEYS)):
+            keys = data.get(table, {}) if table else data
+            for key in keys:
+                if key not in known:
+                    where = f"{table}.{key}" if table else key
+                    raise MissionFileError(f"{path}: key '{where}': unknown (known: {sorted(known)})")
+        scen = data["scenario"]
+        if str(scen).endswith(".toml") and not Path(scen).is_absolute():
+            cand = path.parent / scen
+            data["scenario"] = str(cand if cand.exists() else scen)
+        data.setdefault("name", path.stem)
+        return data
+    return {"name": Path(target).stem, "scenario": target}
+
+
+class LoraRelay:
+    """Forwards the SITL's gateway pty to a new pty, injecting garbage and blackouts on the way."""
+
+    def __init__(self, src_path: str, link_path: Path, garbage_bytes: int, blackout: tuple[int, int] | None,
+                 seed: int) -> None:
+        import numpy as np
+        import serial
+
+        self.src = serial.Serial(src_path, 115200, timeout=0.05)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        if link_path.is_symlink() or link_path.exists():
+            link_path.unlink()
+        link_path.symlink_to(os.ttyname(self.slave))
+        self.link_path = link_path
+        self.garbage_bytes = garbage_bytes
+        self.blackout = blackout
+        self.rng = np.random.default_rng(seed)
+        self.slot = -1
+        self.dropped = 0
+        self.injected = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lora-relay", daemon=True)
+        self._thread.start()
+
+    def _garbage(self) -> bytes:
+        junk = bytearray(self.rng.bytes(self.garbage_bytes))
+        if len(junk) >= 8:  # a fake frame start with a wrong CRC, so the decoder must resync
+            junk[0:5] = bytes((0xA5, 0x5A, 0x01, 0x01, 27))
+        return bytes(junk)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.src.read(4096)
+            except Exception:  # noqa: BLE001 - the SITL side went away: stop relaying
+                return
+            if not data:
+                continue
+            if self.blackout and self.blackout[0] <= self.slot + 1 <= self.blackout[1]:
+                self.dropped += len(data)
+                continue
+            if self.garbage_bytes:
+                data = self._garbage() + data
+                self.injected += self.garbage_bytes
+            try:
+                os.write(self.master, data)
+            except OSError:
+                return
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.src.close()
+        for fd in (self.master, self.slave):
+            os.close(fd)
+
+
+class Gcs:
+    """A pymavlink client on the vehicle's ground-station port (pilot override, failure injection)."""
+
+    def __init__(self, port: int) -> None:
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        self.mavutil = mavutil
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
+                                               source_component=190, dialect="common")
+        self.mode: str | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._acks: dict[int, int] = {}
+        self._thread = threading.Thread(target=self._run, name="gcs", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            if msg.get_type() == "COMMAND_ACK":
+                with self._lock:
+                    self._acks[msg.command] = msg.result
+
+    def command(self, cmd: int, *params: float, timeout_s: float = 5.0) -> int | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        with self._lock:
+            self._acks.pop(cmd, None)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+            t_try = time.monotonic() + 0.5
+            while time.monotonic() < t_try:
+                with self._lock:
+                    if cmd in self._acks:
+                        return self._acks[cmd]
+                time.sleep(0.02)
+        return None
+
+    def set_param_int(self, name: str, value: int) -> None:
+        mav = self.mavutil.mavlink
+        for _ in range(3):
+            self.conn.mav.param_set_send(1, 1, name.encode(), float(value), mav.MAV_PARAM_TYPE_INT32)
+            time.sleep(0.1)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.conn.close()
+
+
+def _stop_pid(proc: subprocess.Popen | None, timeout_s: float = 15.0) -> int | None:
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+    return proc.returncode
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+class RecordTail:
+    """Follows the companion's flight.jsonl as it grows."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._pos = 0
+        self._partial = ""
+        self.slots: list[dict[str, Any]] = []
+        self.events: list[dict[str, Any]] = []
+
+    def poll(self) -> list[dict[str, Any]]:
+        if not self.path.exists():
+            return []
+        with self.path.open() as fh:
+            fh.seek(self._pos)
+            chunk = fh.read()
+            self._pos = fh.tell()
+        text = self._partial + chunk
+        lines = text.split("\n")
+        self._partial = lines.pop()
+        new = []
+        for line in lines:
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if obj.get("type") == "slot":
+                self.slots.append(obj)
+                new.append(obj)
+            elif obj.get("type") == "event":
+                self.events.append(obj)
+        return new
+
+
+def judge(mission: dict[str, Any], scenario: Any, flight: list[dict[str, Any]], summary: dict[str, Any],
+          sitl_rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Compare the flight with the world model's oracle and the truth."""
+    person = tuple(float(v) for v in scenario.person_en_m)
+    slot_len_m = scenario.speed_m_s * scenario.slot_s
+    start = tuple(flight[0]["pos_enu_m"][:2]) if flight else tuple(float(v) for v in scenario.start_en_m)
+    d0 = math.dist(start, person)
+    oracle_slots = math.ceil(max(d0 - scenario.found_radius_m, 0.0) / slot_len_m) + 1
+    found_slot = next((s["slot"] for s in flight if s.get("found")), None)
+    declared = found_slot is not None and bool(summary.get("found"))
+    final_pos = None
+    if sitl_rows:
+        final_pos = tuple(sitl_rows[-1]["pos_enu_m"][:2])
+    elif flight:
+        final_pos = tuple(flight[-1]["pos_enu_m"][:2])
+    hover_dist = math.dist(final_pos, person) if final_pos else math.inf
+    found = declared and hover_dist <= scenario.found_radius_m
+    slots = found_slot + 1 if found else None
+    upto = flight[: (found_slot + 1)] if found_slot is not None else flight
+    gaps = []
+    ux, uy = ((person[0] - start[0]) / d0, (person[1] - start[1]) / d0) if d0 > 0 else (0.0, 0.0)
+    for s in upto:
+        travel = min(s["slot"] * slot_len_m, d0)
+        oracle = (start[0] + ux * travel, start[1] + uy * travel)
+        gaps.append(math.dist(tuple(s["pos_enu_m"][:2]), oracle))
+    est = summary.get("estimate") or {}
+    est_err = (math.dist((est["east_m"], est["north_m"]), person) if est.get("east_m") is not None else None)
+    return {
+        "found": found, "slots": slots, "oracle_slots": oracle_slots,
+        "ratio": (slots / oracle_slots) if slots else None,
+        "trajectory_gap_m": (sum(gaps) / len(gaps)) if gaps else None,
+        "estimate_error_m": est_err, "estimate_radius95_m": est.get("radius95_m"),
+        "success": bool(found and slots <= scenario.max_slots),
+        "hover_distance_m": hover_dist if math.isfinite(hover_dist) else None,
+        "flown_slots": len(flight),
+        "max_distance_from_home_m": max((math.hypot(*r["pos_enu_m"][:2]) for r in sitl_rows), default=None),
+        "final_mode": sitl_rows[-1].get("mode") if sitl_rows else None,
+    }
+
+
+def check_expectations(expect: dict[str, Any], res: dict[str, Any]) -> dict[str, str]:
+    """{name: 'ok' | 'FAIL: why'} for every expectation of the mission file."""
+    out: dict[str, str] = {}
+
+    def check(name: str, ok: bool, why: str) -> None:
+        out[name] = "ok" if ok else f"FAIL: {why}"
+
+    for key, want in expect.items():
+        if key == "found":
+            check(key, res["found"] == bool(want), f"found={res['found']}")
+        elif key == "success":
+            check(key, res["success"] == bool(want), f"success={res['success']}")
+        elif key == "found_within_slots":
+            check(key, res["slots"] is not None and res["slots"] <= want, f"slots={res['slots']} > {want}")
+        elif key == "max_estimate_error_m":
+            err = res["estimate_error_m"]
+            check(key, err is not None and err <= want, f"estimate_error_m={err} > {want}")
+        elif key == "max_ratio":
+            check(key, res["ratio"] is not None and res["ratio"] <= want, f"ratio={res['ratio']} > {want}")
+        elif key == "final_mode":
+            check(key, res["final_mode"] == want, f"final_mode={res['final_mode']}")
+        elif key == "companion_exit":
+            check(key, res["companion_exit"] == want, f"companion_exit={res['companion_exit']}")
+        elif key == "max_distance_from_home_m":
+            dist = res["max_distance_from_home_m"]
+            check(key, dist is not None and dist <= want, f"max distance {dist} > {want}")
+        elif key == "min_garbage_errors":
+            errs = res.get("decoder_errors") or 0
+            check(key, errs >= want, f"decoder errors {errs} < {want}")
+        elif key == "never_commanded_after_override":
+            v = res.get("slots_commanded_after_override")
+            check(key, v == 0 if want else True, f"{v} slots commanded after the override")
+        elif key == "pattern_flown":
+            check(key, bool(res.get("pattern_slots")) == bool(want), f"pattern_slots={res.get('pattern_slots')}")
+    return out
+
+
+def _progress(s: dict[str, Any]) -> None:
+    prx = s.get("prx_dbm")
+    prx_txt = f"{prx:6.1f} dBm" if prx is not None else "  lost    "
+    e, n = s["pos_enu_m"][0], s["pos_enu_m"][1]
+    sys.stderr.write(f"slot {s['slot']:3d}  ({e:7.0f}, {n:7.0f}) m  P_rx {prx_txt}  {s.get('phase', ''):<12} "
+                     f"{s.get('action', '')}\n")
+    sys.stderr.flush()
+
+
+def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
+    """Fly the mission; returns the result dict (the JSON line)."""
+    from sitl.world.scenario import load_scenario
+
+    scenario = load_scenario(str(mission["scenario"]))
+    seed = args.seed if args.seed is not None else mission.get("seed")
+    if seed is not None:
+        scenario = scenario.with_seed(int(seed))
+    policy = args.policy or mission.get("policy") or "bayes"
+    speed = float(args.speed or mission.get("speed") or 8.0)
+    lora_link = args.lora_link or mission.get("lora_link") or "python"
+    faults = dict(mission.get("faults", {}))
+    name = str(mission.get("name") or scenario.name)
+    report = Path(args.report or f"out/mission-{name}").resolve()
+    report.mkdir(parents=True, exist_ok=True)
+    budget_s = scenario.max_slots * scenario.slot_s
+    timeout_s = float(args.timeout_s or mission.get("timeout_s") or (budget_s / speed + 120.0))
+    mav_port, gcs_port = free_udp_port(), free_udp_port()
+    sitl_pty = report / "gateway.pty"
+    sitl_cmd = [sys.executable, "-m", "sitl", "run", "--scenario", str(mission["scenario"]), "--speed", str(speed),
+                "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+                "--lora-link", lora_link, "--lora-pty-link", str(sitl_pty), "--record", str(report / "sitl.jsonl")]
+    if seed is not None:
+        sitl_cmd += ["--seed", str(seed)]
+    flight_dir = report / "flight"
+    comp_cmd = [sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
+                "--lora", str(report / "companion.pty"), "--policy", policy, "--takeoff", "--simulation",
+                "--truth-en-m", str(scenario.person_en_m[0]), str(scenario.person_en_m[1]),
+                "--altitude-m", str(scenario.altitude_m), "--speed-m-s", str(scenario.speed_m_s),
+                "--slot-s", str(scenario.slot_s), "--search-radius-m", str(scenario.area_radius_m),
+                "--found-radius-m", str(scenario.found_radius_m), "--max-mission-s", str(budget_s),
+                "--seed", str(seed if seed is not None else scenario.seed), "--record", str(flight_dir)]
+    comp_opts = dict(mission.get("companion", {}))
+    if "low_battery_reserve" in faults:
+        comp_opts["battery_reserve"] = faults["low_battery_reserve"]
+    for key, value in comp_opts.items():
+        comp_cmd += ["--" + key.replace("_", "-"), str(value)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "MAVLINK20": "1"}
+    sitl = comp = None
+    relay: LoraRelay | None = None
+    gcs: Gcs | None = None
+    res: dict[str, Any] = {}
+    sitl_log = (report / "sitl.log").open("w")
+    comp_log = (report / "companion.log").open("w")
+    try:
+        sitl = subprocess.Popen(sitl_cmd, cwd=REPO, stdout=sitl_log, stderr=subprocess.STDOUT, env=env)
+        deadline = time.monotonic() + 60.0
+        while not sitl_pty.exists():
+            if sitl.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"sitl run did not create the gateway pty {sitl_pty} (see {report}/sitl.log)")
+            time.sleep(0.05)
+        garbage = int(faults.get("serial_garbage_bytes", 0))
+        blackout = tuple(faults["lora_blackout_slots"]) if "lora_blackout_slots" in faults else None
+        comp_pty = report / "companion.pty"
+        if garbage or blackout:
+            relay = LoraRelay(str(sitl_pty), comp_pty, garbage, blackout, scenario.seed)
+        else:
+            if comp_pty.is_symlink() or comp_pty.exists():
+                comp_pty.unlink()
+            comp_pty.symlink_to(os.path.realpath(sitl_pty))
+        gcs = Gcs(gcs_port)
+        mav = gcs.mavutil.mavlink
+        comp = subprocess.Popen(comp_cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=comp_log, env=env, text=True)
+        out_lines: list[str] = []
+        reader = threading.Thread(target=lambda: out_lines.extend(comp.stdout), daemon=True)
+        reader.start()
+        tail = RecordTail(flight_dir / "flight.jsonl")
+        t_end = time.monotonic() + timeout_s
+        override_slot = faults.get("pilot_override_slot")
+        link_slot = faults.get("link_drop_slot")
+        sigterm_slot = faults.get("sigterm_slot")
+        override_at = linger_until = None
+        link_restore_at = None
+        if link_slot is not None:
+            gcs.set_param_int("SYS_FAILURE_EN", 1)
+        while comp.poll() is None:
+            for s in tail.poll():
+                _progress(s)
+                k = s["slot"]
+                if relay is not None:
+                    relay.slot = k
+                if override_slot is not None and k >= override_slot and override_at is None:
+                    ack = gcs.command(mav.MAV_CMD_USER_1, 1)  # the simulated pilot flips to POSCTL
+                    override_at = k
+                    sys.stderr.write(f"fault: pilot override at slot {k} (ack {ack})\n")
+                    linger_until = time.monotonic() + 4.0
+                if link_slot is not None and k >= link_slot and link_restore_at is None:
+                    ack = gcs.command(mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, mav.FAILURE_TYPE_OFF)
+                    sys.stderr.write(f"fault: autopilot link dropped at slot {k} (ack {ack})\n")
+                    link_restore_at = time.monotonic() + float(faults.get("link_drop_s", 5.0)) / speed \
+                        + 3.5  # wall: the companion's heartbeat timeout must pass
+                if sigterm_slot is not None and k >= sigterm_slot:
+                    sys.stderr.write(f"fault: SIGTERM to the companion (pid {comp.pid}) at slot {k}\n")
+                    comp.send_signal(signal.SIGTERM)
+                    sigterm_slot = None
+            if link_restore_at is not None and time.monotonic() > link_restore_at:
+                ack = gcs.command(mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, mav.FAILURE_TYPE_OK)
+                sys.stderr.write(f"fault: autopilot link restored (ack {ack})\n")
+                link_restore_at = math.inf
+            if linger_until is not None and time.monotonic() > linger_until:
+                comp.send_signal(signal.SIGTERM)  # the pilot has it: tell the companion to exit
+                linger_until = None
+            if time.monotonic() > t_end:
+                sys.stderr.write(f"mission: wall-clock limit {timeout_s:.0f} s reached; stopping\n")
+                break
+            time.sleep(0.05)
+        comp_rc = _stop_pid(comp)
+        reader.join(2.0)
+        time.sleep(max(3.0 / speed, 0.5))  # let the SITL record the vehicle settling in its final mode
+        sitl_rc = _stop_pid(sitl)
+        sitl = None
+        tail.poll()
+        summary = {}
+        for line in reversed(out_lines):
+            try:
+                summary = json.loads(line)
+                break
+            except json.JSONDecodeError:
+                continue
+        sitl_rows = _read_jsonl(report / "sitl.jsonl")
+        res = judge(mission, scenario, tail.slots, summary, sitl_rows)
+        ingest = summary.get("ingest") or {}
+        after = [s for s in tail.slots if override_at is not None and s["slot"] > override_at + 1]
+        res.update({
+            "companion_exit": comp_rc, "sitl_exit": sitl_rc, "companion_reason": summary.get("reason"),
+            "decoder_errors": sum(int(ingest.get(k, 0)) for k in ("decoder_crc_errors", "decoder_length_errors",
+                                                                     "decoder_unknown", "decoder_field_errors")),
+            "frames": ingest.get("frames"),
+            "pattern_slots": sum(1 for s in tail.slots if s.get("phase") == "lora_pattern"),
+            "slots_commanded_after_override": len(after) if override_at is not None else None,
+            "relay": {"dropped_bytes": relay.dropped, "garbage_bytes": relay.injected} if relay else None,
+        })
+    finally:
+        if comp is not None and comp.poll() is None:
+            _stop_pid(comp)
+        _stop_pid(sitl)
+        if relay is not None:
+            relay.close()
+        if gcs is not None:
+            gcs.close()
+        sitl_log.close()
+        comp_log.close()
+    res.update({"policy": policy, "scenario": scenario.name, "report": str(report), "speed": speed,
+                "seed": seed})
+    return res
+
+
+def run(args) -> int:
+    try:
+        mission = load_mission(args.target)
+    except MissionFileError as exc:
+        print(f"sitl mission: {exc}", file=sys.stderr)
+        return 2
+    try:
+        res = fly(mission, args)
+    except (RuntimeError, OSError, ValueError) as exc:
+        print(f"sitl mission: {exc}", file=sys.stderr)
+        print(json.dumps({"found": False, "slots": None, "oracle_slots": None, "ratio": None,
+                          "trajectory_gap_m": None, "estimate_error_m": None, "success": False,
+                          "policy": args.policy, "scenario": mission.get("scenario"), "report": args.report,
+                          "error": str(exc)}))
+        return 2
+    checks = check_expectations(dict(mission.get("expect", {})), res)
+    res["expectations"] = checks
+    (Path(res["report"]) / "result.json").write_text(json.dumps(res, indent=2))
+    failed = [k for k, v in checks.items() if v != "ok"]
+    for k in failed:
+        print(f"sitl mission: expectation {k}: {checks[k]}", file=sys.stderr)
+    print(json.dumps(res), flush=True)
+    return 1 if failed else 0
