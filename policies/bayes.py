@@ -1,0 +1,239 @@
+"""``bayes``: our policy, a grid Bayesian localiser with a look-search planner.
+
+The localiser (:mod:`policies.bayes_grid`) keeps the posterior over the person's cell
+jointly with the path-loss exponent and the error scale, with P0 integrated out. The
+planner, every slot:
+
+1. If the previous slot was a look (hover + declared found) and the search goes on, that
+   look failed: the cells within the found radius of it are down-weighted (x ``miss_factor``).
+   (The environment's found rule makes a hover a look: a camera under the drone, or the
+   rescuer confirming. This is the only feedback used besides the reports.)
+2. It computes the posterior mass within the found radius around every cell, ``P_look``.
+3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
+   ``look_ratio`` of the best cell's, it hovers and declares found (a look).
+4. Otherwise it flies at full speed towards a target: the cell with the highest ``P_look``
+   kept while it stays within
+   ``hysteresis`` of the best, so the path does not zig-zag between posterior modes. A target
+   within one step is landed on exactly, and the next slot is a look there.
+5. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
+   posterior and caught up on the stored reports over the following decisions.
+
+``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass.
+No ground truth is used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
+from policies.bayes_grid import BayesParams, LikelihoodGrid, box_sum, square_grid
+from policies.greedy import free_space_dbm
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    look_threshold: float = 0.25
+    """posterior mass within the found radius that justifies a look here"""
+    look_ratio: float = 0.7
+    """... provided it is at least this fraction of the best cell's"""
+    miss_factor: float = 0.05
+    """posterior weight left near a failed look"""
+    hysteresis: float = 0.6
+    """keep the current target while its score is at least this fraction of the best"""
+    near_field_m: float = 800.0
+    """below this 95 % radius the planner targets cells and looks; above it, it flies headings"""
+    momentum: float = 0.3
+    """weight of the current heading against the posterior's resultant bearing (far field)"""
+    refine_ratio: float = 0.3
+    """refine when the 95 % radius is below this fraction of the grid's half-span"""
+    grid: BayesParams = field(default_factory=BayesParams)
+
+
+class BayesPolicy:
+    name = "bayes"
+
+    def __init__(self, seed: int | None = 0, params: PlannerParams | None = None, **overrides):
+        self.params = params or PlannerParams()
+        if overrides:
+            grid_keys = set(BayesParams.__dataclass_fields__)
+            g = {k: v for k, v in overrides.items() if k in grid_keys}
+            pl = {k: v for k, v in overrides.items() if k not in grid_keys}
+            unknown = set(pl) - set(PlannerParams.__dataclass_fields__)
+            if unknown:
+                raise TypeError(f"bayes: unknown option(s) {sorted(unknown)}")
+            self.params = PlannerParams(**{**self.params.__dict__, **pl,
+                                           "grid": BayesParams(**{**self.params.grid.__dict__, **g})})
+        self._seed = seed
+        self.ctx: SearchContext | None = None
+
+    # -- Policy API ------------------------------------------------------------------------------
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.ctx = ctx
+        gp = self.params.grid
+        self.p0_nominal = free_space_dbm(ctx, 1.0)
+        self.floor_dbm = float(ctx.radio.get("floor_dbm", -129.5))
+        r = ctx.fence_radius_m
+        cell = max(gp.min_cell_m, 2.0 * r / math.sqrt(gp.max_cells))
+        self.grid = self._make_grid(ctx.fence_center_en_m, r, cell)
+        self.pending: LikelihoodGrid | None = None
+        self.seen = 0
+        self.hist_e: list[float] = []
+        self.hist_n: list[float] = []
+        self.hist_prx: list[float] = []
+        self.hist_rec: list[bool] = []
+        self.looks: list[tuple[float, float]] = []
+        self.looking = False
+        self.target: int | None = None
+        self._post: np.ndarray | None = None
+        ang = np.random.default_rng(self._seed if seed is None else seed).uniform(0, 2 * math.pi)
+        self.heading = np.array([math.cos(ang), math.sin(ang)])
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        if self.ctx is None:
+            raise RuntimeError("bayes policy: reset() before act()")
+        ctx, pp = self.ctx, self.params
+        if len(history) < self.seen:
+            raise ValueError("bayes policy: history shrank; reset() between searches")
+        new = history[self.seen:]
+        self.seen = len(history)
+        here = np.array(history[-1].pos_enu_m[:2], dtype=float)
+        if self.looking:
+            self.looking = False
+            self.looks.append((float(here[0]), float(here[1])))
+            for g in (self.grid, self.pending):
+                if g is not None:
+                    g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
+        self._absorb(new)
+        self._catch_up()
+        post = self.grid.position_posterior()
+        self._post = post
+        p_look = self._p_look(post)
+        i_here = self._cell_of(here)
+        best = int(np.argmax(p_look))
+        info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
+                "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m}
+        if i_here is not None and p_look[i_here] >= pp.look_threshold and \
+                p_look[i_here] >= pp.look_ratio * p_look[best]:
+            return self._look(info)
+        self._maybe_refine(post)
+        est = self.estimate()
+        if est.radius95_m > pp.near_field_m:
+            vel = self._far_heading(post, here) * ctx.speed_m_s
+            info["mode"] = "far"
+            return Command((float(vel[0]), float(vel[1])), None, False, info)
+        score = p_look
+        if self.target is None or score[self.target] < pp.hysteresis * score[best]:
+            self.target = best
+        tgt = np.array([self.grid.e[self.target], self.grid.n[self.target]])
+        rel = tgt - here
+        dist = float(np.hypot(*rel))
+        step = ctx.speed_m_s * ctx.slot_s
+        if dist < 0.25 * ctx.found_radius_m:
+            return self._look(info)
+        speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
+        vel = rel / dist * speed
+        info["target_en_m"] = [float(tgt[0]), float(tgt[1])]
+        return Command((float(vel[0]), float(vel[1])), None, False, info)
+
+    def estimate(self) -> Estimate | None:
+        if self._post is None:
+            return None
+        w = self._post
+        e = float((w * self.grid.e).sum())
+        n = float((w * self.grid.n).sum())
+        d = np.hypot(self.grid.e - e, self.grid.n - n)
+        order = np.argsort(d)
+        c = np.cumsum(w[order])
+        r95 = float(d[order][min(np.searchsorted(c, 0.95), d.size - 1)]) + 0.5 * self.grid.cell_m
+        return Estimate(e, n, r95)
+
+    # -- internals -------------------------------------------------------------------------------
+    def _make_grid(self, center, half_span, cell) -> LikelihoodGrid:
+        ctx = self.ctx
+        e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
+        return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
+                              ctx.altitude_m)
+
+    def _look(self, info) -> Command:
+        self.looking = True
+        self.target = None
+        return Command((0.0, 0.0), int(Move.H), True, {**info, "look": True})
+
+    def _absorb(self, new: list[SlotObservation]) -> None:
+        if not new:
+            return
+        for o in new:
+            self.hist_e.append(float(o.pos_enu_m[0]))
+            self.hist_n.append(float(o.pos_enu_m[1]))
+            ok = bool(o.received) and math.isfinite(o.prx_dbm)
+            self.hist_rec.append(ok)
+            self.hist_prx.append(o.prx_dbm if ok else 0.0)
+        k = len(new)
+        arrays = (np.array(self.hist_e[-k:]), np.array(self.hist_n[-k:]), np.array(self.hist_prx[-k:]),
+                  np.array(self.hist_rec[-k:]))
+        self.grid.absorb(*arrays)
+
+    def _catch_up(self) -> None:
+        """Replay stored reports into the pending finer grid; swap it in once current."""
+        g = self.pending
+        if g is None:
+            return
+        per = self.params.grid.replay_per_decision
+        a = g.replayed
+        b = min(len(self.hist_e), a + per)
+        g.absorb(np.array(self.hist_e[a:b]), np.array(self.hist_n[a:b]), np.array(self.hist_prx[a:b]),
+                 np.array(self.hist_rec[a:b]))
+        if g.replayed == len(self.hist_e):
+            self.grid = g
+            self.pending = None
+            self.target = None
+
+    def _maybe_refine(self, post: np.ndarray) -> None:
+        gp, pp = self.params.grid, self.params
+        if self.pending is not None or self.grid.cell_m <= gp.min_cell_m * 1.01:
+            return
+        est = self.estimate()
+        half_span = self.grid.cell_m * (self.grid.shape[0] - 1) / 2.0
+        if est.radius95_m > pp.refine_ratio * half_span:
+            return
+        new_half = max(1.5 * est.radius95_m, 10.0 * self.ctx.found_radius_m)
+        cell = max(gp.min_cell_m, 2.0 * new_half / (gp.fine_cells_side - 1))
+        if cell >= 0.8 * self.grid.cell_m:
+            return
+        g = self._make_grid((est.east_m, est.north_m), new_half, cell)
+        for le, ln in self.looks:
+            g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
+        self.pending = g
+
+    def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """Unit heading: the posterior's resultant bearing from the drone, with momentum."""
+        de = self.grid.e - here[0]
+        dn = self.grid.n - here[1]
+        d = np.maximum(np.hypot(de, dn), 1.0)
+        res = np.array([(post * de / d).sum(), (post * dn / d).sum()])
+        h = res + self.params.momentum * self.heading
+        norm = float(np.hypot(*h))
+        if norm > 1e-9:
+            self.heading = h / norm
+        return self.heading
+
+    def _p_look(self, post: np.ndarray) -> np.ndarray:
+        half = int(round(0.886 * self.ctx.found_radius_m / self.grid.cell_m))
+        if half == 0:
+            frac = min(1.0, math.pi * self.ctx.found_radius_m ** 2 / self.grid.cell_m ** 2)
+            return post * frac
+        return box_sum(post.reshape(self.grid.shape), half).ravel()
+
+    def _cell_of(self, pos: np.ndarray) -> int | None:
+        g = self.grid
+        side = g.shape[1]
+        e0, n0 = g.e[0], g.n[0]
+        ix = int(round((pos[0] - e0) / g.cell_m))
+        iy = int(round((pos[1] - n0) / g.cell_m))
+        if not (0 <= ix < side and 0 <= iy < g.shape[0]):
+            return None
+        return iy * side + ix
