@@ -1,0 +1,199 @@
+"""The vehicle's flight logic without sockets: modes, setpoints, failsafes, geofence, battery."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.vehicle.autopilot import ACCEPTED, DENIED, Autopilot
+from sitl.vehicle.modes import FlightMode
+from sitl.vehicle.params import ParamStore, default_params
+
+DT_S = 0.02
+VEL_ONLY = 0b110111000111
+POS_ONLY = 0b110111111000
+POS_VEL = 0b110111000000
+
+
+def make(alt_m: float = 30.0, fence_m: float = 0.0) -> Autopilot:
+    return Autopilot(ParamStore(default_params(alt_m, 20.0, fence_m)))
+
+
+def run(ap: Autopilot, seconds: float, setpoint=None) -> None:
+    """Step the vehicle, resending ``setpoint`` (frame, mask, pos, vel) at 20 Hz like MAVSDK."""
+    steps = int(round(seconds / DT_S))
+    for i in range(steps):
+        if setpoint is not None and i % 3 == 0:
+            frame, mask, pos, vel = setpoint
+            ap.on_setpoint(frame, mask, pos, vel, 0.0, 0.0)
+        ap.step(DT_S)
+
+
+def airborne(alt_m: float = 30.0, **kw) -> Autopilot:
+    ap = make(alt_m, **kw)
+    assert ap.arm() == ACCEPTED
+    assert ap.takeoff() == ACCEPTED
+    run(ap, alt_m / 5.0 + 5.0)
+    assert ap.mode is FlightMode.HOLD
+    return ap
+
+
+def test_custom_mode_encoding_matches_px4():
+    assert FlightMode.OFFBOARD.custom_mode == 6 << 16
+    assert FlightMode.POSCTL.custom_mode == 3 << 16
+    assert FlightMode.TAKEOFF.custom_mode == (4 << 16) | (2 << 24)
+    assert FlightMode.HOLD.custom_mode == (4 << 16) | (3 << 24)
+    assert FlightMode.RTL.custom_mode == (4 << 16) | (5 << 24)
+    assert FlightMode.LAND.custom_mode == (4 << 16) | (6 << 24)
+    for mode in FlightMode:
+        assert FlightMode.from_custom_mode(mode.custom_mode) is mode
+    assert FlightMode.from_main_sub(4, 4) is None  # AUTO.MISSION: not flown by this vehicle
+
+
+def test_takeoff_climbs_to_mis_takeoff_alt_then_holds():
+    ap = airborne(30.0)
+    assert ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
+    assert ap.landed_state == mav.MAV_LANDED_STATE_IN_AIR
+    run(ap, 10.0)
+    assert ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
+    assert np.hypot(*ap.pos_enu_m[:2]) < 0.01
+
+
+def test_takeoff_param7_overrides_and_disarmed_takeoff_is_denied():
+    ap = make()
+    assert ap.takeoff(12.0) == DENIED
+    ap.arm()
+    assert ap.takeoff(12.0) == ACCEPTED
+    run(ap, 8.0)
+    assert ap.pos_enu_m[2] == pytest.approx(12.0, abs=0.5)
+
+
+def test_offboard_needs_one_second_of_stream_and_times_out_to_hold_then_action():
+    ap = airborne()
+    sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (3.0, 0.0, 0.0))
+    run(ap, 0.5, sp)
+    assert ap.set_mode(FlightMode.OFFBOARD) == DENIED
+    run(ap, 0.6, sp)
+    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    run(ap, 5.0, sp)
+    assert ap.vel_enu_m_s[1] == pytest.approx(3.0, abs=0.05)
+    run(ap, 1.2)  # no more setpoints: COM_OF_LOSS_T = 1 s
+    assert ap.mode is FlightMode.HOLD
+    run(ap, 5.0)  # COM_FAIL_ACT_T later, COM_OBL_RC_ACT = 0: Position mode
+    assert ap.mode is FlightMode.POSCTL
+    ap.params.set("COM_OBL_RC_ACT", 3)
+    run(ap, 1.2, sp)
+    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    run(ap, 7.0)
+    assert ap.mode is FlightMode.RTL
+
+
+def test_position_setpoint_is_flown_to_and_held():
+    ap = airborne()
+    sp = (mav.MAV_FRAME_LOCAL_NED, POS_ONLY, (50.0, -20.0, -45.0), (0, 0, 0))
+    run(ap, 1.2, sp)
+    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    run(ap, 30.0, sp)
+    np.testing.assert_allclose(ap.pos_enu_m, [-20.0, 50.0, 45.0], atol=0.3)
+
+
+def test_velocity_with_position_feedforward_and_speed_limit():
+    ap = airborne()
+    ap.params.set("MPC_XY_VEL_MAX", 10.0)
+    alt0_m = ap.pos_enu_m[2]
+    sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (30.0, 0.0, 0.0))
+    run(ap, 1.2, sp)
+    ap.set_mode(FlightMode.OFFBOARD)
+    run(ap, 10.0, sp)
+    assert np.hypot(*ap.vel_enu_m_s[:2]) == pytest.approx(10.0, abs=0.05)
+    assert ap.pos_enu_m[2] == pytest.approx(alt0_m, abs=0.05)  # altitude held without a z setpoint
+    north_m = ap.pos_enu_m[1]
+    both = (mav.MAV_FRAME_LOCAL_NED, POS_VEL, (north_m + 100.0, 0.0, -30.0), (2.0, 0.0, 0.0))
+    run(ap, 120.0, both)
+    # velocity feed-forward plus position feedback settles where P * error cancels the feed-forward
+    assert ap.pos_enu_m[1] == pytest.approx(north_m + 100.0 + 2.0, abs=0.5)
+
+
+def test_body_frame_velocity_is_rotated_by_yaw():
+    ap = airborne()
+    ap.yaw_rad = math.pi / 2  # facing east
+    sp = (mav.MAV_FRAME_BODY_NED, VEL_ONLY | 1024, (0, 0, 0), (4.0, 0.0, 0.0))
+    run(ap, 1.2, sp)
+    ap.set_mode(FlightMode.OFFBOARD)
+    run(ap, 5.0, sp)
+    assert ap.vel_enu_m_s[0] == pytest.approx(4.0, abs=0.05)
+    assert abs(ap.vel_enu_m_s[1]) < 0.05
+
+
+def test_unflyable_setpoints_are_refused():
+    ap = airborne()
+    assert not ap.on_setpoint(mav.MAV_FRAME_GLOBAL_INT, VEL_ONLY, (0, 0, 0), (1, 0, 0), 0, 0)
+    assert not ap.on_setpoint(mav.MAV_FRAME_LOCAL_NED, 0b110000111111, (0, 0, 0), (0, 0, 0), 0, 0)
+
+
+def test_rtl_climbs_returns_lands_and_disarms():
+    ap = airborne(30.0)
+    sp = (mav.MAV_FRAME_LOCAL_NED, POS_ONLY, (300.0, 100.0, -30.0), (0, 0, 0))
+    run(ap, 1.2, sp)
+    ap.set_mode(FlightMode.OFFBOARD)
+    run(ap, 40.0, sp)
+    assert ap.set_mode(FlightMode.RTL) == ACCEPTED
+    peak = 0.0
+    for _ in range(200):
+        run(ap, 1.0)
+        peak = max(peak, ap.pos_enu_m[2])
+        if not ap.armed:
+            break
+    assert peak == pytest.approx(ap.params["RTL_RETURN_ALT"], abs=1.0)
+    assert not ap.armed
+    assert np.hypot(*ap.pos_enu_m[:2]) < 1.0 and ap.pos_enu_m[2] == 0.0
+    assert ap.landed_state == mav.MAV_LANDED_STATE_ON_GROUND
+
+
+def test_geofence_breach_triggers_gf_action():
+    ap = airborne(30.0, fence_m=100.0)
+    sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (10.0, 0.0, 0.0))
+    run(ap, 1.2, sp)
+    ap.set_mode(FlightMode.OFFBOARD)
+    run(ap, 20.0, sp)
+    assert ap.mode is FlightMode.HOLD  # GF_ACTION = 2
+    assert any("Geofence" in text for _, text in ap.events)
+    assert np.hypot(*ap.pos_enu_m[:2]) < 130.0
+
+
+def test_disarm_in_air_denied_unless_forced_and_preflight_auto_disarm():
+    ap = airborne()
+    assert ap.disarm() == DENIED and ap.armed
+    ground = make()
+    ground.arm()
+    run(ground, 10.5)
+    assert not ground.armed  # COM_DISARM_PRFLT
+
+
+def test_gps_loss_in_flight_lands_and_blocks_arming():
+    ap = airborne()
+    ap.params.set("SYS_FAILURE_EN", 1)
+    assert ap.inject_failure(mav.FAILURE_UNIT_SENSOR_GPS, mav.FAILURE_TYPE_OFF) == ACCEPTED
+    run(ap, 0.1)
+    assert ap.mode is FlightMode.LAND
+    run(ap, 40.0)
+    assert not ap.armed
+    assert ap.arm() == DENIED
+
+
+def test_battery_drains_in_about_20_minutes_and_critical_level_returns():
+    ap = airborne(30.0)
+    sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (0.0, 0.0, 0.0))
+    run(ap, 1.2, sp)
+    ap.set_mode(FlightMode.OFFBOARD)
+    frac0 = ap.battery_fraction
+    run(ap, 60.0, sp)
+    per_min = frac0 - ap.battery_fraction
+    assert 1.0 / per_min == pytest.approx(25.0, rel=0.1)  # hover draws 400 W of 500 W cruise
+    ap.kin_state = type(ap.kin_state)(ap.kin_state.pos_enu_m, ap.kin_state.vel_enu_m_s,
+                                      ap.kin_state.battery_capacity_j * 0.05, ap.kin_state.battery_capacity_j)
+    run(ap, 0.5, sp)
+    assert ap.mode is FlightMode.RTL
