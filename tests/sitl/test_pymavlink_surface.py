@@ -211,3 +211,35 @@ def test_cli_rejects_bad_arguments_with_a_message(args, needle):
                           "none", "--gcs", "none", *args], cwd=REPO, capture_output=True, text=True, timeout=30)
     assert out.returncode == 2, out
     assert needle in out.stderr
+
+
+def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_loss(sitl):
+    conn = gcs(sitl.gcs_port)
+    try:
+        wire = struct.unpack("<f", struct.pack("<i", 1))[0]
+        conn.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", wire, mav.MAV_PARAM_TYPE_INT32)
+        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7) == mav.MAV_RESULT_ACCEPTED
+        wait_heartbeat(conn, lambda h: h.custom_mode == FlightMode.HOLD.custom_mode, timeout_s=20.0)
+
+        def stream(sim_s: float) -> None:
+            for _ in range(int(sim_s / 0.1)):
+                conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
+                                                            0, 0, 0, 2.0, 0, 0, 0, 0, 0, 0, 0)
+                time.sleep(0.1 / SPEED)
+
+        stream(1.5)
+        assert command(conn, mav.MAV_CMD_DO_SET_MODE, 1, 6, 0) == mav.MAV_RESULT_ACCEPTED
+        assert command(conn, mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL,
+                       mav.FAILURE_TYPE_OFF) == mav.MAV_RESULT_ACCEPTED
+        time.sleep(0.2)
+        while conn.recv_match(blocking=False) is not None:
+            pass
+        stream(3.0)  # setpoints keep coming but the vehicle no longer hears them
+        assert conn.recv_match(type="HEARTBEAT", blocking=False) is None
+        assert command(conn, mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL,
+                       mav.FAILURE_TYPE_OK) == mav.MAV_RESULT_ACCEPTED
+        hb = wait_heartbeat(conn, lambda h: True, timeout_s=3.0)
+        assert hb.custom_mode in (FlightMode.HOLD.custom_mode, FlightMode.POSCTL.custom_mode)
+    finally:
+        conn.close()
