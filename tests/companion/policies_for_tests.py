@@ -1,0 +1,60 @@
+"""Tiny policies for the companion tests (loaded by path: ``tests/companion/policies_for_tests.py:Name``)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
+
+
+class AlwaysEast:
+    """Says "east" every slot: the geofence must stop it."""
+
+    name = "always_east"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.speed = ctx.speed_m_s
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        return Command.from_move(Move.E, self.speed)
+
+    def estimate(self) -> Estimate | None:
+        return None
+
+
+class RandomWalk:
+    """Seeded random moves, depending on the whole history: replay must reproduce them exactly."""
+
+    name = "random_walk"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.speed = ctx.speed_m_s
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        received = sum(1 for h in history if h.received)
+        move = int(self.rng.integers(0, 4) + received) % 4
+        return Command.from_move(move, self.speed, received=received)
+
+    def estimate(self) -> Estimate | None:
+        return None
+
+
+class StallAt:
+    """Hovers, but stalls for 30 s of wall time on its third decision: the watchdog must act."""
+
+    name = "stall"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.calls = 0
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        self.calls += 1
+        if self.calls == 3:
+            time.sleep(30.0)
+        return Command.from_move(Move.H, 0.0)
+
+    def estimate(self) -> Estimate | None:
+        return None

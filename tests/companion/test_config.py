@@ -1,0 +1,66 @@
+"""Config: defaults, TOML, command line precedence, errors naming the key and the file."""
+
+import pytest
+
+from companion.__main__ import build_parser
+from companion.config import CompanionConfig, ConfigError, from_args
+
+
+def parse(*argv):
+    return from_args(build_parser().parse_args(["fly", *argv]))
+
+
+def test_defaults_work_against_sitl_run():
+    cfg = parse()
+    assert cfg.mavlink == "udpin://127.0.0.1:14540"
+    assert (cfg.altitude_m, cfg.speed_m_s, cfg.slot_s, cfg.max_mission_s) == (300.0, 20.0, 2.0, 1200.0)
+    assert cfg.start == "takeoff"
+
+
+def test_toml_then_command_line_wins(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('policy = "bayes"\naltitude_m = 250\nspeed-m-s = 15.0\nlost_lora_slots = 7\n')
+    cfg = parse("--config", str(f), "--altitude-m", "320", "--wait-for-handover")
+    assert cfg.policy == "bayes" and cfg.speed_m_s == 15.0 and cfg.lost_lora_slots == 7
+    assert cfg.altitude_m == 320.0 and cfg.start == "handover"
+
+
+@pytest.mark.parametrize("text, key", [
+    ("altitude_m = 'high'\n", "altitude_m"),
+    ("no_such_thing = 1\n", "no_such_thing"),
+    ("speed_m_s = -3\n", "speed_m_s"),
+    ("on_found = 'dance'\n", "on_found"),
+    ("lost_lora_slots = 2.5\n", "lost_lora_slots"),
+])
+def test_bad_config_names_key_and_file(tmp_path, text, key):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        parse("--config", str(f))
+    assert key in str(err.value) and "bad.toml" in str(err.value)
+
+
+def test_geofence_file(tmp_path):
+    g = tmp_path / "fence.toml"
+    g.write_text("center_east_m = 100.0\ncenter_north_m = -50.0\nradius_m = 800.0\n")
+    fence = parse("--geofence", str(g)).fence()
+    assert fence.center_en_m == (100.0, -50.0) and fence.radius_m == 800.0
+    g.write_text("radius = 3\n")
+    with pytest.raises(ConfigError, match="fence.toml: key 'radius'"):
+        parse("--geofence", str(g))
+
+
+def test_truth_only_in_simulation():
+    with pytest.raises(ConfigError, match="truth_en_m"):
+        parse("--truth-en-m", "1", "2")
+    assert parse("--simulation", "--truth-en-m", "1", "2").truth_en_m == (1.0, 2.0)
+
+
+def test_every_field_has_a_docstring_in_help():
+    text = build_parser()._subparsers._group_actions[0].choices["fly"].format_help()
+    import dataclasses
+    for f in dataclasses.fields(CompanionConfig):
+        if f.name in ("start", "simulation", "truth_en_m"):
+            continue
+        assert "--" + f.name.replace("_", "-") in text
+    assert "(default: 300.0)" in text

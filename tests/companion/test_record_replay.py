@@ -1,0 +1,82 @@
+"""Flight record files and ``python -m companion replay``."""
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from companion.record import FlightRecord, read_record
+from policies.api import SearchContext, SlotObservation
+
+POLICY = str(Path(__file__).with_name("policies_for_tests.py")) + ":RandomWalk"
+REPO = Path(__file__).resolve().parents[2]
+
+
+def write_record(folder, tamper_slot=None):
+    from companion.policy_loader import load_policy, reset_policy
+
+    ctx = SearchContext(simulation=False)
+    pol = load_policy(POLICY)
+    reset_policy(pol, ctx, 3)
+    rec = FlightRecord(folder)
+    rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=POLICY, seed=3)
+    history = []
+    pos = [0.0, 0.0, 300.0]
+    for k in range(12):
+        received = k % 3 != 0
+        obs = SlotObservation(k, 2.0 * k, tuple(pos), received, -110.0 if received else math.nan,
+                              -3.0 if received else math.nan, -112.0 if received else math.nan)
+        history.append(obs)
+        cmd = pol.act(list(history))
+        move = cmd.move if k != tamper_slot else (cmd.move + 1) % 4
+        rec.slot({"slot": k, "t_s": obs.t_s, "pos_enu_m": list(pos), "lat_deg": 31.5 + k * 1e-4, "lon_deg": 50.0,
+                  "alt_m": 300.0, "obs": dataclasses.asdict(obs), "asked_policy": True, "move": move,
+                  "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": False, "prx_dbm": obs.prx_dbm,
+                  "received": received})
+        pos[0] += cmd.vel_en_m_s[0] * 2.0
+        pos[1] += cmd.vel_en_m_s[1] * 2.0
+    rec.finish({"found": False, "estimate": {"east_m": 10.0, "north_m": 5.0, "radius95_m": 30.0,
+                                              "lat_deg": 31.5, "lon_deg": 50.0},
+                "fence": {"center_en_m": [0, 0], "radius_m": 1000.0}, "start_utc": "2026-01-01T00:00:00+00:00"})
+
+
+def replay(folder):
+    return subprocess.run([sys.executable, "-m", "companion", "replay", str(folder)], cwd=REPO,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_record_files_are_complete_and_strict_json(tmp_path):
+    write_record(tmp_path)
+    for name in ("flight.jsonl", "summary.json", "track.kml", "track.gpx", "flight.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    for line in (tmp_path / "flight.jsonl").read_text().splitlines():
+        json.loads(line, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+    header, slots = read_record(tmp_path)
+    assert header["seed"] == 3 and len(slots) == 12
+    assert (tmp_path / "flight.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<coordinates>50.0000000,31.5000000" in (tmp_path / "track.kml").read_text()
+    assert (tmp_path / "track.gpx").read_text().count("<trkpt") == 12
+
+
+def test_replay_agrees_then_catches_a_changed_action(tmp_path):
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    write_record(good)
+    out = replay(good)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["checked"] == 12 and res["mismatches"] == []
+    write_record(bad, tamper_slot=7)
+    out = replay(bad)
+    assert out.returncode == 1
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert [m["slot"] for m in res["mismatches"]] == [7]
+
+
+def test_truncated_last_line_is_ignored(tmp_path):
+    write_record(tmp_path)
+    with (tmp_path / "flight.jsonl").open("a") as fh:
+        fh.write('{"type": "slot", "slot": 99, "t_s"')
+    _, slots = read_record(tmp_path)
+    assert slots[-1]["slot"] == 11
