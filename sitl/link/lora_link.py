@@ -115,7 +115,11 @@ class SlotOutput:
 
 
 class LoraLink:
-    """Beacons, channel, gateway twins; one call per slot. ``mode``: "onboard" (FL UART) or "ground" (GL USB)."""
+    """Beacons, channel, gateway twins; one call per slot. ``mode``: "onboard" (FL UART) or "ground" (GL USB).
+
+    Pure: no port, no clock. ``python -m sitl run`` wants ``sitl.link.LoraSink(scenario, kind=...,
+    pty_link=..., seed=...)``, which wraps this class with a pty.
+    """
 
     def __init__(
         self,

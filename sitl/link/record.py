@@ -136,3 +136,24 @@ def replay(
 
 def replay_file(path: str | os.PathLike, write: Callable[[bytes], object], speed: float = 1.0, **kw) -> int:
     return replay(iter_record(path), write, speed=speed, **kw)
+
+
+def chunks_from_run_record(path: str | os.PathLike) -> list[RecordedChunk]:
+    """The serial chunks inside a ``python -m sitl run --record`` file (its per-slot ``"lora"`` fields)."""
+    chunks: list[RecordedChunk] = []
+    with Path(path).open(encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+                lora = obj.get("lora") if isinstance(obj, dict) else None
+                if not lora:
+                    continue
+                for ev in lora.get("events", []):
+                    chunks.append(RecordedChunk(float(ev["t_s"]), bytes.fromhex(ev["hex"]),
+                                                {"slot": obj.get("slot"), "seq": lora.get("seq")}))
+            except (json.JSONDecodeError, KeyError, ValueError, TypeError, AttributeError) as exc:
+                raise RecordError(f"{path}:{lineno}: bad run-record line: {exc}") from exc
+    chunks.sort(key=lambda c: c.t_s)
+    return chunks
