@@ -29,7 +29,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--allow-remote", action="store_true", help="allow MAVLink hosts other than loopback")
     p.add_argument("--lora-link", choices=["python", "simavr", "none"], default="python",
                    help="gateway implementation behind the pty: Python twins, firmware under simavr, or none")
+    p.add_argument("--lora-mode", choices=["onboard", "ground"], default="onboard",
+                   help="the stream of the FL gateway on the drone's UART, or of the GL gateway at the station")
     p.add_argument("--lora-pty-link", default=None, help="create this symlink to the gateway pty")
+    p.add_argument("--lora-stream-record", default=None, help="also record the raw serial stream (for replay)")
     p.add_argument("--record", default=None, help="write one JSON line per slot (state and ground truth)")
     p.add_argument("--vehicle", choices=["sim", "external"], default="sim",
                    help="simulate the vehicle, or follow an external one (--follow)")
@@ -46,16 +49,14 @@ def _announce(line: str) -> None:
     sys.stdout.flush()
 
 
-def _make_lora(kind: str, scenario, pty_link: str | None, seed: int):
-    """The LoRa link sink, or None; the link module may not exist yet in every checkout."""
-    if kind == "none":
+def _make_lora(args, scenario, immediate: bool):
+    """The LoRa gateway stream (LoraSink on a pty), or None with ``--lora-link none``."""
+    if args.lora_link == "none":
         return None
-    try:
-        from sitl.link.lora_link import LoraLink
-    except ImportError as exc:
-        log.warning("LoRa link %r unavailable (%s); running without the gateway stream", kind, exc)
-        return None
-    return LoraLink(scenario, kind=kind, pty_link=pty_link, seed=seed)
+    from sitl.link.sink import LoraSink
+
+    return LoraSink(scenario, kind=args.lora_link, pty_link=args.lora_pty_link, seed=scenario.seed,
+                    mode=args.lora_mode, stream_record=args.lora_stream_record, immediate=immediate)
 
 
 def run(args) -> int:
@@ -87,10 +88,14 @@ def run(args) -> int:
         return 2
 
     sinks = [GroundTruth(scenario)] if args.record else []
-    lora = _make_lora(args.lora_link, scenario, args.lora_pty_link, scenario.seed)
+    try:
+        lora = _make_lora(args, scenario, immediate=args.vehicle == "external")
+    except (ValueError, OSError) as exc:  # LinkConfigError, PtyError
+        print(f"sitl run: --lora-link {args.lora_link}: {exc}", file=sys.stderr)
+        return 2
     if lora is not None:
         sinks.append(lora)
-        _announce(f"LORA_PTY {getattr(lora, 'pty_path', 'unknown')}")
+        _announce(f"LORA_PTY {lora.pty_path}")
     try:
         recorder = Recorder(args.record) if args.record else None
     except OSError as exc:
@@ -112,12 +117,12 @@ def run(args) -> int:
     try:
         if args.vehicle == "external":
             return _run_external(args, scenario, follow_url, pipeline, stopper)
-        return _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper)
+        return _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora)
     finally:
         pipeline.close()
 
 
-def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper) -> int:
+def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora) -> int:
     from sitl.vehicle.autopilot import Autopilot
     from sitl.vehicle.params import ParamStore, default_params
     from sitl.vehicle.server import Link, LinkError, VehicleServer
@@ -135,7 +140,12 @@ def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper) -> int:
         pipeline.on_slot(VehicleSnapshot(
             slot=slot, t_s=round(ap.t_s, 6), pos_enu_m=tuple(float(v) for v in ap.pos_enu_m),
             vel_enu_m_s=tuple(float(v) for v in ap.vel_enu_m_s), lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
-            mode=ap.mode.px4_name, armed=ap.armed, battery_fraction=ap.battery_fraction))
+            mode=ap.mode.px4_name, armed=ap.armed, battery_fraction=ap.battery_fraction, gps_valid=ap.gps_ok))
+
+    def on_step(t_s: float) -> None:
+        # the gateway's bytes appear on the pty at their simulated emission times
+        if lora is not None and lora.scheduler.pending:
+            lora.pump(t_s)
 
     scheduled = []
     if args.pilot_override_at_s is not None:
@@ -146,7 +156,7 @@ def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper) -> int:
             ap.events.append((4, "GPS failure (scheduled fault)"))
         scheduled.append((args.gps_failure_at_s, gps_off))
     server = VehicleServer(ap, tm, links, speed=args.speed, slot_s=scenario.slot_s, on_slot=on_slot,
-                           scheduled=scheduled)
+                           scheduled=scheduled, on_step=on_step)
     stopper.append(server.stop)
     try:
         for link in links:

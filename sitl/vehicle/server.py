@@ -88,11 +88,12 @@ class VehicleServer:
 
     def __init__(self, ap: Autopilot, telemetry: TelemetryBuilder, links: list[Link], speed: float = 1.0,
                  slot_s: float = 2.0, on_slot: Callable[[int], None] | None = None,
-                 scheduled: list[tuple[float, Callable[[], None]]] | None = None):
+                 scheduled: list[tuple[float, Callable[[], None]]] | None = None,
+                 on_step: Callable[[float], None] | None = None):
         if not speed > 0:
             raise ValueError(f"speed factor must be > 0, got {speed!r}")
         self.ap, self.tm, self.links, self.speed = ap, telemetry, links, float(speed)
-        self.slot_s, self.on_slot = slot_s, on_slot
+        self.slot_s, self.on_slot, self.on_step = slot_s, on_slot, on_step
         self.scheduled = sorted(scheduled or [], key=lambda item: item[0])
         self._stop = False
         self._next_slot = 0
@@ -116,6 +117,8 @@ class VehicleServer:
                 self._flush_events()
                 self._stream()
                 self._maybe_slot()
+                if self.on_step is not None:
+                    self.on_step(self.ap.t_s)
             wait_s = max(0.0, (self.ap.t_s + PHYSICS_DT_S - target_s) / self.speed)
             self._receive(min(wait_s, 0.02))
 

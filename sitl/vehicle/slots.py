@@ -34,6 +34,8 @@ class VehicleSnapshot:
     mode: str
     armed: bool
     battery_fraction: float
+    gps_valid: bool = True
+    """False while the vehicle's GPS has failed (the FL gateway then stamps no fix)."""
     source: str = "sim"
     """"sim" for the simulated vehicle, "external" when following another vehicle."""
 
