@@ -5,7 +5,8 @@ symlink to it), and writes without ever blocking: what the kernel buffer cannot 
 in a bounded queue, whose oldest whole chunks are dropped (and counted) when it is full.
 We keep the slave open ourselves so the line settings persist and writes never fail with
 EIO while no reader is attached. A reader opening the port with pyserial flushes what is
-pending in the kernel, as a real USB serial port would.
+pending in the kernel, as a real USB serial port would; the queue is kept small (256 bytes,
+a few frames) so a late reader gets little stale data, as from a UART that nobody drained.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ class PtyError(OSError):
 class PtyPort:
     """Master side of a raw pty; ``slave_path`` is what a reader opens."""
 
-    def __init__(self, link_path: str | os.PathLike | None = None, max_pending_bytes: int = 65_536) -> None:
+    def __init__(self, link_path: str | os.PathLike | None = None, max_pending_bytes: int = 256) -> None:
         self.max_pending_bytes = int(max_pending_bytes)
         self.bytes_written = 0
         self.bytes_dropped = 0

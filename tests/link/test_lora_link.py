@@ -166,3 +166,12 @@ def test_serial_scheduler_writes_events_when_sim_time_reaches_them(fake_channel)
     assert sched.pump(100.0) == 1 and len(written) == 3
     assert [f.report.seq for f in FrameDecoder().feed(b"".join(written))] == [0, 1, 2]
     assert recorded == sorted(recorded) and len(recorded) == 3
+
+
+def test_time_on_air_constants_match_the_world_model() -> None:
+    from sitl.link import lora_link
+    from sitl.world import lora
+
+    assert lora_link.BEACON_TOA_S == pytest.approx(lora.time_on_air_s(codec.BEACON_LEN), abs=1e-9)
+    assert lora_link.REPORT_TOA_S == pytest.approx(lora.time_on_air_s(codec.REPORT_FRAME_LEN), abs=1e-9)
+    assert lora.time_on_air_s(codec.BEACON_LEN) == pytest.approx(0.1239, abs=5e-5)
