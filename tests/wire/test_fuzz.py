@@ -103,3 +103,23 @@ def test_decoder_throughput_over_50k_frames_per_s() -> None:
         best_rate = max(best_rate, n / (time.perf_counter() - t0))
     assert n == 20_000
     assert best_rate > 50_000, f"{best_rate:.0f} frames/s"
+
+
+def test_counters_do_not_depend_on_how_the_stream_is_chunked() -> None:
+    rng = np.random.default_rng(9)
+    stream = b"".join(garbage(rng) + (corrupt(codec.encode_frame(random_frame(rng)), rng) if rng.random() < 0.3
+                                      else codec.encode_frame(random_frame(rng))) for _ in range(60))
+    results = []
+    for chunking in ("whole", "bytes", "random"):
+        dec = FrameDecoder()
+        if chunking == "whole":
+            frames = dec.feed(stream)
+        elif chunking == "bytes":
+            frames = [f for i in range(len(stream)) for f in dec.feed(stream[i : i + 1])]
+        else:
+            cuts = np.sort(rng.integers(0, len(stream), 40))
+            parts = np.split(np.frombuffer(stream, dtype=np.uint8), cuts)
+            frames = [f for p in parts for f in dec.feed(p.tobytes())]
+        results.append((frames, dec.counters(), dec.buffered))
+    assert results[0] == results[1] == results[2]
+    assert results[0][1]["crc_errors"] + results[0][1]["length_errors"] > 0
