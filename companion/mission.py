@@ -68,6 +68,8 @@ class Mission:
         self.ingest: SerialIngest | None = None
         self.start_utc = datetime.now(UTC).isoformat()
         self._policy_future: asyncio.Future | None = None
+        self._wake = asyncio.Event()
+        self.vehicle.wake = self._wake
 
     # -- events from other threads / tasks -----------------------------------------------------
     def _on_signal(self, name: str) -> None:
@@ -78,6 +80,7 @@ class Mission:
 
     def _on_reading(self, reading: Reading) -> None:
         self.pending.append((reading, self.vehicle.state.t_boot_s))
+        self._wake.set()
 
     def _on_mode(self, mode: str) -> None:
         d = self.sup.on_mode(mode)
@@ -253,10 +256,20 @@ class Mission:
         return out
 
     async def _wait_boundary(self, t_b: float) -> bool:
-        """Wait for the vehicle clock to reach t_b; False when told to stop or the search ended."""
+        """Wait until slot k can be decided: its report has arrived (a report pending while the vehicle
+        clock is inside the slot's window (t_b - slot, t_b]) or the clock reached the boundary t_b.
+        False when told to stop or the search ended."""
+        st = self.vehicle.state
         while not self.stop_event.is_set() and self.sup.phase is not Phase.ENDED:
-            if await self.vehicle.wait_clock(t_b, timeout_s=0.1):
+            now = st.t_boot_s
+            if now is not None and (now >= t_b or (self.pending and now >= t_b - self.cfg.slot_s)):
                 return True
+            self._wake.clear()
+            try:
+                async with asyncio.timeout(0.1):
+                    await self._wake.wait()
+            except TimeoutError:
+                pass
         return False
 
     async def _decide(self, history: list[SlotObservation]) -> Any | None:
@@ -279,7 +292,8 @@ class Mission:
         pos = st.pos_enu_m or (0.0, 0.0, cfg.altitude_m)
         now = st.t_boot_s or 0.0
         arrivals = [t for _, t in self.pending if t is not None]
-        # put slot boundaries half a slot after the beacons, so each slot catches one report
+        # slot boundaries half a slot after the beacons: each slot's window holds one report, and the
+        # slot is decided as soon as it arrives (the boundary is the deadline when none comes)
         phase_t = (arrivals[-1] + cfg.slot_s / 2) if arrivals else now
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s

@@ -90,6 +90,8 @@ class Vehicle:
         self.sdk: Mavsdk | None = None
         self.system: System | None = None
         self._clock_event = asyncio.Event()
+        self.wake: asyncio.Event | None = None
+        """set on every new clock sample (the mission waits on it together with report arrivals)"""
         self.on_mode: Callable[[str], None] | None = None
 
     # -- connection ------------------------------------------------------------------------
@@ -158,6 +160,8 @@ class Vehicle:
             if len(samples) > 200:
                 del samples[:100]
             self._clock_event.set()
+            if self.wake is not None:
+                self.wake.set()
 
     async def _position_stream(self) -> None:
         async for pos in self.telemetry.subscribe_position():
