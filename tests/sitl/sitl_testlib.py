@@ -6,11 +6,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import select
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,21 +35,28 @@ class SitlProcess:
     args: list[str]
     lines: list[str] = field(default_factory=list)
 
+    def __post_init__(self):
+        # a thread reads stdout: select() on a buffered text pipe misses lines already buffered
+        self._reader = threading.Thread(target=self._read_stdout, daemon=True)
+        self._reader.start()
+
+    def _read_stdout(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
     def wait_line(self, prefix: str, timeout_s: float = 30.0) -> str:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            for line in self.lines:
+            for line in list(self.lines):
                 if line.startswith(prefix):
                     return line
             if self.proc.poll() is not None:
-                rest = self.proc.stdout.read()
+                self._reader.join(1.0)
+                if any(line.startswith(prefix) for line in self.lines):
+                    continue
                 raise RuntimeError(f"sitl run exited {self.proc.returncode} before {prefix!r}: "
-                                   f"{''.join(self.lines)}{rest}{self.proc.stderr.read()}")
-            ready, _, _ = select.select([self.proc.stdout], [], [], 0.1)
-            if ready:
-                line = self.proc.stdout.readline()
-                if line:
-                    self.lines.append(line)
+                                   f"{''.join(self.lines)}{self.proc.stderr.read()}")
+            time.sleep(0.02)
         raise TimeoutError(f"no {prefix!r} line from sitl run within {timeout_s} s: {self.lines}")
 
     def stop(self, timeout_s: float = 10.0) -> int:
