@@ -5,7 +5,7 @@ Time on air follows Semtech's SX1276/77/78 datasheet (section 4.1.1.7): symbol t
 8 + max(ceil((8PL - 4SF + 28 + 16CRC - 20IH) / (4(SF - 2DE))) (CR + 4), 0).
 Demodulation floors (SNR limits) are the datasheet's table: SF7 -7.5 dB ... SF12 -20 dB.
 Packet RSSI for the low-frequency port (433 MHz) is -164 + PktRssiValue, plus the SNR
-when the SNR is negative; SNR is the signed PktSnrValue register over 4 (0.25 dB steps).
+(rounded to whole dB, as our firmware reports an integer) when the SNR is negative; SNR is the signed PktSnrValue register over 4 (0.25 dB steps).
 """
 
 from __future__ import annotations
@@ -88,8 +88,12 @@ def sx1278_pkt_registers(total_power_dbm_, snr_db):
 
 def sx1278_rssi_snr(pkt_rssi, pkt_snr):
     """RSSI (dBm) and SNR (dB) as the firmware reports them from the two registers."""
-    snr_db = np.asarray(pkt_snr, dtype=float) / 4.0
-    rssi_dbm = RSSI_OFFSET_LF_DB + np.asarray(pkt_rssi, dtype=float) + np.minimum(snr_db, 0.0)
+    q = np.asarray(pkt_snr, dtype=np.int64)
+    snr_db = q / 4.0
+    # the firmware adds the SNR rounded to whole dB (halves up) so the RSSI stays an integer
+    # (firmware/protocol/SPEC.md): floor((q + 2) / 4) when q < 0
+    snr_whole_db = np.where(q < 0, np.floor_divide(q + 2, 4), 0)
+    rssi_dbm = RSSI_OFFSET_LF_DB + np.asarray(pkt_rssi, dtype=float) + snr_whole_db
     return rssi_dbm, snr_db
 
 

@@ -37,7 +37,7 @@ def test_sx1278_quantisation_and_rssi_formula():
     assert rssi == -100.0 and snr == 7.25
     # negative SNR is folded into the RSSI
     rssi, snr = lora.sx1278_rssi_snr(47, -30)
-    assert snr == -7.5 and rssi == -164 + 47 - 7.5
+    assert snr == -7.5 and rssi == -164 + 47 - 7  # -7.5 rounded halves up, 1 dB steps
     # register ranges clip
     r, s = lora.sx1278_pkt_registers(np.array([-200.0, 200.0]), np.array([-99.0, 99.0]))
     assert list(r) == [0, 255] and list(s) == [-128, 127]
