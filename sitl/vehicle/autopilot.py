@@ -186,7 +186,8 @@ class Autopilot:
 
     def set_mode(self, mode: FlightMode, source: str = "command") -> int:
         if mode is FlightMode.OFFBOARD and not self.offboard_stream_ok():
-            self._say(mav.MAV_SEVERITY_CRITICAL, "Offboard denied: no setpoint stream for 1 s")
+            streamed_s = max(0.0, self.t_s - self._sp_stream_start_s)
+            self._say(mav.MAV_SEVERITY_CRITICAL, f"Offboard denied: setpoints for {streamed_s:.1f}s, need 1s")
             return DENIED
         if mode in (FlightMode.RTL, FlightMode.LAND) and not self.armed:
             self._say(mav.MAV_SEVERITY_WARNING, f"{mode.px4_name} denied: disarmed")
@@ -245,8 +246,11 @@ class Autopilot:
             pos = (pos[0], pos[1], self._setpoint.pos_ned_m[2])
         self._setpoint = Setpoint(pos, vel, None if type_mask & _IGNORE_YAW else float(yaw_rad),
                                   None if type_mask & _IGNORE_YAW_RATE else float(yaw_rate_rad_s))
-        if self.t_s - self._sp_last_s > self.params["COM_OF_LOSS_T"]:
+        gap_s = self.t_s - self._sp_last_s
+        if gap_s > self.params["COM_OF_LOSS_T"]:
             self._sp_stream_start_s = self.t_s
+            if math.isfinite(gap_s):
+                log.info("offboard setpoint stream restarted after a %.2f s gap", gap_s)
         self._sp_last_s = self.t_s
         return True
 

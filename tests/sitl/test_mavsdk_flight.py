@@ -97,19 +97,29 @@ async def _offboard_loss(companion_port: int, gcs_port: int) -> None:
     async with mavsdk_drone(companion_port) as drone:
         await takeoff_to(drone, ALT_M)
         conn = gcs(gcs_port)
-        try:
-            vel_only = 0b110111000111
-            for _ in range(int(1.6 / 0.1)):  # 1.6 s of simulated time at 10 Hz
-                conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, vel_only,
+        streaming = True
+
+        async def stream() -> None:
+            while streaming:  # 10 Hz of simulated time, from the GCS link
+                conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                             0, 0, 0, 5.0, 0, 0, 0, 0, 0, 0, 0)
                 await asyncio.sleep(wall_s(0.1))
-            result = command(conn, mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+
+        streamer = asyncio.create_task(stream())
+        try:
+            await asyncio.sleep(wall_s(1.6))
+            result = await asyncio.to_thread(command, conn, mav.MAV_CMD_DO_SET_MODE,
+                                             mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
             assert result == mav.MAV_RESULT_ACCEPTED
-            await wait_mode(drone, FlightMode.OFFBOARD, timeout_s=2.0)
-            # the setpoints stop: after COM_OF_LOSS_T (1 s) Hold, then COM_OBL_RC_ACT=0 (Position)
+            await wait_mode(drone, FlightMode.OFFBOARD, timeout_s=3.0)
+            streaming = False  # the setpoints stop: Hold after COM_OF_LOSS_T (1 s) ...
+            await streamer
             await wait_mode(drone, FlightMode.HOLD, timeout_s=wall_s(3.0) + 2.0)
+            # ... then COM_OBL_RC_ACT = 0 (Position) after COM_FAIL_ACT_T (5 s)
             await wait_mode(drone, FlightMode.POSCTL, timeout_s=wall_s(8.0) + 2.0)
         finally:
+            streaming = False
+            await streamer
             conn.close()
 
 
