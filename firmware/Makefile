@@ -56,8 +56,8 @@ SIM_BIN := $(BUILD)/sim/lorasim
 ELFS := $(foreach p,$(PROGRAMS),$(BUILD)/avr/$(p).elf)
 HEXS := $(ELFS:.elf=.hex)
 
-.PHONY: all test sim clean size
-all: $(HEXS) $(BUILD)/avr/budget.ok
+.PHONY: all test sim clean size budget
+all: $(HEXS) budget
 
 define avr_program
 $(1)_OBJ := $$(patsubst %.c,$(BUILD)/avr/$(1)/%.o,$$($(1)_SRC))
@@ -74,7 +74,8 @@ $(BUILD)/avr/%.hex: $(BUILD)/avr/%.elf
 	$(AVR_OBJCOPY) -O ihex -R .eeprom $< $@
 
 # Flash = .text + .data (initialisers live in flash); static RAM = .data + .bss.
-$(BUILD)/avr/budget.ok: $(ELFS)
+# Always runs (it takes milliseconds) so every build prints the sizes.
+budget: $(ELFS)
 	@$(AVR_SIZE) --format=berkeley $(ELFS)
 	@fail=0; for elf in $(ELFS); do \
 	  set -- $$($(AVR_SIZE) --format=berkeley $$elf | tail -n 1); \
@@ -82,7 +83,6 @@ $(BUILD)/avr/budget.ok: $(ELFS)
 	  echo "budget $$elf: flash $$flash / $(FLASH_MAX) B, static RAM $$ram / $(RAM_MAX) B"; \
 	  if [ $$flash -gt $(FLASH_MAX) ] || [ $$ram -gt $(RAM_MAX) ]; then echo "OVER BUDGET: $$elf"; fail=1; fi; \
 	done; [ $$fail -eq 0 ]
-	@touch $@
 
 size: $(ELFS)
 	$(AVR_SIZE) --format=avr --mcu=$(MCU) $(ELFS)

@@ -43,19 +43,20 @@ def c_str(s: str) -> str:
     return json.dumps(s)
 
 
+def c_bool(v: bool) -> str:
+    return "true" if v else "false"
+
+
 def c_frame(f: dict) -> str:
-    mac = bytes.fromhex(f.get("mac_hex", "00000000"))
-    return (
-        "{.type = %d, .report = {.node_id = %d, .seq = %d, .missed_beacon = %s, .gps_fix_valid = %s, "
-        ".rssi_dbm = %d, .snr_q = %d, .lat_e7 = %dl, .lon_e7 = %dl, .alt_mm = %dl, .gps_time_ms = %dul, "
-        ".mac = {%s}}, .gl_rssi_dbm = %d, .gl_snr_q = %d}"
-        % (
-            f["type"], f["node_id"], f["seq"], "true" if f["missed_beacon"] else "false",
-            "true" if f["gps_fix_valid"] else "false", f["rssi_dbm"], f["snr_q"], f["lat_e7"], f["lon_e7"],
-            f["alt_mm"], f["gps_time_ms"], ", ".join(str(b) for b in mac), f.get("gl_rssi_dbm", 0),
-            f.get("gl_snr_q", 0),
-        )
+    mac = ", ".join(str(b) for b in bytes.fromhex(f.get("mac_hex", "00000000")))
+    report = (
+        f".node_id = {f['node_id']}, .seq = {f['seq']}, .missed_beacon = {c_bool(f['missed_beacon'])}, "
+        f".gps_fix_valid = {c_bool(f['gps_fix_valid'])}, .rssi_dbm = {f['rssi_dbm']}, .snr_q = {f['snr_q']}, "
+        f".lat_e7 = {f['lat_e7']}l, .lon_e7 = {f['lon_e7']}l, .alt_mm = {f['alt_mm']}l, "
+        f".gps_time_ms = {f['gps_time_ms']}ul, .mac = {{{mac}}}"
     )
+    return (f"{{.type = {f['type']}, .report = {{{report}}}, .gl_rssi_dbm = {f.get('gl_rssi_dbm', 0)}, "
+            f".gl_snr_q = {f.get('gl_snr_q', 0)}}}")
 
 
 EMPTY_FRAME = "{.type = 0}"
