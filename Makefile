@@ -11,7 +11,7 @@ DEBS   := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-conf
 DEMO_SPEED ?= 8
 DEMO_POLICY ?= bayes
 
-.PHONY: help setup debs venv demo test test-fast lint firmware bench missions maps clean
+.PHONY: help setup debs venv demo test test-fast lint firmware bench missions maps results clean
 
 help:
 	@echo "make demo      set up, then fly a simulated search mission in the canyon end to end"
@@ -20,6 +20,7 @@ help:
 	@echo "make bench     benchmark tables (world, environment, policies, companion, SITL, firmware)"
 	@echo "make missions  the whole regression mission library"
 	@echo "make maps      render the built-in scenario maps into out/maps/"
+	@echo "make results   regenerate the README's results block (search table, trajectory figure)"
 
 setup: debs venv
 
@@ -60,6 +61,9 @@ bench: setup firmware
 
 missions: setup firmware
 	$(PY) -m sitl missions tests/missions --jobs 2 --report out/missions
+
+results: setup
+	$(PY) scripts/readme_results.py
 
 clean:
 	rm -rf out runs firmware/build .pytest_cache
