@@ -25,7 +25,9 @@ uint64_t board_now_us(const board_t *b)
     return b->avr->cycle / CYCLES_PER_US;
 }
 
-/* The firmware shifted a byte out on MOSI: answer MISO at once, as a slave on the bus does. */
+/* The firmware shifted a byte out on MOSI: answer MISO at once, as a slave on the bus does.
+ * (simavr 1.6 as packaged by Debian raises SPIF about 100 us after the SPDR write, whatever
+ * the SPI clock: a transfer costs ~1600 cycles instead of 16, which adds a few ms per packet.) */
 static void on_spi_out(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
