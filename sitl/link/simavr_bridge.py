@@ -347,3 +347,45 @@ class SimavrLink(LoraLink):
         self.sim.rx("glgw", fl_tx.data, out.gl_pkt_rssi, out.gl_pkt_snr & 0xFF)
         frame, t_us, _ = self._collect("glgw", self.sim.now_us + int(REPORT_WINDOW_S * 1e6), want_tx=False)
         return frame, t_of(t_us)
+
+
+def measure_speed(sim_s: float = 60.0) -> dict[str, float]:
+    """Simulated seconds per wall second for node + FL + GL together, idle and busy.
+
+    idle: the node beacons into the void and both gateways listen (no packet reaches them);
+    busy: every slot the FL gets GGA+RMC and the beacon, sends its REPORT, and the GL relays it.
+    """
+    boards = {b: elf_path(b) for b in BOARDS}
+    result: dict[str, float] = {}
+    with Lorasim(boards) as sim:
+        t0 = time.perf_counter()
+        while sim.now_us < sim_s * 1e6:
+            sim.run(int(sim_s * 1e6))
+        result["idle_sim_s_per_wall_s"] = sim_s / (time.perf_counter() - t0)
+    with Lorasim(boards) as sim:
+        t0 = time.perf_counter()
+        end_us = int(sim_s * 1e6)
+        tod = 36_000.0
+        while sim.now_us < end_us:
+            res = sim.run(end_us)
+            for tx in res.tx:
+                if tx.board == "node":
+                    sim.uart("flgw", nmea_gga(47.4, 8.5, 800.0, tod) + nmea_rmc(47.4, 8.5, tod))
+                    sim.rx("flgw", tx.data, 70, 20)
+                    tod += 2.0
+                elif tx.board == "flgw":
+                    sim.rx("glgw", tx.data, 80, 10)
+        result["busy_sim_s_per_wall_s"] = sim_s / (time.perf_counter() - t0)
+        result["busy_reports_relayed"] = float(sim.stat("glgw")["rx"])
+    return result
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="simavr firmware-in-the-loop speed")
+    parser.add_argument("--sim-s", type=float, default=60.0, help="simulated seconds per measurement")
+    args = parser.parse_args()
+    build_firmware()
+    for key, value in measure_speed(args.sim_s).items():
+        print(f"{key}: {value:.1f}")
