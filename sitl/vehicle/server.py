@@ -29,7 +29,8 @@ from sitl.vehicle.telemetry import DEFAULT_RATES_HZ, TelemetryBuilder  # noqa: E
 
 log = logging.getLogger(__name__)
 
-PHYSICS_DT_S = 0.02
+PHYSICS_DT_S = 0.05
+"""Physics step in simulated seconds (20 Hz): a tenth of the velocity loop's time constant."""
 SYSTEM_ID, COMPONENT_ID = 1, 1
 
 
@@ -119,6 +120,8 @@ class VehicleServer:
                 self._maybe_slot()
                 if self.on_step is not None:
                     self.on_step(self.ap.t_s)
+                # while catching up, still take setpoints in, so they are stamped near their time
+                self._receive(0.0)
             wait_s = max(0.0, (self.ap.t_s + PHYSICS_DT_S - target_s) / self.speed)
             self._receive(min(wait_s, 0.02))
 
