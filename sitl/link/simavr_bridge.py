@@ -380,6 +380,19 @@ def measure_speed(sim_s: float = 60.0) -> dict[str, float]:
     return result
 
 
+def bench_rows(min_time_s: float = 1.0) -> list[dict]:
+    """Rows for ``python -m sitl.bench`` (section "firmware"); target: keep up with missions at K = 8."""
+    build_firmware()
+    speed = measure_speed(sim_s=max(6.0, 30.0 * min_time_s))
+    note = "node + flgw + glgw on one simavr clock"
+    return [
+        {"section": "firmware", "what": "simavr 3 boards idle (beacon, gateways listening)",
+         "value": speed["idle_sim_s_per_wall_s"], "unit": "sim s/wall s", "target": 8.0, "note": note},
+        {"section": "firmware", "what": "simavr 3 boards busy (NMEA, beacon, REPORT, RELAYED)",
+         "value": speed["busy_sim_s_per_wall_s"], "unit": "sim s/wall s", "target": 8.0, "note": note},
+    ]
+
+
 if __name__ == "__main__":
     import argparse
 
