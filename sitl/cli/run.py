@@ -50,13 +50,37 @@ def _announce(line: str) -> None:
 
 
 def _make_lora(args, scenario, immediate: bool):
-    """The LoRa gateway stream (LoraSink on a pty), or None with ``--lora-link none``."""
+    """The LoRa gateway stream (LoraSink on a pty), or None with ``--lora-link none``.
+
+    ``simavr`` puts the real firmware (node, FL, GL under simavr) behind the same sink: the
+    sink is built for the Python twins, then its link is swapped for a ``SimavrLink`` with the
+    same channel, generator and options.
+    """
     if args.lora_link == "none":
         return None
     from sitl.link.sink import LoraSink
 
-    return LoraSink(scenario, kind=args.lora_link, pty_link=args.lora_pty_link, seed=scenario.seed,
+    sink = LoraSink(scenario, kind="python", pty_link=args.lora_pty_link, seed=scenario.seed,
                     mode=args.lora_mode, stream_record=args.lora_stream_record, immediate=immediate)
+    if args.lora_link == "simavr":
+        from sitl.link.simavr_bridge import SimavrLink, build_firmware
+
+        try:
+            build_firmware()
+            twin = sink.link
+            sink.link = SimavrLink(twin.channel, twin.rng, mode=twin.mode, station_channel=twin.station_channel,
+                                   slot_s=twin.slot_s, utc_time_of_day_at_t0_s=twin.utc_t0_s, faults=twin.faults)
+        except BaseException:
+            sink.close()
+            raise
+        close_port = sink.close
+
+        def close() -> None:
+            sink.link.close()
+            close_port()
+
+        sink.close = close
+    return sink
 
 
 def run(args) -> int:
@@ -90,8 +114,8 @@ def run(args) -> int:
     sinks = [GroundTruth(scenario)] if args.record else []
     try:
         lora = _make_lora(args, scenario, immediate=args.vehicle == "external")
-    except (ValueError, OSError) as exc:  # LinkConfigError, PtyError
-        print(f"sitl run: --lora-link {args.lora_link}: {exc}", file=sys.stderr)
+    except Exception as exc:  # LinkConfigError, PtyError, SimavrError: name the option, exit 2
+        print(f"sitl run: --lora-link {args.lora_link}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     if lora is not None:
         sinks.append(lora)

@@ -17,9 +17,12 @@ from sitl.wire.gateways import rssi_dbm_from_registers
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
 
 
-def test_pyserial_decodes_reports_that_match_the_vehicle_and_the_channel(sitl_factory, tmp_path):
+@pytest.mark.parametrize("lora_link, node_id", [("python", 1), ("simavr", 7)])
+def test_pyserial_decodes_reports_that_match_the_vehicle_and_the_channel(sitl_factory, tmp_path, lora_link,
+                                                                         node_id):
+    """The Python gateway twins, and the real firmware under simavr, behind the same pty."""
     link, rec = tmp_path / "ttyLORA", tmp_path / "run.jsonl"
-    sp = sitl_factory("--lora-link", "python", "--lora-pty-link", str(link), "--record", str(rec))
+    sp = sitl_factory("--lora-link", lora_link, "--lora-pty-link", str(link), "--record", str(rec))
     assert any(line.startswith("LORA_PTY /dev/") for line in sp.lines)
     port = serial.Serial(str(link), 115200, timeout=0.1)
     conn = gcs(sp.gcs_port)
@@ -38,10 +41,12 @@ def test_pyserial_decodes_reports_that_match_the_vehicle_and_the_channel(sitl_fa
     by_slot = {r["slot"]: r for r in map(json.loads, rec.read_text().splitlines())}
     checked = 0
     for report in reports:
-        slot = by_slot.get(report.seq)  # the node's sequence number counts slots from 0
+        # the twin's node counts slots from 0; the firmware's first (boot) beacon is unheard
+        slot = by_slot.get(report.seq - (1 if lora_link == "simavr" else 0))
         if slot is None:
             continue
         lora = slot["lora"]
+        assert report.node_id == node_id
         assert report.missed_beacon == (not lora["beacon_received"])
         # the FL gateway's GPS fix is at NMEA resolution (1e-4 minute, 0.1 m)
         assert report.lat_e7 == pytest.approx(slot["lat_deg"] * 1e7, abs=20)
