@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import common as mav
 from sitl_testlib import FAST_SCENARIO, REPO, SPEED, command, free_udp_port, gcs, start_sitl, wait_heartbeat
 
 from sitl.vehicle.modes import FlightMode
+from sitl.wire.codec import FrameDecoder, Report
 from sitl.world.scenario import load_scenario
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
@@ -147,7 +148,7 @@ def test_external_follow_tracks_a_second_instance(sitl_factory, tmp_path):
     rec_a, rec_b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
     a = sitl_factory("--record", str(rec_a), gcs_port=follow_port)
     sitl_factory("--vehicle", "external", "--follow", f"udpin:127.0.0.1:{follow_port}", "--record", str(rec_b),
-                 ready="FOLLOW ")
+                 "--lora-link", "python", "--lora-pty-link", str(tmp_path / "tty_b"), ready="FOLLOW ")
     conn = gcs(a.companion_port)  # drive A from its companion port with pymavlink
     try:
         assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
@@ -173,6 +174,12 @@ def test_external_follow_tracks_a_second_instance(sitl_factory, tmp_path):
         assert math.dist(ra["pos_enu_m"], rb["pos_enu_m"]) < 1.0
         assert rb["mean_power_dbm"] == pytest.approx(ra["mean_power_dbm"], abs=1.0)
         assert rb["person_en_m"] == ra["person_en_m"]
+        # the follower's gateway reports carry the followed vehicle's position
+        frames = FrameDecoder().feed(bytes.fromhex("".join(ev["hex"] for ev in rb["lora"]["events"])))
+        reports = [f for f in frames if isinstance(f, Report)]
+        assert len(reports) == 1
+        assert reports[0].alt_mm == pytest.approx(rb["alt_amsl_m"] * 1000, abs=100)
+        assert reports[0].lat_e7 == pytest.approx(ra["lat_deg"] * 1e7, abs=20)
     assert any(rb["armed"] and rb["mode"] in ("AUTO.TAKEOFF", "AUTO.LOITER") for _, rb in matched)
 
 
