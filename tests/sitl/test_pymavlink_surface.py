@@ -118,6 +118,13 @@ def test_heartbeat_identity_telemetry_rates_and_message_requests(sitl):
         assert command(conn, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mav.MAV_RESULT_DENIED
         assert command(conn, mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SENSOR_GPS,
                        mav.FAILURE_TYPE_OFF) == mav.MAV_RESULT_DENIED  # SYS_FAILURE_EN is 0
+        # COMMAND_INT takes the same path: DO_SET_MODE to POSCTL, seen in the heartbeat
+        conn.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_DO_SET_MODE, 0, 0,
+                                  mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3, 0, 0, 0, 0, 0)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=3.0)
+        assert ack.command == mav.MAV_CMD_DO_SET_MODE and ack.result == mav.MAV_RESULT_ACCEPTED
+        assert ack.target_system == 255 and ack.target_component == 190
+        wait_heartbeat(conn, lambda h: h.custom_mode == FlightMode.POSCTL.custom_mode, timeout_s=3.0)
     finally:
         conn.close()
 
