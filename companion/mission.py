@@ -69,6 +69,7 @@ class Mission:
         self.start_utc = datetime.now(UTC).isoformat()
         self._policy_future: asyncio.Future | None = None
         self._wake = asyncio.Event()
+        self.arrivals_t_s: list[float | None] = []
         self.vehicle.wake = self._wake
 
     # -- events from other threads / tasks -----------------------------------------------------
@@ -252,17 +253,20 @@ class Mission:
     # -- the slot loop -------------------------------------------------------------------------
     def _take_readings(self) -> list[Reading]:
         out = [r for r, _ in self.pending]
+        self.arrivals_t_s = [t for _, t in self.pending]
         self.pending.clear()
         return out
 
     async def _wait_boundary(self, t_b: float) -> bool:
-        """Wait until slot k can be decided: its report has arrived (a report pending while the vehicle
-        clock is inside the slot's window (t_b - slot, t_b]) or the clock reached the boundary t_b.
+        """Wait until slot k can be decided: its report has arrived (a report that arrived inside the
+        slot's window (t_b - slot, t_b] on the vehicle clock) or the clock reached the boundary t_b.
         False when told to stop or the search ended."""
         st = self.vehicle.state
         while not self.stop_event.is_set() and self.sup.phase is not Phase.ENDED:
             now = st.t_boot_s
-            if now is not None and (now >= t_b or (self.pending and now >= t_b - self.cfg.slot_s)):
+            if now is not None and now >= t_b:
+                return True
+            if any(t is not None and t > t_b - self.cfg.slot_s for _, t in self.pending):
                 return True
             self._wake.clear()
             try:
@@ -321,6 +325,7 @@ class Mission:
                 k += skipped
                 continue
             readings = self._take_readings()
+            t_trigger_s = st.t_boot_s
             pos = st.pos_enu_m or pos
             summary = summarize_slot(readings)
             obs = SlotObservation(slot=k, t_s=t_b - self.t0_s, pos_enu_m=tuple(pos), received=summary["received"],
@@ -336,6 +341,7 @@ class Mission:
                 t_ask = time.perf_counter()
                 cmd = await self._decide(self.history)
                 self.decision_s.append(time.perf_counter() - t_ask)
+                entry["decision_ms"] = self.decision_s[-1] * 1e3
                 entry["asked_policy"] = True
                 if cmd is None:
                     entry["late"] = True
@@ -360,12 +366,15 @@ class Mission:
                 await self._execute(d)
                 if readings and d.action is Action.VELOCITY:
                     self.latencies_s.append(time.monotonic() - readings[-1].t_wall_s)
+                    entry["frame_to_setpoint_ms"] = self.latencies_s[-1] * 1e3
             if not entry["late"]:
                 self.decided_slot = k
                 self.sup.on_decided()
                 self.deadline_t_s = t_b + cfg.slot_s * (1 + cfg.watchdog_fraction)
                 self.deadline_slot = k + 1
             entry.update(self._slot_entry(k, t_b, pos, readings, obs, d))
+            entry["t_trigger_s"] = t_trigger_s
+            entry["arrivals_t_s"] = self.arrivals_t_s
             if self.record is not None:
                 self.record.slot(entry)
             self._progress(k, obs, d)
