@@ -169,3 +169,19 @@ def test_malformed_nmea_and_corrupt_packets_never_hang_or_reset(lorasim) -> None
         st = sim.stat(board)
         assert st["resets"] == 0 and st["crashed"] == 0, st
         assert st["uart_dropped"] == 0
+
+
+def test_harness_refuses_bad_input_and_reports_missing_firmware(lorasim, tmp_path) -> None:
+    from sitl.link.simavr_bridge import Lorasim, SimavrError, elf_path
+
+    with pytest.raises(SimavrError, match="no firmware"):
+        Lorasim({"node": tmp_path / "missing.elf"})
+    sim = lorasim("glgw")
+    with pytest.raises(SimavrError, match="bad board"):
+        sim.rx("nosuchboard", b"\x01", 10, 0)
+    sim._send("uart glgw zz")  # not hex: the harness answers err and carries on
+    with pytest.raises(SimavrError, match="bad board or hex"):
+        sim._reply()
+    run_collect(sim, 50_000)
+    assert sim.stat("glgw")["t_us"] == 50_000
+    assert elf_path("glgw").is_file()
