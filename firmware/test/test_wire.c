@@ -134,8 +134,52 @@ static void test_beacons(void)
     CHECK_EQ_INT(wire_crc8(check, 9), 0xFB, "crc8 (poly 07, init FF) check value");
 }
 
+static void count_bytes(void *ctx, const wire_frame_t *f)
+{
+    size_t *n = ctx;
+    *n += (f->type == WIRE_TYPE_REPORT) ? WIRE_REPORT_FRAME_LEN : WIRE_RELAYED_FRAME_LEN;
+}
+
+/* Random bytes with real frames and bit flips mixed in (seeded LCG, under ASan/UBSan): the
+ * stream decoder never loses track of a byte, and decode_frame never reads out of bounds. */
+static void test_fuzz(void)
+{
+    wire_stream_t s;
+    wire_stream_init(&s);
+    size_t fed = 0;
+    size_t in_frames = 0;
+    uint32_t x = 2024u;
+    uint8_t chunk[96];
+    for (int round = 0; round < 20000; round++) {
+        x = x * 1103515245u + 12345u;
+        size_t n = 1u + (x >> 16) % sizeof(chunk);
+        const gv_frame_t *v = &GV_FRAMES[(x >> 8) % GV_COUNT(GV_FRAMES)];
+        if ((x & 3u) == 0u && v->len <= sizeof(chunk)) {
+            memcpy(chunk, v->bytes, v->len);
+            n = v->len;
+            if ((x & 4u) != 0u) {
+                chunk[(x >> 20) % n] ^= (uint8_t)(1u << ((x >> 12) & 7u));
+            }
+        } else {
+            for (size_t i = 0; i < n; i++) {
+                x = x * 1103515245u + 12345u;
+                chunk[i] = ((x >> 24) & 7u) == 0u ? WIRE_SYNC0 : (uint8_t)(x >> 16);
+            }
+        }
+        wire_frame_t f;
+        (void)wire_decode_frame(chunk, n, &f);
+        wire_stream_feed(&s, chunk, n, count_bytes, &in_frames);
+        fed += n;
+    }
+    CHECK(fed == in_frames + s.bytes_skipped + s.len, "every byte accounted: fed %zu, frames %zu, skipped %u, "
+          "buffered %u", fed, in_frames, s.bytes_skipped, (unsigned)s.len);
+    CHECK(s.frames_ok > 500u && s.crc_errors > 100u, "fuzz exercised frames (%u) and bad CRCs (%u)", s.frames_ok,
+          s.crc_errors);
+}
+
 void suite_wire(void)
 {
+    test_fuzz();
     test_frames();
     test_beacons();
     test_streams();
