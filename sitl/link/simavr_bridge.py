@@ -244,7 +244,11 @@ class SimavrLink(LoraLink):
         self._decoders = {"flgw": codec.FrameDecoder(), "glgw": codec.FrameDecoder()}
         self.uart_log: list[UartEvent] = []
         # the node's first beacon goes out before the FL has a fix: let it pass unheard
-        self._next_node_tx(limit_s=2.0 * self.slot_s)
+        try:
+            self._next_node_tx(limit_s=2.0 * self.slot_s)
+        except SimavrError:
+            self.sim.close()
+            raise
 
     def close(self) -> None:
         self.sim.close()
