@@ -484,12 +484,12 @@ class Mission:
             print(json.dumps(res, default=str), flush=True)  # noqa: T201 - the result line on stdout
         if error:
             return EXIT_ERROR
-        return EXIT_OK if res["found"] or self.stop_reason or "override" in (res["reason"] or "") \
-            else EXIT_NOT_FOUND
+        return EXIT_OK if res["found"] or self.stop_reason or self.sup.released else EXIT_NOT_FOUND
 
     async def _linger(self) -> None:
-        """After a pilot override: keep recording telemetry (1 Hz vehicle time) until told to exit."""
-        if not (self.sup.end_reason and "override" in self.sup.end_reason) or self.stop_event.is_set():
+        """After control was released (pilot override, failsafe): record telemetry (1 Hz vehicle time)
+        until told to exit."""
+        if not self.sup.released or self.stop_event.is_set():
             return
         log.info("pilot has the vehicle; recording telemetry until SIGINT/SIGTERM")
         st = self.vehicle.state

@@ -171,6 +171,8 @@ class Supervisor:
     pattern: ExpandingSquare | None = None
     found_target_en_m: tuple[float, float] | None = None
     misses: int = 0
+    released: bool = False
+    """commanding ended because someone else has the vehicle (pilot override, failsafe)"""
     events: list[str] = field(default_factory=list)
     _phase_before_link_loss: Phase | None = None
 
@@ -224,9 +226,11 @@ class Supervisor:
             return Directive(Action.NONE)
         if mode == self.requested_mode:
             return Directive(Action.NONE)
-        reason = f"pilot override: flight mode changed to {mode} (we had requested {self.requested_mode})"
+        reason = (f"control released: pilot override, flight mode changed to {mode} "
+                  f"(we had requested {self.requested_mode})")
         d = self._end(Action.RELEASE, reason)
         self.requested_mode = None
+        self.released = True
         return d
 
     def on_link(self, alive: bool, mode: str | None) -> Directive:
@@ -244,9 +248,10 @@ class Supervisor:
             self.phase = self._phase_before_link_loss or Phase.SEARCH
             self._note("autopilot link back, still in offboard under our control: resuming")
             return Directive(Action.NONE, reason="link restored")
-        reason = f"autopilot link back but the vehicle is in {mode}: not taking control back"
+        reason = f"control released: autopilot link back but the vehicle is in {mode}, not taking control back"
         d = self._end(Action.RELEASE, reason)
         self.requested_mode = None
+        self.released = True
         return d
 
     # -- slot events ------------------------------------------------------------------------

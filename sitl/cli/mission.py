@@ -446,7 +446,6 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                     ack = gcs.command(mav.MAV_CMD_USER_1, 1)  # the simulated pilot flips to POSCTL
                     override_at = k
                     sys.stderr.write(f"fault: pilot override at slot {k} (ack {ack})\n")
-                    linger_until = time.monotonic() + 4.0
                 if link_slot is not None and k >= link_slot and link_restore_at is None:
                     ack = gcs.command(mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, mav.FAILURE_TYPE_OFF)
                     sys.stderr.write(f"fault: autopilot link dropped at slot {k} (ack {ack})\n")
@@ -456,6 +455,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                     sys.stderr.write(f"fault: SIGTERM to the companion (pid {comp.pid}) at slot {k}\n")
                     comp.send_signal(signal.SIGTERM)
                     sigterm_slot = None
+            if linger_until is None and any("control released" in e.get("text", "") for e in tail.events):
+                linger_until = time.monotonic() + 4.0  # the companion records until told to exit
+                tail.events.clear()
             if link_restore_at is not None and time.monotonic() > link_restore_at:
                 ack = gcs.command(mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, mav.FAILURE_TYPE_OK)
                 sys.stderr.write(f"fault: autopilot link restored (ack {ack})\n")
