@@ -4,7 +4,8 @@ Per packet: log-distance path loss with separate LoS/NLoS exponents (LoS decided
 terrain), single knife-edge excess loss over the worst edge (capped, since canyon walls
 scatter as well as block), antenna gains and TX power give the mean power; a spatially
 correlated shadowing field (Gudmundson) and per-packet small-scale fading (Rician in LoS,
-Nakagami-m in NLoS, m = 1 is Rayleigh) make it a draw; thermal noise gives the SNR; the
+Nakagami-m in NLoS, m = 1 is Rayleigh; averaged over the packet as the drone moves)
+make it a draw; thermal noise gives the SNR; the
 packet is lost below the spreading factor's demodulation floor; the SX1278 reports RSSI
 and SNR at its register resolution.
 
@@ -68,6 +69,8 @@ class RadioParams:
     """Rician K-factor of LoS small-scale fading"""
     nakagami_m_nlos: float = 1.0
     """Nakagami m of NLoS fading (1 = Rayleigh)"""
+    fading_samples_per_packet: float = 6.0
+    """independent fades one packet's RSSI averages over (v x ToA / (lambda/2); 1 = a static receiver)"""
     noise_figure_db: float = 6.0
     """receiver noise figure"""
     snr_estimate_sigma_db: float = 0.5
@@ -244,17 +247,19 @@ class Channel:
     # ---------------------------------------------------------------- packets
 
     def fading_db(self, los: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Per-packet small-scale power fading, unit mean power, in dB."""
+        """Per-packet small-scale power fading, unit mean power, in dB.
+
+        Each packet's RSSI is the chip's average over the packet, during which the drone
+        moves v x ToA (2.5 m at 20 m/s, about seven half-wavelengths at 433 MHz), so it sees
+        ``fading_samples_per_packet`` independent fades. LoS Rician fading is represented by
+        its Nakagami match m = (K+1)^2 / (2K+1); averaging N independent Nakagami-m powers
+        gives a Gamma(mN, 1/(mN)) power, one draw per packet.
+        """
         r = self.radio
-        n = los.shape[0]
         k = 10.0 ** (r.rician_k_db / 10.0)
-        g = rng.standard_normal((2, n))
-        spec = math.sqrt(k / (k + 1.0))
-        diff = math.sqrt(1.0 / (2.0 * (k + 1.0)))
-        rician = (spec + diff * g[0]) ** 2 + (diff * g[1]) ** 2
-        m = r.nakagami_m_nlos
-        nak = rng.gamma(m, 1.0 / m, size=n)
-        power = np.where(los, rician, nak)
+        m_los = (k + 1.0) ** 2 / (2.0 * k + 1.0)
+        m = np.where(los, m_los, r.nakagami_m_nlos) * max(r.fading_samples_per_packet, 1.0)
+        power = rng.gamma(m, 1.0 / m)
         return 10.0 * np.log10(np.maximum(power, 1e-12))
 
     def sample(self, drone_enu_m, rng: np.random.Generator, extra_loss_probability: float = 0.0) -> PacketBatch:

@@ -63,8 +63,8 @@ def test_reported_values_are_quantised_like_the_chip():
     assert np.all(pkt.rssi_dbm[ok & (pkt.snr_db >= 0)] == np.rint(pkt.rssi_dbm[ok & (pkt.snr_db >= 0)]))
 
 
-def test_fading_is_rician_in_los_and_rayleigh_in_nlos():
-    ch = _flat_channel(rician_k_db=6.0, nakagami_m_nlos=1.0)
+def test_fading_is_rician_in_los_and_rayleigh_in_nlos_for_a_static_receiver():
+    ch = _flat_channel(rician_k_db=6.0, nakagami_m_nlos=1.0, fading_samples_per_packet=1.0)
     rng = np.random.default_rng(5)
     los = ch.fading_db(np.ones(200_000, dtype=bool), rng)
     nlos = ch.fading_db(np.zeros(200_000, dtype=bool), rng)
@@ -73,6 +73,16 @@ def test_fading_is_rician_in_los_and_rayleigh_in_nlos():
     # Rayleigh power is exponential: P(|h|^2 < 0.1) = 1 - e^-0.1; Rician with K = 4 is far less deep
     assert np.mean(lin_n < 0.1) == pytest.approx(1 - np.exp(-0.1), abs=0.01)
     assert np.mean(lin_l < 0.1) < 0.02
+
+
+def test_averaging_over_the_packet_shrinks_the_fades():
+    rng = np.random.default_rng(6)
+    nlos = np.zeros(100_000, dtype=bool)
+    static = _flat_channel(fading_samples_per_packet=1.0).fading_db(nlos, rng)
+    moving = _flat_channel(fading_samples_per_packet=6.0).fading_db(nlos, rng)
+    assert static.std() == pytest.approx(5.57, abs=0.1)  # Rayleigh in dB: pi/sqrt(6) * 10/ln 10
+    assert moving.std() < 0.45 * static.std()
+    assert (10 ** (moving / 10)).mean() == pytest.approx(1.0, abs=0.01)
 
 
 def test_canyon_channel_mean_power_peaks_over_the_person():
