@@ -11,11 +11,13 @@ planner, every slot:
 2. It computes the posterior mass within the found radius around every cell, ``P_look``.
 3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
-4. Otherwise it flies at full speed towards a target: the cell with the highest ``P_look``
+4. While the 95 % radius is above ``near_field_m`` it flies towards a target drawn from the
+   posterior, redrawn every ``resample_slots`` slots (Thompson sampling).
+5. Otherwise it flies at full speed towards a target: the cell with the highest ``P_look``
    kept while it stays within
    ``hysteresis`` of the best, so the path does not zig-zag between posterior modes. A target
    within one step is landed on exactly, and the next slot is a look there.
-5. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
+6. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
    posterior and caught up on the stored reports over the following decisions.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass.
@@ -46,8 +48,11 @@ class PlannerParams:
     """keep the current target while its score is at least this fraction of the best"""
     near_field_m: float = 800.0
     """below this 95 % radius the planner targets cells and looks; above it, it flies headings"""
-    momentum: float = 0.3
-    """weight of the current heading against the posterior's resultant bearing (far field)"""
+    far_mode: str = "thompson"
+    """far field: "mean" (towards the posterior mean, Thompson draws when it sits under the
+    drone) or "thompson" (always Thompson draws)"""
+    resample_slots: int = 10
+    """far field: slots between two draws of the Thompson target"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     grid: BayesParams = field(default_factory=BayesParams)
@@ -69,6 +74,7 @@ class BayesPolicy:
                                            "grid": BayesParams(**{**self.params.grid.__dict__, **g})})
         self._seed = seed
         self.ctx: SearchContext | None = None
+        self._post: np.ndarray | None = None
 
     # -- Policy API ------------------------------------------------------------------------------
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
@@ -89,8 +95,9 @@ class BayesPolicy:
         self.looking = False
         self.target: int | None = None
         self._post: np.ndarray | None = None
-        ang = np.random.default_rng(self._seed if seed is None else seed).uniform(0, 2 * math.pi)
-        self.heading = np.array([math.cos(ang), math.sin(ang)])
+        self.rng = np.random.default_rng(self._seed if seed is None else seed)
+        self.far_target: np.ndarray | None = None
+        self.far_age = 0
 
     def act(self, history: list[SlotObservation]) -> Command:
         if self.ctx is None:
@@ -106,7 +113,7 @@ class BayesPolicy:
             self.looks.append((float(here[0]), float(here[1])))
             for g in (self.grid, self.pending):
                 if g is not None:
-                    g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
+                    g.miss(here[0], here[1], ctx.found_radius_m + 0.5 * g.cell_m, math.log(pp.miss_factor))
         self._absorb(new)
         self._catch_up()
         post = self.grid.position_posterior()
@@ -124,8 +131,11 @@ class BayesPolicy:
         if est.radius95_m > pp.near_field_m:
             vel = self._far_heading(post, here) * ctx.speed_m_s
             info["mode"] = "far"
+            info["target_en_m"] = [float(self.far_target[0]), float(self.far_target[1])]
             return Command((float(vel[0]), float(vel[1])), None, False, info)
-        score = p_look
+        dist_c = np.hypot(self.grid.e - here[0], self.grid.n - here[1])
+        score = p_look / (np.ceil(dist_c / (ctx.speed_m_s * ctx.slot_s)) + 1.0)
+        best = int(np.argmax(score))
         if self.target is None or score[self.target] < pp.hysteresis * score[best]:
             self.target = best
         tgt = np.array([self.grid.e[self.target], self.grid.n[self.target]])
@@ -182,7 +192,7 @@ class BayesPolicy:
         g = self.pending
         if g is None:
             return
-        per = self.params.grid.replay_per_decision
+        per = max(1, self.params.grid.replay_cell_budget // g.e.size)
         a = g.replayed
         b = min(len(self.hist_e), a + per)
         g.absorb(np.array(self.hist_e[a:b]), np.array(self.hist_n[a:b]), np.array(self.hist_prx[a:b]),
@@ -206,23 +216,33 @@ class BayesPolicy:
             return
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
         for le, ln in self.looks:
-            g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
+            g.miss(le, ln, self.ctx.found_radius_m + 0.5 * g.cell_m, math.log(pp.miss_factor))
         self.pending = g
 
     def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
-        """Unit heading: the posterior's resultant bearing from the drone, with momentum."""
-        de = self.grid.e - here[0]
-        dn = self.grid.n - here[1]
-        d = np.maximum(np.hypot(de, dn), 1.0)
-        res = np.array([(post * de / d).sum(), (post * dn / d).sum()])
-        h = res + self.params.momentum * self.heading
-        norm = float(np.hypot(*h))
-        if norm > 1e-9:
-            self.heading = h / norm
-        return self.heading
+        """Unit heading towards a target drawn from the posterior (Thompson sampling), redrawn
+        every ``resample_slots`` slots or on arrival: early draws scatter the legs (which is
+        what makes the power gradient observable), later ones agree and the path straightens."""
+        pp = self.params
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        if self.far_target is not None:
+            self.far_age += 1
+        if pp.far_mode == "mean":
+            mean = np.array([(post * self.grid.e).sum(), (post * self.grid.n).sum()])
+            if math.dist(mean, here) > 3.0 * step:
+                self.far_target = mean
+                self.far_age = 0
+        if self.far_target is None or self.far_age >= pp.resample_slots or \
+                math.dist(self.far_target, here) < 2.0 * step:
+            i = int(self.rng.choice(post.size, p=post))
+            jitter = self.rng.uniform(-0.5, 0.5, 2) * self.grid.cell_m
+            self.far_target = np.array([self.grid.e[i], self.grid.n[i]]) + jitter
+            self.far_age = 0
+        rel = self.far_target - here
+        return rel / max(float(np.hypot(*rel)), 1e-9)
 
     def _p_look(self, post: np.ndarray) -> np.ndarray:
-        half = int(round(0.886 * self.ctx.found_radius_m / self.grid.cell_m))
+        half = int(round((1.77 * self.ctx.found_radius_m / self.grid.cell_m - 1.0) / 2.0))
         if half == 0:
             frac = min(1.0, math.pi * self.ctx.found_radius_m ** 2 / self.grid.cell_m ** 2)
             return post * frac

@@ -34,13 +34,13 @@ LN10 = math.log(10.0)
 class BayesParams:
     """Knobs of the localiser (tuned on canyon and plain only)."""
 
-    exponents: tuple[float, ...] = (2.0, 2.3, 2.7, 3.2)
+    exponents: tuple[float, ...] = (2.0, 2.2, 2.45, 2.8)
     """path-loss exponent grid"""
     sigmas_db: tuple[float, ...] = (4.0, 7.0)
     """error scale grid, dB"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
-    los_prior_sd_db: float = 6.0
+    los_prior_sd_db: float = 3.0
     """spread of the prior on the LoS reference power around the nominal free-space value"""
     nlos_offset_db: float = 15.0
     """prior mean of the NLoS reference power: this far below the nominal"""
@@ -51,14 +51,14 @@ class BayesParams:
     """likelihood tempering for correlated shadowing"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
-    max_cells: int = 3000
+    max_cells: int = 2500
     """cells of the coarse grid over the search area"""
     fine_cells_side: int = 41
     """cells per side of a refined grid"""
     min_cell_m: float = 12.0
     """finest cell"""
-    replay_per_decision: int = 12
-    """reports replayed into a refined grid per decision"""
+    replay_cell_budget: int = 8000
+    """cells x reports replayed into a refined grid per decision"""
 
 
 class LikelihoodGrid:
@@ -92,7 +92,10 @@ class LikelihoodGrid:
         self.w = [np.full((k, c), w_l), np.full((k, c), w_n)]
         self.sx = [np.full((k, c), w_l * p0_nominal_dbm),
                    np.full((k, c), w_n * (p0_nominal_dbm - params.nlos_offset_db))]
+        self.pi_l = params.los_fraction
         self.log_pi = (math.log(params.los_fraction), math.log(1.0 - params.los_fraction))
+        self.var_s = [float(v) for v in sig ** 2]
+        self.logvar_s = [math.log(v) for v in self.var_s]
         self.score = np.zeros((s, k, c))
         self.log_miss = np.zeros(c)
         self.replayed = 0
@@ -108,32 +111,41 @@ class LikelihoodGrid:
         p = self.p
         d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
         a = self.nk10 * (0.5 * np.log10(d2))  # (K, C): 10 n log10 d
-        means = [self.sx[j] / self.w[j] for j in (0, 1)]
-        sd = self.sig_mid
+        m_l = self.sx[0] / self.w[0]
+        m_n = self.sx[1] / self.w[1]
         # detection probability against the floor, both classes (logistic approximation of Phi)
-        phi = [1.0 / (1.0 + np.exp(-1.702 * (self.floor_dbm - (means[j] - a)) / sd)) for j in (0, 1)]
-        pl = math.exp(self.log_pi[0])
-        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
+        k = 1.702 / self.sig_mid
+        phi_l = 1.0 / (1.0 + np.exp(k * (m_l - a - self.floor_dbm)))
+        phi_n = 1.0 / (1.0 + np.exp(k * (m_n - a - self.floor_dbm)))
+        pl = self.pi_l
+        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi_l + (1.0 - pl) * phi_n)
+        self.replayed += 1
         if not received:
-            self.score += np.log(p_lost)[None]
-            self.replayed += 1
+            self.score += np.log(p_lost)
             return
         x = prx + a
         half = 0.5 * (p.t_dof + 1.0)
-        lt = []
-        for j in (0, 1):
-            v = self.var * (1.0 + 1.0 / self.w[j])[None]  # (S, K, C)
-            r2 = (x - means[j]) ** 2
-            lt.append(self.log_pi[j] - half * np.log1p(r2[None] / (p.t_dof * v)) - 0.5 * np.log(v))
-        mix = np.logaddexp(lt[0], lt[1])
-        self.score += mix + np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))[None]
-        # responsibilities at the scale-averaged component scores
-        resp_l = 1.0 / (1.0 + np.exp(np.clip((lt[1] - lt[0]).mean(axis=0), -50, 50)))
-        self.w[0] = self.w[0] + resp_l
-        self.sx[0] = self.sx[0] + resp_l * x
-        self.w[1] = self.w[1] + (1.0 - resp_l)
-        self.sx[1] = self.sx[1] + (1.0 - resp_l) * x
-        self.replayed += 1
+        infl_l = 1.0 + 1.0 / self.w[0]
+        infl_n = 1.0 + 1.0 / self.w[1]
+        u_l = (x - m_l) ** 2 / infl_l  # (K, C)
+        u_n = (x - m_n) ** 2 / infl_n
+        base = np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
+        cl = self.log_pi[0] - 0.5 * np.log(infl_l)
+        cn = self.log_pi[1] - 0.5 * np.log(infl_n)
+        diff_sum = 0.0
+        for i, (var, lvar) in enumerate(zip(self.var_s, self.logvar_s, strict=True)):
+            lt_l = cl - half * np.log1p(u_l * (1.0 / (p.t_dof * var)))
+            lt_n = cn - half * np.log1p(u_n * (1.0 / (p.t_dof * var)))
+            hi = np.maximum(lt_l, lt_n)
+            dd = lt_l - lt_n
+            self.score[i] += hi + np.log1p(np.exp(-np.abs(dd))) - 0.5 * lvar + base
+            diff_sum = diff_sum + dd
+        # responsibilities at the scale-averaged component scores (online EM)
+        resp_l = 1.0 / (1.0 + np.exp(np.clip(-diff_sum / len(self.var_s), -50.0, 50.0)))
+        self.w[0] += resp_l
+        self.sx[0] += resp_l * x
+        self.w[1] += 1.0 - resp_l
+        self.sx[1] += (1.0 - resp_l) * x
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody: down-weight the cells within ``radius_m``."""

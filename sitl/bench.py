@@ -1,20 +1,52 @@
-"""``python -m sitl.bench``: speed of the world model, printed as a table and written as JSON.
+"""``python -m sitl.bench``: every speed and search figure of the project, measured side by side.
 
-Figures are measured side by side in one run on this machine (shared machines are noisy:
-compare ratios within a run, not numbers across runs). Further sections (environment,
-policies, companion, SITL, firmware) are appended by their own bench modules when present.
+One run on this machine measures, in order: the world model (channel packets/s, kinematics
+steps/s), the gymnasium environment (drone-slots/s, single and batched), the policies'
+decision time per slot (median, p99), the training time of the shipped weights (read from
+their model cards), the companion in a real closed-loop mission (frame-to-setpoint latency,
+decision time, resident memory, CPU per slot) together with the SITL's achieved
+simulated/wall time ratio with MAVSDK in the loop, the firmware under simavr (simulated/wall
+time per board), and the paper's search table over seeded episodes next to the paper's own
+numbers. It prints two tables and writes one JSON file (``--out``).
+
+Shared machines are noisy: compare figures within one run, not across runs. ``--quick`` is a
+smoke run (short timings, 20 episodes, no second speed factor); ``--only`` picks sections.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
+import logging
+import os
 import platform
+import re
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+log = logging.getLogger(__name__)
+REPO = Path(__file__).resolve().parents[1]
+POLICIES = ("oracle", "greedy", "rl", "meta", "bayes")
+SEARCH_SCENARIOS = ("canyon", "plain", "plain_08r")
+#: the paper's own figures (Catch Me If You Can, canyon and plain experiments), slots to find
+PAPER = {
+    ("canyon", "oracle"): {"slots": 31}, ("canyon", "meta"): {"slots": 50, "gap_m": 619},
+    ("canyon", "rl"): {"slots": 141, "gap_m": 1930}, ("canyon", "greedy"): {"slots": None, "note": "never"},
+    ("plain_08r", "oracle"): {"slots": 300}, ("plain_08r", "rl"): {"slots": 700},
+    ("plain_08r", "greedy"): {"slots": 800},
+}
+#: the vehicle README's documented largest reliable speed factor (sitl/vehicle/README.md)
+DOCUMENTED_MAX_SPEED = 8
+
+
+def row(section: str, what: str, value, unit: str, target=None, note: str = "", higher_is_better: bool = True):
+    return {"section": section, "what": what, "value": value, "unit": unit, "target": target, "note": note,
+            "higher_is_better": higher_is_better}
 
 
 def _rate(fn, n_items: int, min_time_s: float = 1.0) -> float:
@@ -29,7 +61,8 @@ def _rate(fn, n_items: int, min_time_s: float = 1.0) -> float:
             return reps * n_items / dt
 
 
-def bench_world(min_time_s: float = 1.0) -> list[dict]:
+# -- world -----------------------------------------------------------------------------------
+def bench_world(min_time_s: float = 1.0, **_) -> list[dict]:
     from sitl.world.kinematics import MulticopterParams, MulticopterState, step
     from sitl.world.scenario import load_scenario
 
@@ -43,8 +76,8 @@ def bench_world(min_time_s: float = 1.0) -> list[dict]:
         r = sc.area_radius_m
         pts = np.column_stack([rng.uniform(-r, r, 4096), rng.uniform(-r, r, 4096), np.full(4096, sc.altitude_m)])
         rate = _rate(lambda ch=ch, pts=pts: ch.sample(pts, rng), 4096, min_time_s)
-        rows.append({"section": "world", "what": f"channel packets/s, batch 4096, {name} (terrain LoS incl.)",
-                     "value": rate, "unit": "packets/s", "target": 1e6, "note": f"map build {build_s:.2f} s"})
+        rows.append(row("world", f"channel packets/s, batch 4096, {name}", rate, "packets/s", 1e6,
+                        f"map build {build_s:.2f} s"))
     p = MulticopterParams()
     for n in (1, 4096):
         s = MulticopterState.at(np.zeros((n, 3)), p, alt_m=300.0)
@@ -54,52 +87,359 @@ def bench_world(min_time_s: float = 1.0) -> list[dict]:
         def go(state=state, sp=sp):
             state["s"] = step(state["s"], sp, 0.05, p)
 
-        rows.append({"section": "world", "what": f"kinematics vehicle-steps/s, batch {n}",
-                     "value": _rate(go, n, min_time_s), "unit": "steps/s", "target": None, "note": "dt 50 ms"})
+        rows.append(row("world", f"kinematics vehicle-steps/s, batch {n}", _rate(go, n, min_time_s), "steps/s",
+                        note="dt 50 ms"))
     return rows
 
 
-SECTIONS = ["sitl.bench:bench_world", "policies.bench:bench_rows", "companion.bench:bench_rows",
-            "firmware_bench:bench_rows"]
+# -- environment -----------------------------------------------------------------------------
+def bench_env(min_time_s: float = 1.0, **_) -> list[dict]:
+    from policies.batched import BatchedLoRaSAR
+    from policies.env import LoRaSAREnv
+
+    rows = []
+    env = LoRaSAREnv("plain")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    state = {"n": 0}
+
+    def single():
+        _, _, term, trunc, _ = env.step(int(rng.integers(0, 4)))
+        if term or trunc:
+            env.reset(seed=state["n"])
+            state["n"] += 1
+
+    rows.append(row("env", "LoRaSAR-v0 drone-slots/s, single env", _rate(single, 1, min_time_s), "slots/s"))
+    for n in (1024,):
+        benv = BatchedLoRaSAR(n, scenario="plain")
+        benv.reset(seed=0)
+        acts = rng.integers(0, 4, size=n)
+        rows.append(row("env", f"BatchedLoRaSAR drone-slots/s, {n} drones, 1 task",
+                        _rate(lambda b=benv, a=acts: b.step(a), n, min_time_s), "slots/s", 1e5, "one core"))
+    return rows
+
+
+# -- policies ----------------------------------------------------------------------------------
+def available_policies() -> list[str]:
+    from policies.registry import make
+
+    names = []
+    for n in POLICIES:
+        try:
+            make(n)
+        except Exception as exc:  # noqa: BLE001 - a policy not built yet is reported, not fatal
+            log.info("policy %s unavailable: %s", n, exc)
+            continue
+        names.append(n)
+    return names
+
+
+def bench_policies(min_time_s: float = 1.0, **_) -> list[dict]:
+    from policies.registry import make
+    from policies.rollout import run_episode
+    from policies.tasks import make_task
+
+    rows = []
+    task = make_task("canyon")
+    avail = available_policies()
+    for n in POLICIES:
+        if n not in avail:
+            rows.append(row("policies", f"{n}: decision time per slot, p99", None, "ms", 5.0,
+                            "policy not available (module or weights missing)", higher_is_better=False))
+            continue
+        pol = make(n)
+        dec = []
+        t_end = time.perf_counter() + max(min_time_s, 0.5)
+        seed = 0
+        while time.perf_counter() < t_end or len(dec) < 200:
+            res = run_episode(pol, task, seed=seed, start_mode="bearing", max_slots=200)
+            dec.extend(res.decision_s.tolist())
+            seed += 1
+            if seed > 50:
+                break
+        d_ms = np.array(dec) * 1e3
+        rows.append(row("policies", f"{n}: decision time per slot, median", float(np.median(d_ms)), "ms",
+                        note=f"{d_ms.size} slots, canyon", higher_is_better=False))
+        rows.append(row("policies", f"{n}: decision time per slot, p99", float(np.percentile(d_ms, 99)), "ms", 5.0,
+                        higher_is_better=False))
+    return rows
+
+
+def bench_training(**_) -> list[dict]:
+    """Training time of the shipped weights, read from their model cards (policies/weights/*.md)."""
+    rows = []
+    cards = sorted((REPO / "policies" / "weights").glob("*.md")) if (REPO / "policies" / "weights").is_dir() else []
+    for card in cards:
+        text = card.read_text()
+        m = re.search(r"(?i)(?:training|wall)[ -]?time[^0-9]{0,40}([0-9]+(?:\.[0-9]+)?)\s*(s|min|minutes|h)\b",
+                      text)
+        value = None
+        if m:
+            value = float(m.group(1)) * {"s": 1 / 60, "min": 1.0, "minutes": 1.0, "h": 60.0}[m.group(2)]
+        rows.append(row("training", f"{card.stem}: training time of the shipped weights", value, "min", 15.0,
+                        f"from {card.relative_to(REPO)}" if m else f"{card.name}: no training time found",
+                        higher_is_better=False))
+    if not cards:
+        rows.append(row("training", "shipped weights: training time", None, "min", 15.0,
+                        "no model cards under policies/weights/ yet", higher_is_better=False))
+    return rows
+
+
+# -- companion + SITL in a real closed loop ----------------------------------------------------
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            continue
+    return out
+
+
+def _proc_sample(pid: int) -> tuple[float, float] | None:
+    """(resident MiB, CPU seconds user+system) of one process, or None when it is gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    rss_kib = int(re.search(r"VmRSS:\s+(\d+)", status).group(1))
+    tick = os.sysconf("SC_CLK_TCK")
+    return rss_kib / 1024.0, (int(stat[11]) + int(stat[12])) / tick
+
+
+def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", timeout_s: float = 300.0) -> dict:
+    """Fly ``python -m sitl mission`` and sample the companion and SITL processes while it runs."""
+    report = Path(tempfile.mkdtemp(prefix=f"bench-mission-k{speed:g}-"))
+    cmd = [sys.executable, "-m", "sitl", "mission", scenario, "--policy", policy, "--speed", str(speed),
+           "--report", str(report)]
+    t0 = time.monotonic()
+    with open(report / "mission.log", "w") as log_fh:
+        proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=log_fh, text=True)
+        comp_pid = sitl_pid = None
+        rss, cpu = {"companion": 0.0, "sitl": 0.0}, {"companion": 0.0, "sitl": 0.0}
+        flight = report / "flight" / "flight.jsonl"
+        seen: list[tuple[float, float]] = []  # (wall s, vehicle clock s) when each slot line appeared
+        pos = 0
+        while proc.poll() is None and time.monotonic() - t0 < timeout_s:
+            for c in _children(proc.pid):
+                try:
+                    args = Path(f"/proc/{c}/cmdline").read_bytes().split(b"\0")
+                except OSError:
+                    continue
+                if b"companion" in args:
+                    comp_pid = c
+                elif b"run" in args and b"sitl" in args:
+                    sitl_pid = c
+            for who, pid in (("companion", comp_pid), ("sitl", sitl_pid)):
+                smp = _proc_sample(pid) if pid else None
+                if smp:
+                    rss[who] = max(rss[who], smp[0])
+                    cpu[who] = max(cpu[who], smp[1])
+            if flight.exists():
+                with flight.open() as fh:
+                    fh.seek(pos)
+                    chunk = fh.read()
+                    cut = chunk.rfind("\n") + 1
+                    pos += cut
+                now = time.monotonic() - t0
+                for line in chunk[:cut].splitlines():
+                    if '"type": "slot"' in line:
+                        seen.append((now, json.loads(line)["t_boot_s"]))
+            time.sleep(0.1)
+        if proc.poll() is None:
+            proc.terminate()
+        out, _ = proc.communicate(timeout=60)
+    wall_s = time.monotonic() - t0
+    result = {}
+    for line in reversed((out or "").splitlines()):
+        try:
+            result = json.loads(line)
+            break
+        except json.JSONDecodeError:
+            continue
+    slots = [json.loads(line) for line in flight.read_text().splitlines() if '"type": "slot"' in line] \
+        if flight.exists() else []
+    f2s = np.array([s["frame_to_setpoint_ms"] for s in slots if s.get("frame_to_setpoint_ms") is not None])
+    dec = np.array([s["decision_ms"] for s in slots if s.get("decision_ms") is not None])
+    ratio = None
+    if len(seen) >= 5:
+        (w0, v0), (w1, v1) = seen[1], seen[-1]
+        ratio = (v1 - v0) / (w1 - w0) if w1 > w0 else None
+    return {"speed": speed, "wall_s": wall_s, "result": result, "slots": len(slots), "f2s_ms": f2s, "dec_ms": dec,
+            "rss_mib": rss, "cpu_s": cpu, "sim_wall_ratio": ratio, "report": str(report),
+            "offboard_held": bool(result.get("found")) or "offboard lost" not in
+            (report / "companion.log").read_text(errors="replace") if (report / "companion.log").exists() else False}
+
+
+def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
+    rows = []
+    runs = [fly_measured(8.0)] + ([] if quick else [fly_measured(16.0)])
+    m = runs[0]
+    n = max(m["slots"], 1)
+    note = f"canyon, bayes, K=8, {m['slots']} slots, found={m['result'].get('found')}"
+    if m["f2s_ms"].size:
+        rows.append(row("companion", "frame-to-setpoint latency, median", float(np.median(m["f2s_ms"])), "ms",
+                        note=note, higher_is_better=False))
+        rows.append(row("companion", "frame-to-setpoint latency, p99", float(np.percentile(m["f2s_ms"], 99)), "ms",
+                        20.0, higher_is_better=False))
+    if m["dec_ms"].size:
+        rows.append(row("companion", "policy decision in the loop, p99", float(np.percentile(m["dec_ms"], 99)), "ms",
+                        5.0, higher_is_better=False))
+    rows.append(row("companion", "resident memory (peak RSS)", m["rss_mib"]["companion"] or None, "MiB",
+                    higher_is_better=False, note="incl. MAVSDK core and numpy"))
+    rows.append(row("companion", "CPU per slot (whole process, user+sys)",
+                    1e3 * m["cpu_s"]["companion"] / n if m["slots"] else None, "ms", higher_is_better=False,
+                    note="incl. startup, MAVSDK threads"))
+    rows.append(row("sitl", "SITL CPU per simulated second", m["cpu_s"]["sitl"] / (2.0 * n) if m["slots"] else None,
+                    "s/s", higher_is_better=False))
+    for r in runs:
+        rows.append(row("sitl", f"achieved simulated/wall time, K={r['speed']:g}, MAVSDK in the loop",
+                        r["sim_wall_ratio"], "x", r["speed"],
+                        f"offboard held={r['offboard_held']}, found={r['result'].get('found')}, "
+                        f"mission wall {r['wall_s']:.0f} s"))
+    rows.append(row("sitl", "largest reliable speed factor", float(DOCUMENTED_MAX_SPEED), "x",
+                    note="documented in sitl/vehicle/README.md; K=16 above shows what breaks beyond it"
+                    if not quick else "documented in sitl/vehicle/README.md"))
+    return rows
+
+
+# -- firmware --------------------------------------------------------------------------------
+def bench_firmware(min_time_s: float = 1.0, **_) -> list[dict]:
+    from sitl.link.simavr_bridge import BOARDS, HARNESS_PATH, Lorasim, SimavrError, elf_path
+
+    rows = []
+    if not HARNESS_PATH.is_file():
+        return [row("firmware", "simavr simulated/wall time", None, "x", note="lorasim not built (make firmware)")]
+    sim_s = 4.0 if min_time_s < 1.0 else 20.0
+    for boards in [(b,) for b in BOARDS] + [BOARDS]:
+        label = "+".join(boards)
+        try:
+            with Lorasim({b: elf_path(b) for b in boards}) as sim:
+                t0 = time.perf_counter()
+                target = int(sim_s * 1e6)
+                while sim.now_us < target:
+                    sim.run(target)
+                wall = time.perf_counter() - t0
+        except SimavrError as exc:
+            rows.append(row("firmware", f"simavr {label}: simulated/wall time", None, "x", note=str(exc)[:80]))
+            continue
+        rows.append(row("firmware", f"simavr {label}: simulated/wall time", sim_s / wall, "x", 1.0,
+                        f"{sim_s:.0f} s simulated at 16 MHz"))
+    return rows
+
+
+# -- search ----------------------------------------------------------------------------------
+def bench_search(quick: bool = False, episodes: int | None = None, **_) -> list[dict]:
+    """The paper's table through ``python -m policies eval --json``; rows carry the paper's numbers."""
+    n = episodes or (20 if quick else 200)
+    pols = available_policies()
+    cmd = [sys.executable, "-m", "policies", "eval", "--policy", ",".join(pols), "--scenario",
+           ",".join(SEARCH_SCENARIOS), "--episodes", str(n), "--seed", "0", "--json", "--no-progress"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"policies eval failed ({proc.returncode}): {proc.stderr[-800:]}")
+    out = []
+    for line in proc.stdout.splitlines():
+        if line.startswith("{"):
+            r = json.loads(line)
+            p = PAPER.get((r["scenario"], r["policy"]), {})
+            r["paper_slots"], r["paper_gap_m"], r["paper_note"] = p.get("slots"), p.get("gap_m"), p.get("note", "")
+            out.append(r)
+    missing = [p for p in POLICIES if p not in pols]
+    for sc in SEARCH_SCENARIOS:
+        for p in missing:
+            paper = PAPER.get((sc, p), {})
+            out.append({"policy": p, "scenario": sc, "episodes": 0, "unavailable": True,
+                        "paper_slots": paper.get("slots"), "paper_gap_m": paper.get("gap_m"),
+                        "paper_note": paper.get("note", "")})
+    for r in out:
+        r["eval_wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def format_search_table(rows: list[dict]) -> str:
+    head = (f"{'scenario':<10} {'policy':<7} {'episodes':>8} {'success':>8} {'med':>5} {'p90':>5} {'÷oracle':>7} "
+            f"{'gap_m':>6} {'err_m':>6} | {'paper slots':>11} {'paper gap_m':>11}")
+    lines = [head, "-" * len(head)]
+
+    def f(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    for r in rows:
+        if r.get("unavailable"):
+            body = f"{'':>8} {'n/a':>8} {'':>5} {'':>5} {'':>7} {'':>6} {'':>6}"
+        else:
+            body = (f"{r['success_rate']:>8.1%} {r['slots_median']:>5.0f} {r['slots_p90']:>5.0f} "
+                    f"{r['oracle_ratio_median']:>7.2f} {f(r['trajectory_gap_m'], '.0f'):>6} "
+                    f"{f(r['estimate_error_m'], '.0f'):>6}")
+        paper = r["paper_note"] or f(r["paper_slots"], "d")
+        lines.append(f"{r['scenario']:<10} {r['policy']:<7} {r['episodes']:>8} {body} | {paper:>11} "
+                     f"{f(r['paper_gap_m'], 'd'):>11}")
+    return "\n".join(lines)
+
+
+# -- CLI ------------------------------------------------------------------------------------
+SECTIONS = {"world": bench_world, "env": bench_env, "policies": bench_policies, "training": bench_training,
+            "closed_loop": bench_closed_loop, "firmware": bench_firmware}
 
 
 def print_table(rows: list[dict]) -> None:
     w = max(len(r["what"]) for r in rows)
-    print(f"{'section':<10} {'what':<{w}} {'value':>14} {'unit':<12} {'target':>10}  note")
+    print(f"{'section':<10} {'what':<{w}} {'value':>14} {'unit':<10} {'target':>8}     note")
     for r in rows:
         tgt = "" if r.get("target") is None else f"{r['target']:.3g}"
-        ok = ""
-        if r.get("target") is not None:
-            ok = " OK" if r["value"] >= r["target"] else " BELOW"
-        print(f"{r['section']:<10} {r['what']:<{w}} {r['value']:>14,.1f} {r['unit']:<12} {tgt:>10}{ok}  "
-              f"{r.get('note', '')}")
+        ok = "    "
+        if r.get("target") is not None and r["value"] is not None:
+            good = r["value"] >= r["target"] if r.get("higher_is_better", True) else r["value"] <= r["target"]
+            ok = " ok " if good else " !! "
+        val = "-" if r["value"] is None else f"{r['value']:,.3g}" if abs(r["value"]) < 100 else f"{r['value']:,.0f}"
+        print(f"{r['section']:<10} {r['what']:<{w}} {val:>14} {r['unit']:<10} {tgt:>8}{ok} {r.get('note', '')}")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sitl.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/bench.json", help="JSON results file")
-    ap.add_argument("--quick", action="store_true", help="shorter measurements (for smoke tests)")
-    ap.add_argument("--only", default="", help="comma-separated section modules to run (default all)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: short timings, 20 episodes, one speed factor")
+    ap.add_argument("--only", default="", help=f"comma-separated sections ({', '.join(SECTIONS)}, search)")
+    ap.add_argument("--episodes", type=int, default=None, help="search episodes per scenario (default 200)")
     args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    only = {s.strip() for s in args.only.split(",") if s.strip()}
+    unknown = only - set(SECTIONS) - {"search"}
+    if unknown:
+        ap.error(f"--only: unknown section(s) {sorted(unknown)}")
     rows: list[dict] = []
-    for spec in SECTIONS:
-        mod_name, fn_name = spec.split(":")
-        if args.only and not any(mod_name.startswith(o) for o in args.only.split(",")):
+    timings = {}
+    for name, fn in SECTIONS.items():
+        if only and name not in only:
             continue
+        t0 = time.perf_counter()
         try:
-            mod = importlib.import_module(mod_name)
-        except ModuleNotFoundError as exc:
-            if exc.name and mod_name.startswith(exc.name):
-                print(f"(section {mod_name} not built yet: skipped)")
-                continue
-            raise
-        rows.extend(getattr(mod, fn_name)(min_time_s=0.2 if args.quick else 1.0))
-    print_table(rows)
+            rows.extend(fn(min_time_s=0.2 if args.quick else 1.0, quick=args.quick))
+        except (ImportError, RuntimeError, OSError, subprocess.SubprocessError) as exc:
+            rows.append(row(name, f"{name}: section failed", None, "", note=f"{type(exc).__name__}: {exc}"[:120]))
+        timings[name] = time.perf_counter() - t0
+        print(f"(section {name}: {timings[name]:.0f} s)", file=sys.stderr)
+    search: list[dict] = []
+    if not only or "search" in only:
+        t0 = time.perf_counter()
+        search = bench_search(quick=args.quick, episodes=args.episodes)
+        timings["search"] = time.perf_counter() - t0
+    meta = {"machine": platform.node(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+            "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+            "quick": args.quick, "section_wall_s": timings}
+    if rows:
+        print_table(rows)
+    if search:
+        print()
+        print(f"search: {search[0].get('episodes') or '?'} seeded episodes per scenario (seed 0), "
+              "random start bearing at the scenario's range")
+        print(format_search_table(search))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"machine": platform.node(), "cpu": platform.processor() or platform.machine(),
-            "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S")}
-    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    out.write_text(json.dumps({"meta": meta, "rows": rows, "search": search}, indent=2))
     print(f"wrote {out}")
     return 0
 

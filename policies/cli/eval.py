@@ -67,6 +67,6 @@ def run(args: argparse.Namespace) -> int:
             from policies.figures import write_figures
 
             figs = write_figures(args.out, task, {n: runs[n] for n in names})
-            bar.write("figures: " + ", ".join(str(f) for f in figs))
+            bar.write("figures: " + ", ".join(str(f) for f in figs), file=sys.stderr if args.json else sys.stdout)
     bar.close()
     return 0

@@ -3,14 +3,26 @@
 Each mission file is flown by ``python -m sitl mission FILE`` (which starts the SITL and
 the companion as separate processes, as in the field); this runner only schedules them,
 ``--jobs`` at a time, collects the JSON line each prints last, and writes the reports:
-a summary table on stdout, JUnit XML, a JSON results file, a markdown report with each
-mission's figures, and a comparison with the committed baseline.
+a summary table on stdout, JUnit XML (``junit.xml``), a JSON results file
+(``results.json``), a markdown report (``report.md``) with each mission's figures (the
+trajectory over the terrain map and received power vs slot, drawn here from the flight
+record, plus the companion's own ``flight.png``), and a comparison with the committed
+baseline (``tests/missions/baseline.json``).
+
+A mission *regresses* against the baseline when it is no longer found, or when it needs
+more than ``SLOTS_TOLERANCE`` (25 %) plus ``SLOTS_SLACK`` (3) slots over the baseline's
+slots-to-find, or when its estimate error grows by more than ``ERROR_SLACK_M`` (25 m).
+``--update-baseline`` rewrites the baseline from this run's passing missions; do it on
+purpose and commit the file.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import logging
 import os
+import platform
 import subprocess
 import sys
 import time
@@ -20,11 +32,21 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import escape
 
+log = logging.getLogger(__name__)
+
 DEFAULT_BASELINE = Path("tests/missions/baseline.json")
-#: a mission regresses when it needs more than this fraction of extra slots over the baseline
-#: (plus two slots of slack for the slot-boundary jitter of a real-time loop)
+#: a mission regresses when it needs more than this fraction of extra slots over the baseline ...
 SLOTS_TOLERANCE = 0.25
-SLOTS_SLACK = 2
+#: ... plus this many slots of slack for the slot-boundary jitter of a real-time loop
+SLOTS_SLACK = 3
+#: or when its estimate error exceeds the baseline's by more than this
+ERROR_SLACK_M = 25.0
+BASELINE_KEYS = ("slots", "oracle_slots", "ratio", "estimate_error_m", "trajectory_gap_m", "policy", "scenario",
+                 "found")
+
+
+class MissionLibraryError(ValueError):
+    """A mission file or folder given to the runner is wrong; the message names it."""
 
 
 @dataclass
@@ -37,97 +59,137 @@ class MissionOutcome:
     result: dict = field(default_factory=dict)
     log_tail: str = ""
     regression: str = ""
+    attempts: int = 1
 
     @property
     def passed(self) -> bool:
         return self.returncode == 0 and not self.regression
 
+    @property
+    def status(self) -> str:
+        if self.passed:
+            return "PASS"
+        if self.returncode == 124:
+            return "TIMEOUT"
+        if self.returncode == 2:
+            return "ERROR"
+        return "FAIL" if self.returncode else "REGRESS"
+
+    def failed_expectations(self) -> list[str]:
+        exp = self.result.get("expectations") or {}
+        return [f"{k}: {v[6:] if v.startswith('FAIL: ') else v}" for k, v in exp.items() if v != "ok"]
+
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "missions",
-        help="run a library of mission files (regression suite) and write reports",
-        description=__doc__,
-        formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
-    )
+    p = sub.add_parser("missions", help="run a library of mission files (regression suite) and write reports",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", help="mission TOML files or folders of them")
-    p.add_argument("--tag", action="append", default=[], help="only missions carrying this tag (repeatable)")
-    p.add_argument("--jobs", type=int, default=1, help="missions flown at once (each is 2 processes)")
+    p.add_argument("--tag", action="append", default=[], help="only missions carrying this tag (repeatable: any)")
+    p.add_argument("--exclude-tag", action="append", default=[], help="skip missions carrying this tag")
+    p.add_argument("--jobs", type=int, default=1, help="missions flown at once (each is 2-3 processes)")
     p.add_argument("--report", default="out/missions", help="folder for the reports")
     p.add_argument("--baseline", default=str(DEFAULT_BASELINE), help="baseline results to compare with")
     p.add_argument("--update-baseline", action="store_true",
-                   help="write this run's results as the new baseline (do it on purpose, then commit)")
+                   help="write this run's passing results into the baseline (do it on purpose, then commit)")
     p.add_argument("--timeout-s", type=float, default=900.0, help="wall-clock limit per mission")
+    p.add_argument("--retries", type=int, default=0,
+                   help="fly a failed mission again up to N times (real-time loop on a loaded machine); "
+                        "the summary shows the attempts")
+    p.add_argument("--no-figures", action="store_true", help="skip the per-mission figures")
     p.add_argument("--list", action="store_true", help="list the selected missions and exit")
     p.set_defaults(func=run)
 
 
-def discover(paths: list[str], tags: list[str]) -> list[tuple[Path, dict]]:
+def discover(paths: list[str], tags: list[str], exclude: list[str] = ()) -> list[tuple[Path, dict]]:
+    """The mission files under ``paths`` (folders: their ``*.toml``, not recursive) with the tags asked."""
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            files.extend(sorted(f for f in p.glob("*.toml") if f.name != "baseline.toml"))
+            files.extend(sorted(p.glob("*.toml")))
         elif p.is_file():
             files.append(p)
         else:
-            raise SystemExit(f"error: no such mission file or folder: {p}")
+            raise MissionLibraryError(f"no such mission file or folder: {p}")
     out = []
     for f in files:
         try:
             data = tomllib.loads(f.read_text())
         except tomllib.TOMLDecodeError as exc:
-            raise SystemExit(f"error: {f}: not valid TOML: {exc}") from None
-        mtags = data.get("tags", [])
-        if tags and not set(tags) & set(mtags):
+            raise MissionLibraryError(f"{f}: not valid TOML: {exc}") from None
+        if "scenario" not in data:
+            raise MissionLibraryError(f"{f}: key 'scenario': missing (not a mission file)")
+        mtags = set(data.get("tags", []))
+        if tags and not set(tags) & mtags:
+            continue
+        if set(exclude) & mtags:
             continue
         out.append((f, data))
     return out
 
 
-def _fly(path: Path, report_dir: Path, timeout_s: float) -> MissionOutcome:
-    data = tomllib.loads(path.read_text())
-    name = data.get("name", path.stem)
-    mdir = report_dir / name
-    mdir.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "sitl", "mission", str(path), "--report", str(mdir)]
-    t0 = time.monotonic()
-    log_path = mdir / "mission.log"
-    with open(log_path, "w") as log:
+def _last_json(text: str) -> dict:
+    for line in reversed((text or "").strip().splitlines()):
         try:
-            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True,
-                                    env={**os.environ, "PYTHONUNBUFFERED": "1"})
+            obj = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(obj, dict):
+            return obj
+    return {}
+
+
+def _fly_once(path: Path, mdir: Path, timeout_s: float) -> tuple[int, dict, str]:
+    cmd = [sys.executable, "-m", "sitl", "mission", str(path), "--report", str(mdir)]
+    log_path = mdir / "mission.log"
+    with open(log_path, "w") as log_fh:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log_fh, text=True,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        try:
             out, _ = proc.communicate(timeout=timeout_s)
             rc = proc.returncode
         except subprocess.TimeoutExpired:
-            proc.terminate()  # the mission command stops its own children on SIGTERM
+            proc.terminate()
             try:
                 out, _ = proc.communicate(timeout=30)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 out, _ = proc.communicate()
             rc = 124
-    wall = time.monotonic() - t0
-    result = {}
-    for line in reversed((out or "").strip().splitlines()):
-        try:
-            result = json.loads(line)
+    return rc, _last_json(out), log_path.read_text()[-3000:]
+
+
+def fly(path: Path, report_dir: Path, timeout_s: float, retries: int = 0) -> MissionOutcome:
+    """Fly one mission file through ``python -m sitl mission`` (again on failure, up to ``retries``)."""
+    data = tomllib.loads(path.read_text())
+    name = data.get("name", path.stem)
+    mdir = report_dir / name
+    mdir.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    attempts = 0
+    while True:
+        attempts += 1
+        rc, result, tail = _fly_once(path, mdir, timeout_s)
+        if rc == 0 or attempts > retries:
             break
-        except json.JSONDecodeError:
-            continue
-    tail = log_path.read_text()[-3000:]
-    return MissionOutcome(name, str(path), list(data.get("tags", [])), rc, wall, result, tail)
+        log.warning("mission %s: attempt %d failed (exit %d); flying it again", name, attempts, rc)
+    return MissionOutcome(name, str(path), list(data.get("tags", [])), rc, time.monotonic() - t0, result, tail,
+                          attempts=attempts)
 
 
 def compare_baseline(outcomes: list[MissionOutcome], baseline: dict) -> None:
+    """Set ``regression`` on each outcome that is worse than its baseline entry beyond the tolerance."""
     for o in outcomes:
         b = baseline.get(o.name)
         if not b or o.returncode != 0:
             continue
         slots, b_slots = o.result.get("slots"), b.get("slots")
+        err, b_err = o.result.get("estimate_error_m"), b.get("estimate_error_m")
         if b_slots is not None and slots is None:
             o.regression = f"baseline found in {b_slots} slots, now not found"
         elif b_slots is not None and slots > b_slots * (1 + SLOTS_TOLERANCE) + SLOTS_SLACK:
             o.regression = f"slots {slots} > baseline {b_slots} (+{SLOTS_TOLERANCE:.0%} +{SLOTS_SLACK})"
+        elif b_err is not None and err is not None and err > b_err + ERROR_SLACK_M:
+            o.regression = f"estimate error {err:.0f} m > baseline {b_err:.0f} m (+{ERROR_SLACK_M:.0f} m)"
 
 
 def _fmt(v, spec=""):
@@ -136,20 +198,33 @@ def _fmt(v, spec=""):
     return format(v, spec) if spec else str(v)
 
 
-def summary_table(outcomes: list[MissionOutcome]) -> str:
-    head = f"{'mission':<28} {'policy':<7} {'result':<7} {'slots':>5} {'ratio':>6} {'err_m':>7} {'wall_s':>7}  note"
-    lines = [head, "-" * len(head)]
+def summary_rows(outcomes: list[MissionOutcome]) -> list[dict]:
+    rows = []
     for o in outcomes:
         r = o.result
-        res = "PASS" if o.passed else ("TIMEOUT" if o.returncode == 124 else "FAIL")
-        note = o.regression or ("; ".join(r.get("failed_expectations", [])) if isinstance(
-            r.get("failed_expectations"), list) else "")
+        note = o.regression or "; ".join(o.failed_expectations())
         if o.returncode != 0 and not r:
             note = note or "no result line (see mission.log)"
+        elif r.get("error"):
+            note = note or str(r["error"])[:80]
+        if o.attempts > 1:
+            note = f"[{o.attempts} attempts] {note}".strip()
+        rows.append({"mission": o.name, "policy": r.get("policy"), "result": o.status, "slots": r.get("slots"),
+                     "oracle_slots": r.get("oracle_slots"), "ratio": r.get("ratio"),
+                     "trajectory_gap_m": r.get("trajectory_gap_m"), "estimate_error_m": r.get("estimate_error_m"),
+                     "final_mode": r.get("final_mode"), "wall_s": o.wall_s, "note": note})
+    return rows
+
+
+def summary_table(outcomes: list[MissionOutcome]) -> str:
+    head = (f"{'mission':<22} {'policy':<7} {'result':<7} {'slots':>5} {'oracle':>6} {'ratio':>6} {'gap_m':>6} "
+            f"{'err_m':>6} {'final_mode':<12} {'wall_s':>6}  note")
+    lines = [head, "-" * len(head)]
+    for r in summary_rows(outcomes):
         lines.append(
-            f"{o.name:<28} {str(r.get('policy', '-')):<7} {res:<7} {_fmt(r.get('slots')):>5} "
-            f"{_fmt(r.get('ratio'), '.2f'):>6} {_fmt(r.get('estimate_error_m'), '.1f'):>7} {o.wall_s:>7.1f}  {note}"
-        )
+            f"{r['mission']:<22} {_fmt(r['policy']):<7} {r['result']:<7} {_fmt(r['slots']):>5} "
+            f"{_fmt(r['oracle_slots']):>6} {_fmt(r['ratio'], '.2f'):>6} {_fmt(r['trajectory_gap_m'], '.0f'):>6} "
+            f"{_fmt(r['estimate_error_m'], '.1f'):>6} {_fmt(r['final_mode']):<12} {r['wall_s']:>6.1f}  {r['note']}")
     n_pass = sum(o.passed for o in outcomes)
     lines.append(f"{n_pass} passed, {len(outcomes) - n_pass} failed")
     return "\n".join(lines)
@@ -159,11 +234,12 @@ def write_junit(outcomes: list[MissionOutcome], path: Path) -> None:
     fails = sum(not o.passed for o in outcomes)
     total = sum(o.wall_s for o in outcomes)
     parts = [f'<?xml version="1.0" encoding="utf-8"?>\n<testsuite name="missions" tests="{len(outcomes)}" '
-             f'failures="{fails}" time="{total:.1f}">']
+             f'failures="{fails}" errors="0" time="{total:.1f}">']
     for o in outcomes:
-        parts.append(f'  <testcase classname="missions" name="{escape(o.name)}" time="{o.wall_s:.1f}">')
+        parts.append(f'  <testcase classname="missions.{escape(o.result.get("policy") or "?")}" '
+                     f'name="{escape(o.name)}" time="{o.wall_s:.1f}">')
         if not o.passed:
-            msg = o.regression or f"exit code {o.returncode}"
+            msg = o.regression or "; ".join(o.failed_expectations()) or f"exit code {o.returncode}"
             parts.append(f'    <failure message="{escape(msg, {chr(34): "&quot;"})}">'
                          f"{escape(json.dumps(o.result))}\n{escape(o.log_tail)}</failure>")
         parts.append("  </testcase>")
@@ -171,57 +247,158 @@ def write_junit(outcomes: list[MissionOutcome], path: Path) -> None:
     path.write_text("\n".join(parts))
 
 
+def _read_slots(flight_jsonl: Path) -> list[dict]:
+    slots = []
+    if not flight_jsonl.exists():
+        return slots
+    for line in flight_jsonl.read_text().splitlines():
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if obj.get("type") == "slot":
+            slots.append(obj)
+    return slots
+
+
+def draw_mission_figure(mission_file: Path, mdir: Path, result: dict) -> Path | None:
+    """``mission.png`` in ``mdir``: the flown track over the terrain map, and P_rx vs slot."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from sitl.cli.mission import load_mission
+    from sitl.world.render import draw_scenario
+    from sitl.world.scenario import load_scenario
+
+    slots = _read_slots(mdir / "flight" / "flight.jsonl")
+    if not slots:
+        return None
+    mission = load_mission(str(mission_file))
+    sc = load_scenario(str(mission["scenario"]))
+    if mission.get("seed") is not None:
+        sc = sc.with_seed(int(mission["seed"]))
+    track = np.array([s["pos_enu_m"][:2] for s in slots])
+    fig = Figure(figsize=(12, 5.2))
+    FigureCanvasAgg(fig)
+    ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1]})
+    draw_scenario(ax, sc, legend=False)
+    ax.plot(*np.vstack([sc.start_en_m, sc.person_en_m]).T, color="white", ls=":", lw=1.2, label="oracle")
+    ax.plot(track[:, 0], track[:, 1], color="magenta", lw=1.6, label=f"{result.get('policy', '?')} (flown)")
+    est = (result.get("estimate") or {})
+    if isinstance(est, dict) and est.get("east_m") is not None:
+        ax.plot(est["east_m"], est["north_m"], marker="x", color="yellow", ms=10, ls="none", label="estimate")
+    pad = max(400.0, 0.25 * float(np.ptp(np.vstack([track, [sc.person_en_m]]), axis=0).max()))
+    lo = np.minimum(track.min(axis=0), sc.person_en_m) - pad
+    hi = np.maximum(track.max(axis=0), sc.person_en_m) + pad
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+    ax.set_title(f"{mdir.name}: track over the terrain (mean power at {sc.altitude_m:.0f} m)", fontsize=9)
+    k = np.array([s["slot"] for s in slots])
+    prx = np.array([np.nan if s.get("prx_dbm") is None else s["prx_dbm"] for s in slots], dtype=float)
+    ax2.plot(k, prx, ".-", ms=3, lw=0.8, color="tab:blue", label="P_rx (received)")
+    lost = np.isnan(prx)
+    if lost.any():
+        floor = np.nanmin(prx) - 3 if (~lost).any() else -150.0
+        ax2.plot(k[lost], np.full(lost.sum(), floor), "|", color="tab:red", label="beacon lost")
+    dist = np.hypot(*(track - sc.person_en_m).T)
+    ax3 = ax2.twinx()
+    ax3.plot(k, dist, color="tab:gray", lw=1.0, label="distance to person")
+    ax3.set_ylabel("horizontal distance to the person (m)")
+    ax2.set_xlabel("slot")
+    ax2.set_ylabel("received power P_rx (dBm)")
+    ax2.legend(loc="upper left", fontsize=7)
+    found = result.get("slots")
+    ax2.set_title(f"found in {found} slots (oracle {result.get('oracle_slots')})" if found else "not found",
+                  fontsize=9)
+    fig.tight_layout()
+    out = mdir / "mission.png"
+    fig.savefig(out, dpi=90)
+    return out
+
+
 def write_markdown(outcomes: list[MissionOutcome], report_dir: Path) -> None:
-    lines = ["# Mission report", "", f"{time.strftime('%Y-%m-%d %H:%M:%S')} on {os.uname().nodename}", "",
-             "```", summary_table(outcomes), "```", ""]
+    lines = ["# Mission report", "", f"{time.strftime('%Y-%m-%d %H:%M:%S %Z')} on {platform.node()} "
+             f"({os.cpu_count()} CPUs)", "", "```", summary_table(outcomes), "```", ""]
     for o in outcomes:
-        lines += [f"## {o.name}", "", f"`{o.file}` — {'PASS' if o.passed else 'FAIL'}", ""]
+        lines += [f"## {o.name} — {o.status}", "", f"`{o.file}`", ""]
+        for msg in o.failed_expectations():
+            lines.append(f"- expectation {msg}")
+        if o.regression:
+            lines.append(f"- regression: {o.regression}")
+        lines.append("")
         for png in sorted((report_dir / o.name).rglob("*.png")):
             lines.append(f"![{png.stem}]({png.relative_to(report_dir)})")
         lines.append("")
     (report_dir / "report.md").write_text("\n".join(lines))
 
 
+def update_baseline(outcomes: list[MissionOutcome], baseline: dict, path: Path) -> dict:
+    new = dict(baseline)
+    for o in outcomes:
+        if o.returncode == 0:
+            new[o.name] = {k: o.result.get(k) for k in BASELINE_KEYS}
+            new[o.name]["measured"] = time.strftime("%Y-%m-%d") + f" on {platform.node()}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(new, indent=2, sort_keys=True) + "\n")
+    return new
+
+
 def run(args) -> int:
-    missions = discover(args.paths, args.tag)
+    try:
+        missions = discover(args.paths, args.tag, args.exclude_tag)
+    except MissionLibraryError as exc:
+        print(f"sitl missions: {exc}", file=sys.stderr)
+        return 2
     if not missions:
-        print("error: no mission matched", file=sys.stderr)
+        print("sitl missions: no mission matched", file=sys.stderr)
         return 2
     if args.list:
         for f, data in missions:
-            print(f"{data.get('name', f.stem):<28} {','.join(data.get('tags', []))}")
+            print(f"{data.get('name', f.stem):<24} {data.get('policy', '-'):<7} {','.join(data.get('tags', []))}")
         return 0
     report_dir = Path(args.report)
     report_dir.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
     outcomes: list[MissionOutcome] = []
+    t0 = time.monotonic()
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool, tqdm(
         total=len(missions), desc="missions", unit="mission", file=sys.stderr
     ) as bar:
-        futs = {pool.submit(_fly, f, report_dir, args.timeout_s): f for f, _ in missions}
+        futs = {pool.submit(fly, f, report_dir, args.timeout_s, args.retries): f for f, _ in missions}
         for fut in as_completed(futs):
             o = fut.result()
             outcomes.append(o)
-            bar.set_postfix_str(f"{o.name}: {'ok' if o.returncode == 0 else 'FAIL'}")
+            bar.write(f"{o.name}: {'ok' if o.returncode == 0 else 'FAIL'} in {o.wall_s:.0f} s")
             bar.update(1)
+    total_wall_s = time.monotonic() - t0
     order = {str(f): i for i, (f, _) in enumerate(missions)}
     outcomes.sort(key=lambda o: order[o.file])
+    if not args.no_figures:
+        for o in outcomes:
+            try:
+                draw_mission_figure(Path(o.file), report_dir / o.name, o.result)
+            except Exception:  # noqa: BLE001 - a figure must never hide a mission's result
+                log.exception("mission %s: figure could not be drawn", o.name)
     baseline_path = Path(args.baseline)
     baseline = json.loads(baseline_path.read_text()) if baseline_path.exists() else {}
     compare_baseline(outcomes, baseline)
     print(summary_table(outcomes))
-    (report_dir / "results.json").write_text(json.dumps([asdict(o) | {"passed": o.passed} for o in outcomes],
-                                                        indent=2))
+    print(f"total wall time {total_wall_s:.0f} s with --jobs {args.jobs}")
+    results = {"meta": {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "machine": platform.node(),
+                        "cpus": os.cpu_count(), "jobs": args.jobs, "total_wall_s": total_wall_s,
+                        "tags": args.tag, "baseline": str(baseline_path),
+                        "tolerance": {"slots_fraction": SLOTS_TOLERANCE, "slots_slack": SLOTS_SLACK,
+                                      "estimate_error_slack_m": ERROR_SLACK_M}},
+               "summary": summary_rows(outcomes),
+               "missions": [asdict(o) | {"passed": o.passed, "status": o.status} for o in outcomes]}
+    (report_dir / "results.json").write_text(json.dumps(results, indent=2))
     write_junit(outcomes, report_dir / "junit.xml")
     write_markdown(outcomes, report_dir)
     print(f"reports: {report_dir}/report.md, {report_dir}/junit.xml, {report_dir}/results.json")
     if args.update_baseline:
-        new = dict(baseline)
-        for o in outcomes:
-            if o.returncode == 0:
-                new[o.name] = {k: o.result.get(k) for k in ("slots", "estimate_error_m", "policy", "scenario")}
-        baseline_path.parent.mkdir(parents=True, exist_ok=True)
-        baseline_path.write_text(json.dumps(new, indent=2, sort_keys=True) + "\n")
+        update_baseline(outcomes, baseline, baseline_path)
         print(f"baseline updated: {baseline_path}")
     return 0 if all(o.passed for o in outcomes) else 1

@@ -1,0 +1,76 @@
+"""``python -m policies train rl|meta``: train a learned policy and write its weights file."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+from policies.train import TrainConfig
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("train", help="train the rl or meta policy (writes a resumable weights file)",
+                       description=__doc__)
+    p.add_argument("algo", choices=("rl", "meta"), help="rl: REINFORCE (Algorithm 1); meta: MAML-style (Algorithm 2)")
+    p.add_argument("--scenarios", default=None,
+                   help="comma-separated scenario names or TOML paths (default: rl plain,canyon; meta plain)")
+    p.add_argument("--steps", type=int, default=TrainConfig.steps, help="total drone-slots to collect")
+    p.add_argument("--seed", type=int, default=TrainConfig.seed, help="seed of everything")
+    p.add_argument("--out", required=True, help="weights file to write")
+    p.add_argument("--resume", default=None, help="checkpoint (weights file) to resume from")
+    p.add_argument("--n-envs", type=int, default=TrainConfig.n_envs, help="drones flown in parallel")
+    p.add_argument("--chunk-len", type=int, default=TrainConfig.chunk_len, help="slots per drone per iteration")
+    p.add_argument("--minibatches", type=int, default=TrainConfig.minibatches, help="minibatches per iteration")
+    p.add_argument("--lr", type=float, default=TrainConfig.lr, help="alpha_RL (rl) or alpha_2 (meta)")
+    p.add_argument("--alpha1", type=float, default=TrainConfig.alpha1, help="meta: adaptation rate alpha_1")
+    p.add_argument("--radio-variants", type=int, default=None,
+                   help="radio variants per scenario (default: rl 0, meta 6)")
+    p.add_argument("--reward-mode", choices=("shaped", "power"), default=TrainConfig.reward_mode)
+    p.add_argument("--curriculum-start-frac", type=float, default=TrainConfig.curriculum_start_frac,
+                   help="start distances begin at this fraction of the scenario's")
+    p.add_argument("--max-distance-frac", type=float, default=TrainConfig.max_distance_frac,
+                   help="largest start distance as a fraction of the scenario's")
+    p.add_argument("--start-bearing-deg", type=float, default=None,
+                   help="fixed bearing from the person to the start (deg from east); default random")
+    p.add_argument("--max-slots", type=int, default=TrainConfig.max_slots, help="battery budget per episode")
+    p.add_argument("--threads", type=int, default=TrainConfig.threads, help="torch CPU threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    default_sc = "plain,canyon" if args.algo == "rl" else "plain"
+    scenarios = tuple(s.strip() for s in (args.scenarios or default_sc).split(",") if s.strip())
+    radio_variants = args.radio_variants if args.radio_variants is not None else (0 if args.algo == "rl" else 6)
+    return TrainConfig(
+        algo=args.algo, scenarios=scenarios, steps=args.steps, seed=args.seed, out=args.out, resume=args.resume,
+        n_envs=args.n_envs, chunk_len=args.chunk_len, minibatches=args.minibatches, lr=args.lr, alpha1=args.alpha1,
+        radio_variants=radio_variants, reward_mode=args.reward_mode,
+        curriculum_start_frac=args.curriculum_start_frac, max_distance_frac=args.max_distance_frac,
+        start_bearing_deg=args.start_bearing_deg, max_slots=args.max_slots,
+        threads=args.threads, progress=not args.no_progress,
+        extra_meta={"command": "python -m policies train " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else [])},
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from policies.learned.net import WeightsError
+    from policies.train import train
+
+    logging.getLogger("policies.train").setLevel(logging.INFO)
+    try:
+        cfg = config_from_args(args)
+    except ValueError as exc:
+        print(f"policies train: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    try:
+        summary = train(cfg)
+    except WeightsError as exc:
+        print(f"policies train: {exc}", file=sys.stderr)
+        return 2
+    print(f"{cfg.algo}: {summary['steps']} slots, {summary['episodes']} episodes in {time.perf_counter() - t0:.0f} s; "
+          f"recent return {summary['recent_return']:.2f}, success {summary['recent_success']:.2f}; wrote {cfg.out}")
+    return 0

@@ -1,0 +1,73 @@
+"""``python -m policies eval`` through the real entry point."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from policies.evaluation import trajectory_gap_m
+
+KEYS = {"policy", "scenario", "episodes", "success_rate", "slots_median", "slots_p90", "oracle_ratio_median",
+        "trajectory_gap_m", "estimate_error_m"}
+
+
+def _run(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "policies", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_eval_json_and_figures(tmp_path):
+    out = tmp_path / "figs"
+    proc = _run("eval", "--policy", "oracle,greedy", "--scenario", "plain", "--episodes", "2", "--seed", "3",
+                "--json", "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
+    assert [r["policy"] for r in rows] == ["oracle", "greedy"]
+    for r in rows:
+        assert KEYS <= set(r) and r["scenario"] == "plain" and r["episodes"] == 2
+    oracle = rows[0]
+    assert oracle["success_rate"] == 1.0 and oracle["oracle_ratio_median"] == 1.0
+    assert oracle["trajectory_gap_m"] == 0.0 and oracle["slots_median"] == 150
+    for name in ("received_power", "distance", "trajectories"):
+        png = out / f"plain_{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_eval_table_mentions_every_policy_and_the_loss(capsys):
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "oracle,greedy", "--scenario", "canyon", "--episodes", "1", "--loss", "0.3",
+                 "--no-progress"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any("beacon loss 30%" in line for line in lines)
+    assert any(line.startswith("oracle") for line in lines) and any(line.startswith("greedy") for line in lines)
+
+
+def test_eval_refuses_an_unknown_policy_with_a_clear_error(capsys):
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "oracle,frobnicate", "--episodes", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "frobnicate" in err and "policies eval:" in err
+
+
+def test_a_learned_policy_without_its_module_is_a_clear_error(monkeypatch, capsys):
+    from policies import registry
+    from policies.__main__ import main
+
+    monkeypatch.setattr(registry, "_learned", lambda: {})
+    assert main(["eval", "--policy", "rl", "--episodes", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "'rl' is not available" in err and "policies/weights/" in err
+
+
+def test_trajectory_gap_holds_the_last_position():
+    import numpy as np
+
+    a = np.array([[0.0, 0.0], [40.0, 0.0]])
+    b = np.array([[0.0, 0.0], [0.0, 40.0], [0.0, 80.0]])
+    # slots 0, 1, 2: gaps 0, hypot(40, 40), hypot(40, 80)
+    assert trajectory_gap_m(a, b) == pytest.approx((0 + np.hypot(40, 40) + np.hypot(40, 80)) / 3)

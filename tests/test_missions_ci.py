@@ -1,0 +1,99 @@
+"""The regression missions' ``ci`` subset, flown through the real command, plus the runner's own logic.
+
+``test_ci_missions_pass`` runs ``python -m sitl missions tests/missions --tag ci --jobs 2``
+exactly as CI would: each mission starts ``python -m sitl run`` and ``python -m companion``
+as separate processes (real MAVSDK over loopback UDP, real pty read by pyserial), and the
+runner must exit 0 with every mission passed and the JUnit/JSON/markdown reports written.
+The other tests check the runner's selection, baseline comparison and report writers on
+outcomes built here, without flying.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from sitl.cli import missions as M
+
+REPO = Path(__file__).resolve().parents[1]
+LIBRARY = REPO / "tests" / "missions"
+
+
+def test_library_files_load_and_ci_subset_is_small():
+    from sitl.cli.mission import load_mission
+
+    found = M.discover([str(LIBRARY)], [])
+    names = {data["name"] for _, data in found}
+    for must in ("canyon_bayes", "plain_bayes", "plain_08r_bayes", "canyon_greedy", "canyon_rl", "canyon_meta",
+                 "valley_bayes", "canyon_loss30", "canyon_loss60", "canyon_blackout", "canyon_link_drop",
+                 "canyon_override", "canyon_low_battery", "canyon_garbage", "canyon_simavr"):
+        assert must in names
+    for f, _ in found:
+        mission = load_mission(str(f))  # raises on an unknown key or a bad file
+        assert Path(mission["scenario"]).exists() or not str(mission["scenario"]).endswith(".toml")
+    ci = M.discover([str(LIBRARY)], ["ci"])
+    assert 4 <= len(ci) <= 8
+    assert all("ci" in data["tags"] for _, data in ci)
+
+
+def test_loss_variants_really_set_the_loss():
+    from sitl.world.scenario import load_scenario
+
+    assert load_scenario(LIBRARY / "scenarios" / "canyon_loss30.toml").loss_probability == pytest.approx(0.3)
+    assert load_scenario(LIBRARY / "scenarios" / "canyon_loss60.toml").loss_probability == pytest.approx(0.6)
+
+
+def _outcome(name, rc=0, slots=40, err=10.0, **kw):
+    res = {"policy": "bayes", "slots": slots, "oracle_slots": 31, "ratio": slots / 31 if slots else None,
+           "estimate_error_m": err, "expectations": kw.pop("expectations", {"found": "ok"})}
+    return M.MissionOutcome(name, f"{name}.toml", ["ci"], rc, 12.0, res, **kw)
+
+
+def test_baseline_compare_flags_only_real_regressions():
+    base = {"a": {"slots": 40, "estimate_error_m": 10.0}, "b": {"slots": 40}, "c": {"slots": 40},
+            "d": {"slots": 40, "estimate_error_m": 10.0}}
+    within = int(40 * (1 + M.SLOTS_TOLERANCE) + M.SLOTS_SLACK)
+    outs = [_outcome("a", slots=within), _outcome("b", slots=within + 1), _outcome("c", slots=None),
+            _outcome("d", err=10.0 + M.ERROR_SLACK_M + 1), _outcome("new", slots=500)]
+    M.compare_baseline(outs, base)
+    assert [o.passed for o in outs] == [True, False, False, False, True]
+    assert "baseline 40" in outs[1].regression and "not found" in outs[2].regression
+    assert "estimate error" in outs[3].regression
+
+
+def test_reports_name_the_failing_expectation(tmp_path):
+    outs = [_outcome("good"), _outcome("bad", rc=1, expectations={"found": "ok",
+                                                                 "found_within_slots": "FAIL: slots=90 > 60"})]
+    table = M.summary_table(outs)
+    assert "bad" in table and "found_within_slots: slots=90 > 60" in table and "1 passed, 1 failed" in table
+    M.write_junit(outs, tmp_path / "junit.xml")
+    suite = ET.parse(tmp_path / "junit.xml").getroot()
+    assert suite.get("tests") == "2" and suite.get("failures") == "1"
+    failure = suite.find("testcase[@name='bad']/failure")
+    assert failure is not None and "found_within_slots" in failure.get("message")
+    base = M.update_baseline(outs, {}, tmp_path / "baseline.json")
+    assert set(base) == {"good"} and base["good"]["slots"] == 40
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_ci_missions_pass(tmp_path):
+    """The whole ``ci`` subset, real processes; prints the summary table on failure."""
+    report = tmp_path / "missions"
+    cmd = [sys.executable, "-m", "sitl", "missions", str(LIBRARY), "--tag", "ci", "--jobs", "2",
+           "--report", str(report), "--timeout-s", "300", "--retries", "1"]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=880)
+    assert proc.returncode == 0, f"ci missions failed:\n{proc.stdout}\n{proc.stderr[-3000:]}"
+    results = json.loads((report / "results.json").read_text())
+    n_ci = len(M.discover([str(LIBRARY)], ["ci"]))
+    assert len(results["missions"]) == n_ci and all(m["passed"] for m in results["missions"])
+    found = [m for m in results["missions"] if m["result"].get("found")]
+    assert found and all(m["result"]["slots"] >= m["result"]["oracle_slots"] for m in found)
+    suite = ET.parse(report / "junit.xml").getroot()
+    assert suite.get("failures") == "0" and suite.get("tests") == str(n_ci)
+    assert "## canyon_oracle" in (report / "report.md").read_text()
