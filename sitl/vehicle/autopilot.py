@@ -138,7 +138,8 @@ class Autopilot:
 
     # ----- commands ------------------------------------------------------------------------
     def _say(self, severity: int, text: str) -> None:
-        log.info("vehicle: %s", text)
+        log.log(logging.WARNING if severity <= mav.MAV_SEVERITY_WARNING else logging.INFO, "t=%.2f s %s",
+                self.t_s, text)
         self.events.append((severity, text[:50]))
 
     def arm(self) -> int:

@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 PHYSICS_DT_S = 0.05
 """Physics step in simulated seconds (20 Hz): a tenth of the velocity loop's time constant."""
 SYSTEM_ID, COMPONENT_ID = 1, 1
+MAX_LAG_WALL_S = 0.05
+"""When the process falls further behind than this (wall seconds), simulated time slips instead
+of jumping ahead: a stalled vehicle must not fast-forward past setpoints still in its socket."""
 
 
 class LinkError(ValueError):
@@ -98,6 +101,8 @@ class VehicleServer:
         self.scheduled = sorted(scheduled or [], key=lambda item: item[0])
         self._stop = False
         self._next_slot = 0
+        self.slipped_s = 0.0
+        """Simulated seconds given up because the process could not keep up with ``speed``."""
 
     def stop(self) -> None:
         self._stop = True
@@ -112,6 +117,11 @@ class VehicleServer:
         self._maybe_slot()
         while not self._stop:
             target_s = sim0 + (time.monotonic() - wall0) * self.speed
+            lag_s = target_s - self.ap.t_s - MAX_LAG_WALL_S * self.speed
+            if lag_s > 0:
+                sim0 -= lag_s
+                target_s -= lag_s
+                self.slipped_s += lag_s
             while self.ap.t_s + PHYSICS_DT_S <= target_s and not self._stop:
                 self.ap.step(PHYSICS_DT_S)
                 self._run_scheduled()
@@ -124,6 +134,9 @@ class VehicleServer:
                 self._receive(0.0)
             wait_s = max(0.0, (self.ap.t_s + PHYSICS_DT_S - target_s) / self.speed)
             self._receive(min(wait_s, 0.02))
+        if self.slipped_s > 0:
+            log.warning("the clock slipped %.2f s of simulated time in %.1f s: the process could not keep up "
+                        "with --speed %g", self.slipped_s, self.ap.t_s, self.speed)
 
     def _run_scheduled(self) -> None:
         while self.scheduled and self.scheduled[0][0] <= self.ap.t_s:

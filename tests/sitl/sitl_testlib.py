@@ -10,6 +10,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ class SitlProcess:
     companion_port: int
     gcs_port: int
     args: list[str]
+    errfile: object
     lines: list[str] = field(default_factory=list)
 
     def __post_init__(self):
@@ -54,8 +56,9 @@ class SitlProcess:
                 self._reader.join(1.0)
                 if any(line.startswith(prefix) for line in self.lines):
                     continue
+                self.errfile.seek(0)
                 raise RuntimeError(f"sitl run exited {self.proc.returncode} before {prefix!r}: "
-                                   f"{''.join(self.lines)}{self.proc.stderr.read()}")
+                                   f"{''.join(self.lines)}{self.errfile.read()}")
             time.sleep(0.02)
         raise TimeoutError(f"no {prefix!r} line from sitl run within {timeout_s} s: {self.lines}")
 
@@ -67,6 +70,12 @@ class SitlProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
+        if not self.errfile.closed:
+            self.errfile.seek(0)
+            log_text = self.errfile.read()
+            self.errfile.close()
+            if log_text:  # pytest shows this with the failing test
+                sys.stderr.write(f"--- sitl run (pid {self.proc.pid}) stderr ---\n{log_text[-4000:]}\n")
         return self.proc.returncode
 
 
@@ -80,8 +89,10 @@ def start_sitl(*extra: str, scenario: str | Path = FAST_SCENARIO, speed: float =
             *extra]
     if "--lora-link" not in extra:
         args += ["--lora-link", "none"]
-    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    sp = SitlProcess(proc, companion_port, gcs_port, args)
+    # stderr to a file, not a pipe: an unread pipe that fills up would stall the vehicle
+    errfile = tempfile.TemporaryFile("w+")
+    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.PIPE, stderr=errfile, text=True)
+    sp = SitlProcess(proc, companion_port, gcs_port, args, errfile)
     try:
         sp.wait_line(ready)
     except BaseException:
