@@ -1,0 +1,212 @@
+"""The learned policies: tiny real training runs through ``python -m policies train``,
+the shipped weights, weights-file errors, determinism, and flying from SlotObservations."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import policies
+from policies.api import Move, SearchContext, SlotObservation
+from policies.env import LoRaSAREnv
+from policies.learned import DEFAULT_WEIGHTS, LearnedPolicy, WeightsError
+from policies.learned.net import NetConfig, PolicyNet, load_weights, save_weights
+from policies.rollout import run_episode
+from policies.tasks import make_task
+from policies.train import TrainConfig, evaluate_net
+
+ROOT = Path(__file__).resolve().parents[2]
+#: the tiny setting: plain, start 600 m west of the person (fixed bearing), 60-slot budget
+TINY = ["--scenarios", "plain", "--start-bearing-deg", "180", "--curriculum-start-frac", "0.1",
+        "--max-distance-frac", "0.1", "--max-slots", "60", "--n-envs", "64", "--chunk-len", "32",
+        "--minibatches", "2", "--lr", "2e-3", "--seed", "3", "--no-progress"]
+
+
+def _train(algo: str, out: Path, steps: int) -> None:
+    cmd = [sys.executable, "-m", "policies", "train", algo, "--steps", str(steps), "--out", str(out), *TINY]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert out.is_file()
+
+
+def _tiny_cfg(algo: str) -> TrainConfig:
+    return TrainConfig(algo=algo, scenarios=("plain",), start_bearing_deg=180.0, curriculum_start_frac=0.1,
+                       max_distance_frac=0.1, max_slots=60, n_envs=64, chunk_len=32, minibatches=2, seed=3,
+                       progress=False, radio_variants=0 if algo == "rl" else 6)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("algo", ["rl", "meta"])
+def test_tiny_training_improves_mean_return(algo, tmp_path):
+    out = tmp_path / f"{algo}.pt"
+    _train(algo, out, steps=40_960)
+    trained, blob = load_weights(out, kind=algo)
+    assert blob["progress"]["steps"] >= 40_960
+    torch.manual_seed(3)
+    untrained = PolicyNet(trained.cfg)
+    cfg = _tiny_cfg(algo)
+    before = evaluate_net(untrained, cfg, episodes=64, seed=99)
+    after = evaluate_net(trained, cfg, episodes=64, seed=99)
+    assert after["return"] > before["return"] + 2.0, (before, after)
+
+
+def test_resume_continues_the_step_count(tmp_path):
+    out = tmp_path / "rl.pt"
+    _train("rl", out, steps=2048)
+    first = load_weights(out, "rl")[1]["progress"]["steps"]
+    cmd = [sys.executable, "-m", "policies", "train", "rl", "--steps", str(2 * first), "--out", str(out),
+           "--resume", str(out), *TINY]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert load_weights(out, "rl")[1]["progress"]["steps"] == 2 * first
+
+
+@pytest.mark.parametrize("name", ["rl", "meta"])
+def test_shipped_weights_fly_one_episode(name):
+    assert DEFAULT_WEIGHTS[name].is_file(), f"shipped weights {DEFAULT_WEIGHTS[name]} missing"
+    pol = policies.make(name)
+    task = make_task("canyon", max_slots=80)
+    res = run_episode(pol, task, seed=5, start_mode="bearing")
+    assert res.pos_en_m.shape[0] == (res.slots if res.found else 80) + 1
+    steps = np.hypot(*np.diff(res.pos_en_m, axis=0).T)
+    assert np.all((np.isclose(steps, 0.0)) | np.isclose(steps, task.step_m, atol=1e-6))
+
+
+def test_missing_and_mismatched_weights_are_clear_errors(tmp_path):
+    missing = tmp_path / "nope.pt"
+    with pytest.raises(WeightsError, match="nope.pt"):
+        policies.make("rl", weights=missing)
+    small = PolicyNet(NetConfig(fc_hidden=16))
+    bad = tmp_path / "bad.pt"
+    save_weights(bad, small, "rl")
+    blob = torch.load(bad, weights_only=False)
+    blob["net_config"]["fc_hidden"] = 64
+    torch.save(blob, bad)
+    with pytest.raises(WeightsError, match=r"bad\.pt: tensor '\w+' has shape"):
+        policies.make("rl", weights=bad)
+    good = tmp_path / "good.pt"
+    save_weights(good, PolicyNet(), "rl")
+    with pytest.raises(WeightsError, match=r"good\.pt.*'rl'.*expected 'meta'"):
+        policies.make("meta", weights=good)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a torch file")
+    with pytest.raises(WeightsError, match="junk.pt"):
+        policies.make("rl", weights=junk)
+
+
+@pytest.mark.parametrize("name", ["rl", "meta"])
+def test_deterministic_under_a_seed(name):
+    task = make_task("plain", max_slots=40)
+    runs = [run_episode(policies.make(name), task, seed=11, start_mode="bearing", policy_seed=s) for s in (1, 1, 2)]
+    np.testing.assert_array_equal(runs[0].pos_en_m, runs[1].pos_en_m)
+    assert not np.array_equal(runs[0].pos_en_m, runs[2].pos_en_m)
+
+
+def _history(n: int) -> list[SlotObservation]:
+    rng = np.random.default_rng(0)
+    hist, pos, last = [], np.array([100.0, -50.0]), int(Move.H)
+    for k in range(n):
+        lost = k % 7 == 3
+        rssi = -100.0 + rng.normal()
+        hist.append(SlotObservation(slot=k, t_s=2.0 * k, pos_enu_m=(pos[0], pos[1], 300.0), received=not lost,
+                                    rssi_dbm=math.nan if lost else rssi, snr_db=math.nan if lost else 5.0,
+                                    prx_dbm=math.nan if lost else rssi - 0.1, last_move=last))
+        last = int(rng.integers(0, 4))
+        pos = pos + 40.0 * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])[last]
+    return hist
+
+
+def test_act_from_slot_observations_is_fast_and_adapts():
+    pol = policies.make("meta", seed=4)
+    pol.reset(SearchContext(start_enu_m=(100.0, -50.0), radio={"floor_dbm": -129.5, "tx_power_dbm": 14.0}), seed=4)
+    hist = _history(120)
+    times = []
+    cmds = []
+    for k in range(1, len(hist) + 1):
+        t0 = time.perf_counter()
+        cmds.append(pol.act(hist[:k]))
+        times.append(time.perf_counter() - t0)
+    assert all(c.move in range(5) for c in cmds)
+    assert all(math.isclose(math.hypot(*c.vel_en_m_s), 20.0) or c.move == Move.H for c in cmds)
+    # the budget is 5 ms p99 on an idle core; CI shares its cores, so the median carries the check
+    assert np.median(times[5:]) < 0.005
+    assert np.percentile(times[5:], 99) < 0.05
+    assert cmds[-1].info["updates"] == (len(hist) - 1) // pol.adapt_every
+    assert not torch.equal(pol.phi["out_w"], pol.phi0["out_w"])
+
+
+def test_rl_online_training_with_xi_changes_the_head_deterministically():
+    ctx = SearchContext(start_enu_m=(100.0, -50.0), radio={"floor_dbm": -129.5})
+    hist = _history(60)
+    heads = []
+    for _ in range(2):
+        pol = policies.make("rl", online_xi=1.0)
+        pol.reset(ctx, seed=9)
+        for k in range(1, len(hist) + 1):
+            pol.act(hist[:k])
+        heads.append(pol.phi["out_w"].clone())
+        assert pol.n_updates > 0
+    torch.testing.assert_close(heads[0], heads[1])
+    assert not torch.equal(heads[0], policies.make("rl").phi0["out_w"])
+
+
+def test_policy_window_matches_the_environment_encoding():
+    """The rows the policy builds from SlotObservations are the env's observation rows."""
+    pol = LearnedPolicy("rl")
+    w = pol.net.cfg.window
+    env = LoRaSAREnv("plain", history_len=w, start_mode="bearing")
+    obs, info = env.reset(seed=2)
+    pol.reset(env.task.context(), seed=0)
+    pol.ctx = SearchContext(start_enu_m=tuple(env.start_en_m))
+    hist, last = [], int(Move.H)
+    rng = np.random.default_rng(1)
+    for k in range(w + 5):
+        p = info["pos_en_m"]
+        hist.append(SlotObservation(slot=k, t_s=2.0 * k, pos_enu_m=(p[0], p[1], 300.0), received=info["received"],
+                                    rssi_dbm=info["rssi_dbm"], snr_db=info["snr_db"], prx_dbm=info["prx_dbm"],
+                                    last_move=last))
+        pol.act(hist)
+        np.testing.assert_allclose(pol.window[0], obs, atol=1e-6)
+        last = int(rng.integers(0, 5))
+        obs, _, term, trunc, info = env.step(last)
+        if term or trunc:
+            break
+
+
+def test_numpy_flight_matches_the_torch_network():
+    """The one-drone numpy path (act) computes what the torch network and adapt_phi compute."""
+    from policies.learned.learners import adapt_phi
+    from policies.learned.net import NumpyStepper, encode_input
+
+    torch.manual_seed(1)
+    net = PolicyNet()
+    stepper = NumpyStepper(net)
+    rng = np.random.default_rng(0)
+    window = rng.normal(size=(1, net.cfg.window, net.cfg.n_obs)).astype(np.float32)
+    window[..., 5] = 1.0
+    window[..., 1] = rng.random((1, net.cfg.window)) < 0.2
+    inp = encode_input(window)
+    h_t, _ = net.step(torch.from_numpy(inp), net.initial_state(1))
+    h_n, _ = stepper.step(inp[0].astype(np.float64), np.zeros(64), np.zeros(64))
+    np.testing.assert_allclose(h_n, h_t[0].detach().numpy(), atol=1e-5)
+    np.testing.assert_allclose(stepper.logits(h_n, net.out_w.detach().double().numpy(),
+                                              net.out_b.detach().double().numpy()),
+                               net.logits(h_t)[0].detach().numpy(), atol=1e-5)
+    feats = rng.normal(size=(16, 64))
+    acts = rng.integers(0, 5, 16)
+    adv = rng.normal(size=16)
+    wgt = (rng.random(16) < 0.8).astype(float)
+    phi = adapt_phi(net, net.phi(), torch.from_numpy(feats).float()[None], torch.from_numpy(acts)[None],
+                    torch.from_numpy(adv).float()[None], 0.5, weight=torch.from_numpy(wgt).float()[None])
+    w, b = stepper.adapt(net.out_w.detach().double().numpy(), net.out_b.detach().double().numpy(), feats, acts, adv,
+                         wgt, 0.5)
+    np.testing.assert_allclose(w, phi["out_w"][0].numpy(), atol=1e-5)
+    np.testing.assert_allclose(b, phi["out_b"][0].numpy(), atol=1e-5)
