@@ -333,7 +333,7 @@ class Mission:
                                   prx_dbm=summary["prx_dbm"], last_move=last_move)
             self.history.append(obs)
             pos_en = (pos[0], pos[1])
-            d = self.sup.on_slot(obs.t_s, pos_en, obs.received, st.battery_fraction,
+            d = self.sup.on_slot(t_b, pos_en, obs.received, st.battery_fraction,
                                  math.hypot(st.vel_ned_m_s[0], st.vel_ned_m_s[1]))
             entry: dict[str, Any] = {"asked_policy": False, "move": None, "policy_vel_en_m_s": None,
                                      "info": None, "late": False}

@@ -73,7 +73,8 @@ def clip_to_fence(fence: Geofence, pos_en_m: tuple[float, float], vel_en_m_s: tu
     """Clip a velocity so that flying it for ``horizon_s`` stays ``margin_m`` inside the fence.
 
     Returns (velocity, clipped). Outside the allowed disc, any non-zero command becomes a
-    return toward the centre at the commanded speed.
+    return toward the centre, fast enough to be back inside within the horizon (at most the
+    commanded speed).
     """
     r_lim = max(fence.radius_m - margin_m, 0.0)
     px = pos_en_m[0] - fence.center_en_m[0]
@@ -84,9 +85,9 @@ def clip_to_fence(fence: Geofence, pos_en_m: tuple[float, float], vel_en_m_s: tu
         return (0.0, 0.0), False
     dist = math.hypot(px, py)
     if dist > r_lim:
-        if dist == 0.0:
-            return (0.0, 0.0), True
-        return (-px / dist * speed, -py / dist * speed), True
+        # back inside within one horizon, no faster than commanded (no bang-bang at the edge)
+        inward = min(speed, max((dist - r_lim) / horizon_s, 1.0))
+        return (-px / dist * inward, -py / dist * inward), True
     dx, dy = vx * horizon_s, vy * horizon_s
     if math.hypot(px + dx, py + dy) <= r_lim:
         return (vx, vy), False

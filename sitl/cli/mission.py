@@ -11,6 +11,7 @@ A mission file (TOML) names the scenario and may add expectations and faults::
     name = "canyon_override"         scenario = "canyon"      policy = "greedy"
     seed = 1                         speed = 8                tags = ["safety"]
     [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
+    [vehicle_params]                 # PX4 parameters set over the GCS link first, e.g. COM_OF_LOSS_T = 3.0
     [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
                                      # max_ratio = 3.0, final_mode = "AUTO.LOITER", companion_exit = 0,
                                      # never_commanded_after_override = true, min_garbage_errors = 1,
@@ -44,7 +45,7 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[2]
 MISSION_KEYS = {"name", "description", "scenario", "policy", "seed", "speed", "tags", "companion", "expect",
-                "faults", "timeout_s", "lora_link"}
+                "faults", "timeout_s", "lora_link", "vehicle_params"}
 EXPECT_KEYS = {"found", "found_within_slots", "max_estimate_error_m", "max_ratio", "final_mode", "companion_exit",
                "never_commanded_after_override", "min_garbage_errors", "max_distance_from_home_m", "success",
                "pattern_flown"}
@@ -173,7 +174,10 @@ class Gcs:
         self.mavutil = mavutil
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                                source_component=190, dialect="common")
-        self.mode: str | None = None
+        hb = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=15.0)
+        if hb is None:
+            self.conn.close()
+            raise RuntimeError(f"no heartbeat from sitl run on the GCS port udpin:127.0.0.1:{port}")
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._acks: dict[int, int] = {}
@@ -204,11 +208,19 @@ class Gcs:
                 time.sleep(0.02)
         return None
 
-    def set_param_int(self, name: str, value: int) -> None:
+    def set_param(self, name: str, value: float | int) -> None:
+        """PARAM_SET (sent three times: UDP); ints as INT32, floats as REAL32."""
         mav = self.mavutil.mavlink
+        if isinstance(value, bool) or isinstance(value, int):
+            import struct
+
+            wire = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+            ptype = mav.MAV_PARAM_TYPE_INT32
+        else:
+            wire, ptype = float(value), mav.MAV_PARAM_TYPE_REAL32
         for _ in range(3):
-            self.conn.mav.param_set_send(1, 1, name.encode(), float(value), mav.MAV_PARAM_TYPE_INT32)
-            time.sleep(0.1)
+            self.conn.mav.param_set_send(1, 1, name.encode(), wire, ptype)
+            time.sleep(0.05)
 
     def close(self) -> None:
         self._stop.set()
@@ -386,6 +398,11 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
     if seed is not None:
         sitl_cmd += ["--seed", str(seed)]
     flight_dir = report / "flight"
+    import shutil
+
+    shutil.rmtree(flight_dir, ignore_errors=True)  # a previous run's record must not steer this one
+    for stale in ("sitl.jsonl", "result.json"):
+        (report / stale).unlink(missing_ok=True)
     comp_cmd = [sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
                 "--lora", str(report / "companion.pty"), "--policy", policy, "--takeoff", "--simulation",
                 "--truth-en-m", str(scenario.person_en_m[0]), str(scenario.person_en_m[1]),
@@ -423,6 +440,8 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
             comp_pty.symlink_to(os.path.realpath(sitl_pty))
         gcs = Gcs(gcs_port)
         mav = gcs.mavutil.mavlink
+        for pname, pvalue in dict(mission.get("vehicle_params", {})).items():
+            gcs.set_param(str(pname), pvalue)
         comp = subprocess.Popen(comp_cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=comp_log, env=env, text=True)
         out_lines: list[str] = []
         reader = threading.Thread(target=lambda: out_lines.extend(comp.stdout), daemon=True)
@@ -435,7 +454,7 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
         override_at = linger_until = None
         link_restore_at = None
         if link_slot is not None:
-            gcs.set_param_int("SYS_FAILURE_EN", 1)
+            gcs.set_param("SYS_FAILURE_EN", 1)
         while comp.poll() is None:
             for s in tail.poll():
                 _progress(s)

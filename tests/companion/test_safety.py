@@ -31,7 +31,9 @@ def test_clip_keeps_inside_and_scales_outward_moves():
     assert not clipped and vel == (20.0, 0.0)
     # outside the allowed disc: any move becomes a return toward the centre
     vel, clipped = clip_to_fence(fence, (0.0, 990.0), (20.0, 0.0), 2.0, 40.0)
-    assert clipped and vel[1] == pytest.approx(-20.0) and vel[0] == pytest.approx(0.0)
+    assert clipped and vel[1] == pytest.approx(-15.0) and vel[0] == pytest.approx(0.0)  # 30 m in 2 s
+    vel, clipped = clip_to_fence(fence, (0.0, 3000.0), (20.0, 0.0), 2.0, 40.0)
+    assert clipped and vel[1] == pytest.approx(-20.0)  # far outside: back at the commanded speed
 
 
 def test_always_east_never_leaves_the_fence():

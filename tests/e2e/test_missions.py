@@ -147,3 +147,4 @@ def test_low_battery_returns(flown):
     res = flown["low_battery"]
     expectations_hold(res)
     assert "battery" in res["companion_reason"]
+    assert res["flown_slots"] >= 2  # it searched until the measured charge crossed the reserve

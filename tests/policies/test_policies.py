@@ -162,6 +162,7 @@ def test_bayes_marks_a_failed_look_and_moves_on():
     changed = np.flatnonzero(pol.grid.log_miss != before)
     assert changed.size > 0
     assert np.all(np.hypot(pol.grid.e[changed], pol.grid.n[changed]) <= ctx.found_radius_m + pol.grid.cell_m)
+    assert pol.grid.log_miss.min() < 0.0
 
 
 @pytest.mark.parametrize("name", ["oracle", "greedy", "bayes"])
