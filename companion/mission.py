@@ -70,6 +70,7 @@ class Mission:
         self._policy_future: asyncio.Future | None = None
         self._wake = asyncio.Event()
         self.arrivals_t_s: list[float | None] = []
+        self.policy_error: str | None = None
         self.vehicle.wake = self._wake
 
     # -- events from other threads / tasks -----------------------------------------------------
@@ -339,7 +340,14 @@ class Mission:
                                      "info": None, "late": False}
             if d.action is Action.ASK_POLICY:
                 t_ask = time.perf_counter()
-                cmd = await self._decide(self.history)
+                try:
+                    cmd = await self._decide(self.history)
+                except Exception as exc:  # noqa: BLE001 - a failing policy must end in Hold, not a crash
+                    log.exception("policy %s failed on slot %d", cfg.policy, k)
+                    self._policy_future = None
+                    self.policy_error = f"policy {cfg.policy} failed on slot {k}: {exc!r}"
+                    await self._execute(self.sup.fail(self.policy_error))
+                    break
                 self.decision_s.append(time.perf_counter() - t_ask)
                 entry["decision_ms"] = self.decision_s[-1] * 1e3
                 entry["asked_policy"] = True
@@ -468,6 +476,9 @@ class Mission:
                 except VehicleError as exc:
                     error = str(exc)
                     log.error("%s", exc)
+                except Exception as exc:  # noqa: BLE001 - reach the safe state and report, never a bare crash
+                    error = f"internal error: {exc!r}"
+                    log.exception("companion failed")
                 finally:
                     await self._safe_state()
                     for task in tasks:
@@ -476,6 +487,7 @@ class Mission:
             error = str(exc)
             log.error("%s", exc)
         finally:
+            error = error or self.policy_error
             self.ingest.stop()
             res = self.result(error)
             if self.record is not None:

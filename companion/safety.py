@@ -336,6 +336,13 @@ class Supervisor:
         speed = min(self.p.speed_m_s, FOUND_GAIN_PER_S * d)
         return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate")
 
+    def fail(self, reason: str) -> Directive:
+        """Something inside the companion failed (e.g. the policy raised): Hold and end."""
+        if self.commanding:
+            return self._end(Action.HOLD, reason)
+        self.end_reason = self.end_reason or reason
+        return Directive(Action.NONE, reason=reason)
+
     def on_decided(self) -> None:
         """A slot's decision was carried out: the watchdog's count of consecutive misses restarts."""
         self.misses = 0

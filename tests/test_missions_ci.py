@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -24,18 +25,23 @@ REPO = Path(__file__).resolve().parents[1]
 LIBRARY = REPO / "tests" / "missions"
 
 
-def test_library_files_load_and_ci_subset_is_small():
+def test_library_files_load_and_ci_subset_is_small(tmp_path):
     from sitl.cli.mission import load_mission
 
     found = M.discover([str(LIBRARY)], [])
     names = {data["name"] for _, data in found}
     for must in ("canyon_bayes", "plain_bayes", "plain_08r_bayes", "canyon_greedy", "canyon_rl", "canyon_meta",
                  "valley_bayes", "canyon_loss30", "canyon_loss60", "canyon_blackout", "canyon_link_drop",
-                 "canyon_override", "canyon_low_battery", "canyon_garbage", "canyon_simavr"):
+                 "canyon_override", "canyon_low_battery", "canyon_garbage", "canyon_simavr", "canyon_sigkill"):
         assert must in names
-    for f, _ in found:
-        mission = load_mission(str(f))  # raises on an unknown key or a bad file
+    for f, data in found:
+        copy = tmp_path / f.name
+        runner = M.mission_without_runner_table(f, copy)
+        assert runner == data.get("runner", {})
+        mission = load_mission(str(copy))  # raises on an unknown key or a bad file
         assert Path(mission["scenario"]).exists() or not str(mission["scenario"]).endswith(".toml")
+        assert tomllib.loads(copy.read_text()) == {k: v for k, v in mission.items()
+                                                   if k != "scenario"} | {"scenario": mission["scenario"]}
     ci = M.discover([str(LIBRARY)], ["ci"])
     assert 4 <= len(ci) <= 8
     assert all("ci" in data["tags"] for _, data in ci)

@@ -58,3 +58,22 @@ class StallAt:
 
     def estimate(self) -> Estimate | None:
         return None
+
+
+class RaisesAt:
+    """Raises on its fourth decision: the companion must Hold and report, not crash."""
+
+    name = "raises"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.calls = 0
+        self.speed = ctx.speed_m_s
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        self.calls += 1
+        if self.calls == 4:
+            raise ZeroDivisionError("policy bug on purpose")
+        return Command.from_move(Move.N, self.speed)
+
+    def estimate(self) -> Estimate | None:
+        return None
