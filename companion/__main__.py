@@ -1,8 +1,10 @@
 """``python -m companion``: fly the autonomous LoRa search, or replay a flight record.
 
 Subcommands: ``fly`` (the default: ``python -m companion --mavlink ... --lora ...`` flies) and
-``replay DIR``. Exit codes of ``fly``: 0 found, or stopped by the operator (SIGINT/SIGTERM) or by
-a pilot override; 3 ended without finding (mission budget, battery); 2 configuration/startup error.
+``replay DIR``. Exit codes of ``fly``: 0 an orderly end (found; mission budget or low battery:
+returned; control released to the pilot; SIGINT/SIGTERM), with the outcome in the JSON result
+line on stdout; 1 the companion's own watchdog stopped it (Hold); 2 a configuration, startup,
+link or internal error (Hold if it was commanding).
 """
 
 from __future__ import annotations

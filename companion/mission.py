@@ -32,8 +32,11 @@ from policies.api import Move, SlotObservation
 log = logging.getLogger(__name__)
 
 EXIT_OK = 0
-EXIT_NOT_FOUND = 3
+"""an orderly end: found, mission budget or battery (returned), control released, operator stop"""
+EXIT_WATCHDOG = 1
+"""the companion's own watchdog ended the mission (a stalled decision): Hold"""
 EXIT_ERROR = 2
+"""configuration, startup, link or internal error (the vehicle was put in Hold if we commanded it)"""
 TAKEOFF_ALT_M = 20.0
 """takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
 
@@ -496,7 +499,9 @@ class Mission:
             print(json.dumps(res, default=str), flush=True)  # noqa: T201 - the result line on stdout
         if error:
             return EXIT_ERROR
-        return EXIT_OK if res["found"] or self.stop_reason or self.sup.released else EXIT_NOT_FOUND
+        if (self.sup.end_reason or "").startswith("watchdog"):
+            return EXIT_WATCHDOG
+        return EXIT_OK
 
     async def _linger(self) -> None:
         """After control was released (pilot override, failsafe): record telemetry (1 Hz vehicle time)

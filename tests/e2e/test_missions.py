@@ -19,7 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = Path(__file__).with_name("missions")
 NAMES = ["canyon_bayes", "override", "lora_faults", "sigterm", "geofence", "watchdog", "link_drop",
-         "low_battery", "canyon"]
+         "low_battery", "policy_crash", "canyon"]
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -148,3 +148,12 @@ def test_low_battery_returns(flown):
     expectations_hold(res)
     assert "battery" in res["companion_reason"]
     assert res["flown_slots"] >= 2  # it searched until the measured charge crossed the reserve
+
+
+def test_policy_crash_holds_and_reports(flown):
+    res = flown["policy_crash"]
+    expectations_hold(res)
+    assert "ZeroDivisionError" in res["companion_reason"]
+    _, events, sitl = records(res)
+    assert any(e["text"].startswith("Hold: policy") for e in events)
+    assert sitl[-1]["mode"] == "AUTO.LOITER"
