@@ -85,7 +85,6 @@ class BayesPolicy:
         r = ctx.fence_radius_m
         cell = max(gp.min_cell_m, 2.0 * r / math.sqrt(gp.max_cells))
         self.grid = self._make_grid(ctx.fence_center_en_m, r, cell)
-        self.pending: LikelihoodGrid | None = None
         self.seen = 0
         self.hist_e: list[float] = []
         self.hist_n: list[float] = []
@@ -111,22 +110,23 @@ class BayesPolicy:
         if self.looking:
             self.looking = False
             self.looks.append((float(here[0]), float(here[1])))
-            for g in (self.grid, self.pending):
-                if g is not None:
-                    g.miss(here[0], here[1], ctx.found_radius_m + 0.5 * g.cell_m, math.log(pp.miss_factor))
+            self.grid.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
         self._absorb(new)
-        self._catch_up()
-        post = self.grid.position_posterior()
+        self._post = self.grid.position_posterior()
+        if self._maybe_refine():
+            self._post = self.grid.position_posterior()
+        post = self._post
         self._post = post
         p_look = self._p_look(post)
         i_here = self._cell_of(here)
         best = int(np.argmax(p_look))
         info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
                 "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m}
-        if i_here is not None and p_look[i_here] >= pp.look_threshold and \
+        fine = self.grid.cell_m <= ctx.found_radius_m
+        looked_here = any(math.dist(lk, here) < 0.8 * ctx.found_radius_m for lk in self.looks)
+        if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
                 p_look[i_here] >= pp.look_ratio * p_look[best]:
             return self._look(info)
-        self._maybe_refine(post)
         est = self.estimate()
         if est.radius95_m > pp.near_field_m:
             vel = self._far_heading(post, here) * ctx.speed_m_s
@@ -143,7 +143,15 @@ class BayesPolicy:
         dist = float(np.hypot(*rel))
         step = ctx.speed_m_s * ctx.slot_s
         if dist < 0.25 * ctx.found_radius_m:
-            return self._look(info)
+            if fine and not looked_here:
+                return self._look(info)
+            # nothing new to learn by hovering here: draw a target from the posterior instead
+            self.target = int(self.rng.choice(post.size, p=post))
+            tgt = np.array([self.grid.e[self.target], self.grid.n[self.target]])
+            rel = tgt - here
+            dist = float(np.hypot(*rel))
+            if dist < 1.0:
+                return Command((0.0, 0.0), None, False, {**info, "wait": True})
         speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
         vel = rel / dist * speed
         info["target_en_m"] = [float(tgt[0]), float(tgt[1])]
@@ -187,37 +195,26 @@ class BayesPolicy:
                   np.array(self.hist_rec[-k:]))
         self.grid.absorb(*arrays)
 
-    def _catch_up(self) -> None:
-        """Replay stored reports into the pending finer grid; swap it in once current."""
-        g = self.pending
-        if g is None:
-            return
-        per = max(1, self.params.grid.replay_cell_budget // g.e.size)
-        a = g.replayed
-        b = min(len(self.hist_e), a + per)
-        g.absorb(np.array(self.hist_e[a:b]), np.array(self.hist_n[a:b]), np.array(self.hist_prx[a:b]),
-                 np.array(self.hist_rec[a:b]))
-        if g.replayed == len(self.hist_e):
-            self.grid = g
-            self.pending = None
-            self.target = None
-
-    def _maybe_refine(self, post: np.ndarray) -> None:
+    def _maybe_refine(self) -> bool:
+        """Swap in a finer grid around the posterior once it fits well inside this one."""
         gp, pp = self.params.grid, self.params
-        if self.pending is not None or self.grid.cell_m <= gp.min_cell_m * 1.01:
-            return
+        if self.grid.cell_m <= gp.min_cell_m * 1.01:
+            return False
         est = self.estimate()
         half_span = self.grid.cell_m * (self.grid.shape[0] - 1) / 2.0
-        if est.radius95_m > pp.refine_ratio * half_span:
-            return
-        new_half = max(1.5 * est.radius95_m, 10.0 * self.ctx.found_radius_m)
+        if est.radius95_m > pp.refine_ratio * half_span and est.radius95_m > pp.near_field_m:
+            return False
+        new_half = max(1.5 * est.radius95_m, 8.0 * self.ctx.found_radius_m)
         cell = max(gp.min_cell_m, 2.0 * new_half / (gp.fine_cells_side - 1))
-        if cell >= 0.8 * self.grid.cell_m:
-            return
+        if cell >= 0.7 * self.grid.cell_m:
+            return False
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
+        g.inherit(self.grid)
         for le, ln in self.looks:
-            g.miss(le, ln, self.ctx.found_radius_m + 0.5 * g.cell_m, math.log(pp.miss_factor))
-        self.pending = g
+            g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
+        self.grid = g
+        self.target = None
+        return True
 
     def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
         """Unit heading towards a target drawn from the posterior (Thompson sampling), redrawn

@@ -15,9 +15,8 @@ log((1 - eps)(1 - Phi(...))): a cell that predicts power under the demodulation 
 unlikely to be heard at all. Scores are tempered (x lambda) because consecutive slots
 are 40 m apart and the shadowing is correlated over ~80 m.
 
-The grid can be rebuilt finer around the posterior (coarse-to-fine); the rebuild replays
-the stored reports in vectorised chunks spread over several decisions, so no single
-decision pays for it.
+The grid is rebuilt finer around the posterior (coarse-to-fine) by interpolating the
+coarse state at the fine cells (no replay of the history, so no decision pays for it).
 """
 
 from __future__ import annotations
@@ -45,6 +44,8 @@ class BayesParams:
     nlos_offset_db: float = 15.0
     """prior mean of the NLoS reference power: this far below the nominal"""
     nlos_prior_sd_db: float = 10.0
+    nlos_extra_exponent: float = 0.6
+    """the NLoS path-loss exponent is the LoS one plus this"""
     los_fraction: float = 0.5
     """prior probability that a report came over line of sight"""
     temper: float = 0.5
@@ -53,12 +54,10 @@ class BayesParams:
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 2500
     """cells of the coarse grid over the search area"""
-    fine_cells_side: int = 41
+    fine_cells_side: int = 33
     """cells per side of a refined grid"""
-    min_cell_m: float = 12.0
+    min_cell_m: float = 20.0
     """finest cell"""
-    replay_cell_budget: int = 8000
-    """cells x reports replayed into a refined grid per decision"""
 
 
 class LikelihoodGrid:
@@ -110,13 +109,15 @@ class LikelihoodGrid:
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
         d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
-        a = self.nk10 * (0.5 * np.log10(d2))  # (K, C): 10 n log10 d
+        logd = 0.5 * np.log10(d2)
+        a = self.nk10 * logd  # (K, C): 10 n log10 d, LoS
+        a_n = a + (10.0 * p.nlos_extra_exponent) * logd  # NLoS: steeper
         m_l = self.sx[0] / self.w[0]
         m_n = self.sx[1] / self.w[1]
         # detection probability against the floor, both classes (logistic approximation of Phi)
         k = 1.702 / self.sig_mid
         phi_l = 1.0 / (1.0 + np.exp(k * (m_l - a - self.floor_dbm)))
-        phi_n = 1.0 / (1.0 + np.exp(k * (m_n - a - self.floor_dbm)))
+        phi_n = 1.0 / (1.0 + np.exp(k * (m_n - a_n - self.floor_dbm)))
         pl = self.pi_l
         p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi_l + (1.0 - pl) * phi_n)
         self.replayed += 1
@@ -124,11 +125,12 @@ class LikelihoodGrid:
             self.score += np.log(p_lost)
             return
         x = prx + a
+        x_n = prx + a_n
         half = 0.5 * (p.t_dof + 1.0)
         infl_l = 1.0 + 1.0 / self.w[0]
         infl_n = 1.0 + 1.0 / self.w[1]
         u_l = (x - m_l) ** 2 / infl_l  # (K, C)
-        u_n = (x - m_n) ** 2 / infl_n
+        u_n = (x_n - m_n) ** 2 / infl_n
         base = np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
         cl = self.log_pi[0] - 0.5 * np.log(infl_l)
         cn = self.log_pi[1] - 0.5 * np.log(infl_n)
@@ -145,12 +147,47 @@ class LikelihoodGrid:
         self.w[0] += resp_l
         self.sx[0] += resp_l * x
         self.w[1] += 1.0 - resp_l
-        self.sx[1] += (1.0 - resp_l) * x
+        self.sx[1] += (1.0 - resp_l) * x_n
+
+    def inherit(self, coarse: LikelihoodGrid) -> None:
+        """Start from a coarser grid's state, bilinearly interpolated at this grid's cells.
+
+        The log-likelihood and the running means are smooth at the coarse scale away from
+        the drone's track, so the refined grid needs no replay of the history; the reports
+        that follow are scored exactly on the fine cells.
+        """
+        side_y, side_x = coarse.shape
+        fx = np.clip((self.e - coarse.e[0]) / coarse.cell_m, 0.0, side_x - 1.000001)
+        fy = np.clip((self.n - coarse.n[0]) / coarse.cell_m, 0.0, side_y - 1.000001)
+        ix, iy = fx.astype(np.intp), fy.astype(np.intp)
+        tx, ty = fx - ix, fy - iy
+        i00, i01 = iy * side_x + ix, iy * side_x + ix + 1
+        i10, i11 = (iy + 1) * side_x + ix, (iy + 1) * side_x + ix + 1
+        w00, w01, w10, w11 = (1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty
+
+        def lerp(a: np.ndarray) -> np.ndarray:
+            return a[..., i00] * w00 + a[..., i01] * w01 + a[..., i10] * w10 + a[..., i11] * w11
+
+        self.w = [lerp(coarse.w[0]), lerp(coarse.w[1])]
+        self.sx = [lerp(coarse.sx[0]), lerp(coarse.sx[1])]
+        self.score = lerp(coarse.score)
+        self.replayed = coarse.replayed
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
-        """A look at (east, north) found nobody: down-weight the cells within ``radius_m``."""
-        near = np.hypot(self.e - east_m, self.n - north_m) <= radius_m
-        self.log_miss[near] += log_factor
+        """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
+        outside the look's disc and ``exp(log_factor)`` of the part inside (the covered
+        fraction of the cell is measured on a 5 x 5 sub-grid, so a coarse cell larger than
+        the disc is only dented)."""
+        reach = radius_m + 0.75 * self.cell_m
+        cand = np.flatnonzero(np.hypot(self.e - east_m, self.n - north_m) <= reach)
+        if not cand.size:
+            return
+        sub = (np.arange(5) - 2.0) / 5.0 * self.cell_m
+        se = self.e[cand, None, None] + sub[None, None, :]
+        sn = self.n[cand, None, None] + sub[None, :, None]
+        frac = (np.hypot(se - east_m, sn - north_m) <= radius_m).mean(axis=(1, 2))
+        keep = 1.0 - frac * (1.0 - math.exp(log_factor))
+        self.log_miss[cand] += np.log(np.maximum(keep, 1e-12))
 
     # -- posterior -------------------------------------------------------------------------------
     def position_posterior(self) -> np.ndarray:

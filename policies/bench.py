@@ -1,0 +1,68 @@
+"""``python -m policies.bench``: throughput of the batched environment and policy decision times.
+
+Prints a table of drone-slots per second for ``BatchedLoRaSAR`` (N drones sharing one
+task, or spread over a few tasks; discrete and continuous actions) and the per-slot
+decision time of the non-learned policies. Single process, single core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from policies.batched import BatchedLoRaSAR
+from policies.tasks import make_task
+
+
+def bench_batched(n: int, n_tasks: int, discrete: bool, steps: int, scenario: str) -> float:
+    base = make_task(scenario)
+    tasks = [base.with_shadow_seed(i) for i in range(n_tasks)]
+    env = BatchedLoRaSAR(n, tasks=tasks, task_index=np.arange(n) % n_tasks, discrete=discrete)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.integers(0, 5, (steps, n)) if discrete else rng.uniform([-1, 0], [1, 1], (steps, n, 2))
+    env.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts[1:]:
+        env.step(a)
+    return (steps - 1) * n / (time.perf_counter() - t0)
+
+
+def bench_policy(name: str, scenario: str, episodes: int) -> tuple[float, float, float]:
+    import policies
+    from policies.rollout import run_episode
+
+    base = make_task(scenario)
+    dec = []
+    for i in range(episodes):
+        res = run_episode(policies.make(name), base.with_shadow_seed(i), seed=i, start_mode="bearing",
+                          max_slots=200)
+        dec.append(res.decision_s)
+    d = np.concatenate(dec) * 1e3
+    return float(np.median(d)), float(np.percentile(d, 99)), float(d.max())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m policies.bench", description=__doc__)
+    ap.add_argument("--scenario", default="canyon")
+    ap.add_argument("--steps", type=int, default=20, help="batched steps per measurement")
+    ap.add_argument("--episodes", type=int, default=3, help="episodes per policy timing")
+    args = ap.parse_args(argv)
+    print(f"BatchedLoRaSAR on {args.scenario} (one core)")
+    print(f"{'drones':>8} {'tasks':>6} {'actions':>10} {'drone-slots/s':>15}")
+    for n, k in ((1000, 1), (10000, 1), (10000, 16), (50000, 4)):
+        for discrete in (True, False):
+            rate = bench_batched(n, k, discrete, args.steps, args.scenario)
+            print(f"{n:>8} {k:>6} {'discrete' if discrete else 'heading':>10} {rate:>15,.0f}")
+    print(f"\npolicy decision time on {args.scenario} (ms per slot, {args.episodes} episodes x <= 200 slots)")
+    print(f"{'policy':>8} {'median':>8} {'p99':>8} {'max':>8}")
+    for name in ("oracle", "greedy", "bayes"):
+        med, p99, mx = bench_policy(name, args.scenario, args.episodes)
+        print(f"{name:>8} {med:>8.3f} {p99:>8.3f} {mx:>8.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
