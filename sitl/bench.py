@@ -186,16 +186,6 @@ def bench_training(**_) -> list[dict]:
 
 
 # -- companion + SITL in a real closed loop ----------------------------------------------------
-def _children(pid: int) -> list[int]:
-    out = []
-    for task in Path(f"/proc/{pid}/task").glob("*"):
-        try:
-            out += [int(c) for c in (task / "children").read_text().split()]
-        except OSError:
-            continue
-    return out
-
-
 def _proc_sample(pid: int) -> tuple[float, float] | None:
     """(resident MiB, CPU seconds user+system) of one process, or None when it is gone."""
     try:
@@ -210,6 +200,8 @@ def _proc_sample(pid: int) -> tuple[float, float] | None:
 
 def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", timeout_s: float = 300.0) -> dict:
     """Fly ``python -m sitl mission`` and sample the companion and SITL processes while it runs."""
+    from sitl.cli.missions import children_of
+
     report = Path(tempfile.mkdtemp(prefix=f"bench-mission-k{speed:g}-"))
     cmd = [sys.executable, "-m", "sitl", "mission", scenario, "--policy", policy, "--speed", str(speed),
            "--report", str(report)]
@@ -222,7 +214,7 @@ def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", 
         seen: list[tuple[float, float]] = []  # (wall s, vehicle clock s) when each slot line appeared
         pos = 0
         while proc.poll() is None and time.monotonic() - t0 < timeout_s:
-            for c in _children(proc.pid):
+            for c in children_of(proc.pid):
                 try:
                     args = Path(f"/proc/{c}/cmdline").read_bytes().split(b"\0")
                 except OSError:

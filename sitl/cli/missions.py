@@ -9,6 +9,12 @@ trajectory over the terrain map and received power vs slot, drawn here from the 
 record, plus the companion's own ``flight.png``), and a comparison with the committed
 baseline (``tests/missions/baseline.json``).
 
+A mission file may carry a ``[runner]`` table for faults the runner injects itself:
+``sigkill_companion_slot = k`` sends SIGKILL to the companion process (found by PID among the
+mission command's children) once the flight record reaches slot k; the vehicle must then fail
+safe on its own through offboard loss. The runner hands ``sitl mission`` a copy of the file
+without that table (``<report>/<name>/mission.toml``).
+
 A mission *regresses* against the baseline when it is no longer found, or when it needs
 more than ``SLOTS_TOLERANCE`` (25 %) plus ``SLOTS_SLACK`` (3) slots over the baseline's
 slots-to-find, or when its estimate error grows by more than ``ERROR_SLACK_M`` (25 m).
@@ -23,8 +29,10 @@ import json
 import logging
 import os
 import platform
+import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -43,6 +51,11 @@ SLOTS_SLACK = 3
 ERROR_SLACK_M = 25.0
 BASELINE_KEYS = ("slots", "oracle_slots", "ratio", "estimate_error_m", "trajectory_gap_m", "policy", "scenario",
                  "found")
+
+
+#: keys of a mission file's ``[runner]`` table: faults this runner injects itself (``sitl mission`` has no
+#: SIGKILL fault); the table is removed before the file is handed to ``sitl mission``
+RUNNER_KEYS = {"sigkill_companion_slot"}
 
 
 class MissionLibraryError(ValueError):
@@ -138,12 +151,109 @@ def _last_json(text: str) -> dict:
     return {}
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise MissionLibraryError(f"cannot write {v!r} back to TOML")
+
+
+def mission_without_runner_table(path: Path, out_path: Path) -> dict:
+    """Write ``path`` less its ``[runner]`` table to ``out_path`` (scenario paths made absolute); returns it."""
+    data = tomllib.loads(path.read_text())
+    runner = data.pop("runner", {})
+    unknown = set(runner) - RUNNER_KEYS
+    if unknown:
+        raise MissionLibraryError(f"{path}: key 'runner.{sorted(unknown)[0]}': unknown (known: {sorted(RUNNER_KEYS)})")
+    scen = str(data.get("scenario", ""))
+    if scen.endswith(".toml") and not Path(scen).is_absolute():
+        data["scenario"] = str((path.parent / scen).resolve())
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+    out_path.write_text("\n".join(lines) + "\n")
+    return runner
+
+
+def children_of(pid: int) -> list[int]:
+    """PIDs whose parent is ``pid`` (scans /proc/*/stat: /proc/PID/task/*/children is not always there)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+class CompanionKiller:
+    """Sends SIGKILL to the mission's companion process (found by PID under the mission) at a slot."""
+
+    def __init__(self, mission_pid: int, flight_jsonl: Path, slot: int) -> None:
+        self.mission_pid, self.flight_jsonl, self.slot = mission_pid, flight_jsonl, int(slot)
+        self.killed_pid: int | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sigkill", daemon=True)
+        self._thread.start()
+
+    def _companion_pid(self) -> int | None:
+        for kid in children_of(self.mission_pid):
+            try:
+                argv = Path(f"/proc/{kid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if argv[1:3] == [b"-m", b"companion"]:
+                return kid
+        return None
+
+    def _last_slot(self) -> int:
+        try:
+            lines = self.flight_jsonl.read_text().splitlines()
+        except OSError:
+            return -1
+        for line in reversed(lines):
+            if '"type": "slot"' in line:
+                try:
+                    return int(json.loads(line)["slot"])
+                except (json.JSONDecodeError, KeyError, ValueError):
+                    continue
+        return -1
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            pid = self._companion_pid()
+            if pid is not None and self._last_slot() >= self.slot:
+                os.kill(pid, signal.SIGKILL)
+                self.killed_pid = pid
+                log.warning("runner fault: SIGKILL to the companion (pid %d) at slot >= %d", pid, self.slot)
+                return
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+
+
 def _fly_once(path: Path, mdir: Path, timeout_s: float) -> tuple[int, dict, str]:
-    cmd = [sys.executable, "-m", "sitl", "mission", str(path), "--report", str(mdir)]
+    runner = mission_without_runner_table(path, mdir / "mission.toml")
+    stale = mdir / "flight" / "flight.jsonl"  # a previous attempt's record must not be read as this one's
+    if stale.exists():
+        stale.unlink()
+    cmd = [sys.executable, "-m", "sitl", "mission", str(mdir / "mission.toml"), "--report", str(mdir)]
     log_path = mdir / "mission.log"
+    killer = None
     with open(log_path, "w") as log_fh:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log_fh, text=True,
                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        if "sigkill_companion_slot" in runner:
+            killer = CompanionKiller(proc.pid, mdir / "flight" / "flight.jsonl", runner["sigkill_companion_slot"])
         try:
             out, _ = proc.communicate(timeout=timeout_s)
             rc = proc.returncode
@@ -155,7 +265,17 @@ def _fly_once(path: Path, mdir: Path, timeout_s: float) -> tuple[int, dict, str]
                 proc.kill()
                 out, _ = proc.communicate()
             rc = 124
-    return rc, _last_json(out), log_path.read_text()[-3000:]
+        finally:
+            if killer is not None:
+                killer.close()
+    result = _last_json(out)
+    if killer is not None:
+        result["runner_sigkill_pid"] = killer.killed_pid
+        if killer.killed_pid is None:
+            rc = rc or 1
+            result.setdefault("expectations", {})["runner.sigkill_companion_slot"] = \
+                "FAIL: the companion was never killed (slot not reached)"
+    return rc, result, log_path.read_text()[-3000:]
 
 
 def fly(path: Path, report_dir: Path, timeout_s: float, retries: int = 0) -> MissionOutcome:
@@ -274,7 +394,8 @@ def draw_mission_figure(mission_file: Path, mdir: Path, result: dict) -> Path | 
     slots = _read_slots(mdir / "flight" / "flight.jsonl")
     if not slots:
         return None
-    mission = load_mission(str(mission_file))
+    copy = mdir / "mission.toml"  # the file sitl mission flew (no [runner] table)
+    mission = load_mission(str(copy if copy.exists() else mission_file))
     sc = load_scenario(str(mission["scenario"]))
     if mission.get("seed") is not None:
         sc = sc.with_seed(int(mission["seed"]))
@@ -383,7 +504,12 @@ def run(args) -> int:
             except Exception:  # noqa: BLE001 - a figure must never hide a mission's result
                 log.exception("mission %s: figure could not be drawn", o.name)
     baseline_path = Path(args.baseline)
-    baseline = json.loads(baseline_path.read_text()) if baseline_path.exists() else {}
+    try:
+        text = baseline_path.read_text() if baseline_path.exists() else ""
+        baseline = json.loads(text) if text.strip() else {}
+    except json.JSONDecodeError as exc:
+        print(f"sitl missions: baseline {baseline_path}: not valid JSON: {exc}", file=sys.stderr)
+        return 2
     compare_baseline(outcomes, baseline)
     print(summary_table(outcomes))
     print(f"total wall time {total_wall_s:.0f} s with --jobs {args.jobs}")
