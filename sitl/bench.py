@@ -110,12 +110,21 @@ def bench_env(min_time_s: float = 1.0, **_) -> list[dict]:
             state["n"] += 1
 
     rows.append(row("env", "LoRaSAR-v0 drone-slots/s, single env", _rate(single, 1, min_time_s), "slots/s"))
-    for n in (1024,):
-        benv = BatchedLoRaSAR(n, scenario="plain")
-        benv.reset(seed=0)
-        acts = rng.integers(0, 4, size=n)
-        rows.append(row("env", f"BatchedLoRaSAR drone-slots/s, {n} drones, 1 task",
-                        _rate(lambda b=benv, a=acts: b.step(a), n, min_time_s), "slots/s", 1e5, "one core"))
+    try:
+        from policies.bench import bench_batched  # the policies engineer's measurement, reused
+    except ImportError:
+        bench_batched = None
+    steps = 5 if min_time_s < 1.0 else 20
+    for n, k in ((1024, 1), (10000, 1), (10000, 16)):
+        if bench_batched is not None:
+            rate = bench_batched(n, k, True, steps, "canyon")
+        else:
+            benv = BatchedLoRaSAR(n, scenario="canyon")
+            benv.reset(seed=0)
+            acts = rng.integers(0, 4, size=n)
+            rate = _rate(lambda b=benv, a=acts: b.step(a), n, min_time_s)
+        rows.append(row("env", f"BatchedLoRaSAR drone-slots/s, {n} drones, {k} task(s)", rate, "slots/s", 1e5,
+                        "canyon, discrete, one core"))
     return rows
 
 
@@ -147,16 +156,10 @@ def bench_policies(min_time_s: float = 1.0, **_) -> list[dict]:
             rows.append(row("policies", f"{n}: decision time per slot, p99", None, "ms", 5.0,
                             "policy not available (module or weights missing)", higher_is_better=False))
             continue
-        pol = make(n)
         dec = []
-        t_end = time.perf_counter() + max(min_time_s, 0.5)
-        seed = 0
-        while time.perf_counter() < t_end or len(dec) < 200:
-            res = run_episode(pol, task, seed=seed, start_mode="bearing", max_slots=200)
+        for i in range(3 if min_time_s < 1.0 else 10):
+            res = run_episode(make(n), task.with_shadow_seed(i), seed=i, start_mode="bearing", max_slots=200)
             dec.extend(res.decision_s.tolist())
-            seed += 1
-            if seed > 50:
-                break
         d_ms = np.array(dec) * 1e3
         rows.append(row("policies", f"{n}: decision time per slot, median", float(np.median(d_ms)), "ms",
                         note=f"{d_ms.size} slots, canyon", higher_is_better=False))
@@ -258,10 +261,10 @@ def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", 
     if len(seen) >= 5:
         (w0, v0), (w1, v1) = seen[1], seen[-1]
         ratio = (v1 - v0) / (w1 - w0) if w1 > w0 else None
+    comp_log = report / "companion.log"
+    lost = "offboard lost" in comp_log.read_text(errors="replace") if comp_log.exists() else True
     return {"speed": speed, "wall_s": wall_s, "result": result, "slots": len(slots), "f2s_ms": f2s, "dec_ms": dec,
-            "rss_mib": rss, "cpu_s": cpu, "sim_wall_ratio": ratio, "report": str(report),
-            "offboard_held": bool(result.get("found")) or "offboard lost" not in
-            (report / "companion.log").read_text(errors="replace") if (report / "companion.log").exists() else False}
+            "rss_mib": rss, "cpu_s": cpu, "sim_wall_ratio": ratio, "report": str(report), "offboard_held": not lost}
 
 
 def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
@@ -322,32 +325,44 @@ def bench_firmware(min_time_s: float = 1.0, **_) -> list[dict]:
 
 
 # -- search ----------------------------------------------------------------------------------
-def bench_search(quick: bool = False, episodes: int | None = None, **_) -> list[dict]:
-    """The paper's table through ``python -m policies eval --json``; rows carry the paper's numbers."""
-    n = episodes or (20 if quick else 200)
-    pols = available_policies()
-    cmd = [sys.executable, "-m", "policies", "eval", "--policy", ",".join(pols), "--scenario",
-           ",".join(SEARCH_SCENARIOS), "--episodes", str(n), "--seed", "0", "--json", "--no-progress"]
+def _eval_one(policy: str, scenario: str, episodes: int) -> dict:
+    cmd = [sys.executable, "-m", "policies", "eval", "--policy", policy, "--scenario", scenario, "--episodes",
+           str(episodes), "--seed", "0", "--json", "--no-progress"]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=3600)
-    if proc.returncode != 0:
-        raise RuntimeError(f"policies eval failed ({proc.returncode}): {proc.stderr[-800:]}")
-    out = []
-    for line in proc.stdout.splitlines():
-        if line.startswith("{"):
-            r = json.loads(line)
-            p = PAPER.get((r["scenario"], r["policy"]), {})
-            r["paper_slots"], r["paper_gap_m"], r["paper_note"] = p.get("slots"), p.get("gap_m"), p.get("note", "")
-            out.append(r)
-    missing = [p for p in POLICIES if p not in pols]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=7200)
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    mine = [r for r in rows if r.get("policy") == policy]
+    if proc.returncode != 0 or not mine:
+        err = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"policy": policy, "scenario": scenario, "episodes": 0, "unavailable": True,
+                "error": f"policies eval exit {proc.returncode}: {err}"[:200], "eval_wall_s": time.perf_counter() - t0}
+    return mine[0] | {"eval_wall_s": time.perf_counter() - t0}
+
+
+def bench_search(quick: bool = False, episodes: int | None = None, jobs: int = 2, **_) -> list[dict]:
+    """The paper's table through ``python -m policies eval --json``, one process per (policy, scenario).
+
+    A policy that is missing or fails on one scenario becomes an ``unavailable`` row with the error;
+    the others are still measured. Rows carry the paper's numbers (``paper_slots``, ``paper_gap_m``).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    n = episodes or (20 if quick else 200)
+    avail = available_policies()
+    jobs_list = [(p, sc) for sc in SEARCH_SCENARIOS for p in POLICIES if p in avail]
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        out = list(pool.map(lambda ps: _eval_one(ps[0], ps[1], n), jobs_list))
     for sc in SEARCH_SCENARIOS:
-        for p in missing:
-            paper = PAPER.get((sc, p), {})
-            out.append({"policy": p, "scenario": sc, "episodes": 0, "unavailable": True,
-                        "paper_slots": paper.get("slots"), "paper_gap_m": paper.get("gap_m"),
-                        "paper_note": paper.get("note", "")})
+        for p in POLICIES:
+            if p not in avail:
+                out.append({"policy": p, "scenario": sc, "episodes": 0, "unavailable": True,
+                            "error": "policy not available (module or weights missing)"})
+    order = {(sc, p): i for i, (sc, p) in enumerate((sc, p) for sc in SEARCH_SCENARIOS for p in POLICIES)}
+    out.sort(key=lambda r: order.get((r["scenario"], r["policy"]), 999))
     for r in out:
-        r["eval_wall_s"] = time.perf_counter() - t0
+        paper = PAPER.get((r["scenario"], r["policy"]), {})
+        r["paper_slots"], r["paper_gap_m"], r["paper_note"] = paper.get("slots"), paper.get("gap_m"), \
+            paper.get("note", "")
     return out
 
 
@@ -355,13 +370,14 @@ def format_search_table(rows: list[dict]) -> str:
     head = (f"{'scenario':<10} {'policy':<7} {'episodes':>8} {'success':>8} {'med':>5} {'p90':>5} {'÷oracle':>7} "
             f"{'gap_m':>6} {'err_m':>6} | {'paper slots':>11} {'paper gap_m':>11}")
     lines = [head, "-" * len(head)]
+    errors = []
 
     def f(v, spec):
         return "-" if v is None else format(v, spec)
 
     for r in rows:
         if r.get("unavailable"):
-            body = f"{'':>8} {'n/a':>8} {'':>5} {'':>5} {'':>7} {'':>6} {'':>6}"
+            body = f"{'n/a':>8} {'':>5} {'':>5} {'':>7} {'':>6} {'':>6}"
         else:
             body = (f"{r['success_rate']:>8.1%} {r['slots_median']:>5.0f} {r['slots_p90']:>5.0f} "
                     f"{r['oracle_ratio_median']:>7.2f} {f(r['trajectory_gap_m'], '.0f'):>6} "
@@ -369,7 +385,9 @@ def format_search_table(rows: list[dict]) -> str:
         paper = r["paper_note"] or f(r["paper_slots"], "d")
         lines.append(f"{r['scenario']:<10} {r['policy']:<7} {r['episodes']:>8} {body} | {paper:>11} "
                      f"{f(r['paper_gap_m'], 'd'):>11}")
-    return "\n".join(lines)
+        if r.get("error"):
+            errors.append(f"  {r['scenario']}/{r['policy']}: {r['error']}")
+    return "\n".join(lines + (["not measured:"] + errors if errors else []))
 
 
 # -- CLI ------------------------------------------------------------------------------------
@@ -396,6 +414,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="smoke run: short timings, 20 episodes, one speed factor")
     ap.add_argument("--only", default="", help=f"comma-separated sections ({', '.join(SECTIONS)}, search)")
     ap.add_argument("--episodes", type=int, default=None, help="search episodes per scenario (default 200)")
+    ap.add_argument("--search-jobs", type=int, default=2, help="policies eval processes at once")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     only = {s.strip() for s in args.only.split(",") if s.strip()}
@@ -417,7 +436,7 @@ def main(argv=None) -> int:
     search: list[dict] = []
     if not only or "search" in only:
         t0 = time.perf_counter()
-        search = bench_search(quick=args.quick, episodes=args.episodes)
+        search = bench_search(quick=args.quick, episodes=args.episodes, jobs=args.search_jobs)
         timings["search"] = time.perf_counter() - t0
     meta = {"machine": platform.node(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
