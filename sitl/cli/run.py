@@ -22,7 +22,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--scenario", required=True, help="built-in scenario name or a .toml path")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--speed", type=float, default=1.0,
-                   help="simulated seconds per wall second (MAVSDK flies reliably up to 8, see sitl/vehicle/README.md)")
+                   help=("simulated seconds per wall second (MAVSDK flies reliably up to 16, hard limit 20; "
+                         "see sitl/vehicle/README.md)"))
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14540",
                    help="companion link (MAVSDK connects with udpin://127.0.0.1:14540)")
     p.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="ground-station link, or 'none'")

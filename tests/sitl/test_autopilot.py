@@ -12,7 +12,7 @@ from sitl.vehicle.autopilot import ACCEPTED, DENIED, Autopilot
 from sitl.vehicle.modes import FlightMode
 from sitl.vehicle.params import ParamStore, default_params
 
-DT_S = 0.02
+DT_S = 0.05  # the vehicle's physics step (sitl.vehicle.server.PHYSICS_DT_S)
 VEL_ONLY = 0b110111000111
 POS_ONLY = 0b110111111000
 POS_VEL = 0b110111000000
@@ -23,10 +23,10 @@ def make(alt_m: float = 30.0, fence_m: float = 0.0) -> Autopilot:
 
 
 def run(ap: Autopilot, seconds: float, setpoint=None) -> None:
-    """Step the vehicle, resending ``setpoint`` (frame, mask, pos, vel) at 20 Hz like MAVSDK."""
+    """Step the vehicle, resending ``setpoint`` (frame, mask, pos, vel) every step (20 Hz, like MAVSDK)."""
     steps = int(round(seconds / DT_S))
-    for i in range(steps):
-        if setpoint is not None and i % 3 == 0:
+    for _ in range(steps):
+        if setpoint is not None:
             frame, mask, pos, vel = setpoint
             ap.on_setpoint(frame, mask, pos, vel, 0.0, 0.0)
         ap.step(DT_S)
@@ -112,7 +112,7 @@ def test_velocity_with_position_feedforward_and_speed_limit():
     assert ap.pos_enu_m[2] == pytest.approx(alt0_m, abs=0.05)  # altitude held without a z setpoint
     north_m = ap.pos_enu_m[1]
     both = (mav.MAV_FRAME_LOCAL_NED, POS_VEL, (north_m + 100.0, 0.0, -30.0), (2.0, 0.0, 0.0))
-    run(ap, 120.0, both)
+    run(ap, 40.0, both)
     # velocity feed-forward plus position feedback settles where P * error cancels the feed-forward
     assert ap.pos_enu_m[1] == pytest.approx(north_m + 100.0 + 2.0, abs=0.5)
 
