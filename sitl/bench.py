@@ -269,10 +269,10 @@ def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", 
 
 def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
     rows = []
-    runs = [fly_measured(8.0)] + ([] if quick else [fly_measured(16.0)])
+    runs = [fly_measured(k) for k in ((4.0,) if quick else (4.0, 8.0, 16.0))]
     m = runs[0]
     n = max(m["slots"], 1)
-    note = f"canyon, bayes, K=8, {m['slots']} slots, found={m['result'].get('found')}"
+    note = f"canyon, bayes, K=4, {m['slots']} slots, found={m['result'].get('found')}"
     if m["f2s_ms"].size:
         rows.append(row("companion", "frame-to-setpoint latency, median", float(np.median(m["f2s_ms"])), "ms",
                         note=note, higher_is_better=False))
@@ -293,9 +293,12 @@ def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
                         r["sim_wall_ratio"], "x", r["speed"],
                         f"offboard held={r['offboard_held']}, found={r['result'].get('found')}, "
                         f"mission wall {r['wall_s']:.0f} s"))
-    rows.append(row("sitl", "largest reliable speed factor", float(DOCUMENTED_MAX_SPEED), "x",
-                    note="documented in sitl/vehicle/README.md; K=16 above shows what breaks beyond it"
-                    if not quick else "documented in sitl/vehicle/README.md"))
+    held = [r["speed"] for r in runs if r["offboard_held"] and r["slots"]]
+    tried = ", ".join(f"{r['speed']:g}" for r in runs)
+    rows.append(row("sitl", "largest speed factor that held offboard in this run", max(held) if held else None,
+                    "x", note=f"tried K={tried}, one flight each (a hint, "
+                    f"not a proof); documented: K={DOCUMENTED_MAX_SPEED} "
+                    "(sitl/vehicle/README.md)"))
     return rows
 
 
