@@ -68,7 +68,7 @@ class CompanionConfig:
     max_mission_s: float = 1200.0
     """mission time budget on the vehicle clock, seconds; when spent: return to launch"""
     record: str | None = None
-    """folder for the flight record (JSON lines, summary, KML, GPX, PNG); none = no record"""
+    """folder for the flight record (JSON lines, summary, KML, GPX, PNG; '{utc}' becomes the start time)"""
     on_found: str = "hold"
     """after the person is found: 'hold' over the estimate or 'return' to launch"""
     lost_lora_slots: int = 5

@@ -52,7 +52,8 @@ class Mission:
             found_hover_tolerance_m=cfg.found_hover_tolerance_m))
         self.vehicle = Vehicle(cfg.mavlink)
         self.vehicle.on_mode = self._on_mode
-        self.record = FlightRecord(cfg.record) if cfg.record else None
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        self.record = FlightRecord(cfg.record.replace("{utc}", stamp)) if cfg.record else None
         self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights)
         self.pending: list[tuple[Reading, float | None]] = []
         self.stop_event = asyncio.Event()

@@ -64,3 +64,16 @@ def test_every_field_has_a_docstring_in_help():
             continue
         assert "--" + f.name.replace("_", "-") in text
     assert "(default: 300.0)" in text
+
+
+def test_shipped_example_config_parses():
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[2] / "companion" / "examples" / "companion.toml"
+    cfg = parse("--config", str(example))
+    assert cfg.start == "handover" and cfg.mavlink.startswith("serial://")
+    assert "{utc}" in cfg.record
+    service = example.with_name("lorasar-companion.service").read_text()
+    exec_line = next(ln for ln in service.splitlines() if ln.startswith("ExecStart="))
+    assert "--wait-for-handover" in exec_line and "--takeoff" not in exec_line
+    assert "Restart=on-failure" in service
