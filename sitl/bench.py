@@ -174,11 +174,12 @@ def bench_training(**_) -> list[dict]:
     cards = sorted((REPO / "policies" / "weights").glob("*.md")) if (REPO / "policies" / "weights").is_dir() else []
     for card in cards:
         text = card.read_text()
-        m = re.search(r"(?i)(?:training|wall)[ -]?time[^0-9]{0,40}([0-9]+(?:\.[0-9]+)?)\s*(s|min|minutes|h)\b",
-                      text)
+        m = re.search(r"(?i)(?:training|wall)[ -]?time[^0-9]{0,40}([0-9]+(?:\.[0-9]+)?)\s*"
+                      r"(seconds|s|min|minutes|h)\b", text)
         value = None
         if m:
-            value = float(m.group(1)) * {"s": 1 / 60, "min": 1.0, "minutes": 1.0, "h": 60.0}[m.group(2)]
+            value = float(m.group(1)) * {"seconds": 1 / 60, "s": 1 / 60, "min": 1.0, "minutes": 1.0,
+                                         "h": 60.0}[m.group(2)]
         rows.append(row("training", f"{card.stem}: training time of the shipped weights", value, "min", 15.0,
                         f"from {card.relative_to(REPO)}" if m else f"{card.name}: no training time found",
                         higher_is_better=False))
