@@ -51,7 +51,7 @@ class PlannerParams:
     far_mode: str = "thompson"
     """far field: "mean" (towards the posterior mean, Thompson draws when it sits under the
     drone) or "thompson" (always Thompson draws)"""
-    resample_slots: int = 10
+    resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""

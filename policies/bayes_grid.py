@@ -33,9 +33,9 @@ LN10 = math.log(10.0)
 class BayesParams:
     """Knobs of the localiser (tuned on canyon and plain only)."""
 
-    exponents: tuple[float, ...] = (2.0, 2.2, 2.45, 2.8)
+    exponents: tuple[float, ...] = (2.0, 2.25, 2.6)
     """path-loss exponent grid"""
-    sigmas_db: tuple[float, ...] = (4.0, 7.0)
+    sigmas_db: tuple[float, ...] = (5.5,)
     """error scale grid, dB"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
@@ -52,9 +52,9 @@ class BayesParams:
     """likelihood tempering for correlated shadowing"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
-    max_cells: int = 2500
+    max_cells: int = 1600
     """cells of the coarse grid over the search area"""
-    fine_cells_side: int = 33
+    fine_cells_side: int = 25
     """cells per side of a refined grid"""
     min_cell_m: float = 20.0
     """finest cell"""
