@@ -9,6 +9,8 @@ import time
 
 log = logging.getLogger("sitl.run")
 
+WIND_STREAM_KEY = 11
+"""Spawn key of the gust process's random stream (apart from terrain, channel and link streams)."""
 FENCE_MARGIN = 1.25
 """The vehicle's own geofence (GF_MAX_HOR_DIST) sits this far beyond the scenario's area radius."""
 
@@ -41,6 +43,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--pilot-override-at-s", type=float, default=None,
                    help="simulated time at which the pilot flips the RC switch to POSCTL")
     p.add_argument("--gps-failure-at-s", type=float, default=None, help="simulated time at which GPS fails")
+    p.add_argument("--wind-m-s", default="0,0", help="constant wind EAST,NORTH in m/s (costs battery)")
+    p.add_argument("--gust-sigma-m-s", type=float, default=0.0,
+                   help="gust strength, standard deviation per horizontal axis (pushes the vehicle)")
     p.add_argument("--log-level", default="WARNING", help="logging level (DEBUG, INFO, WARNING)")
     p.set_defaults(func=run)
 
@@ -148,6 +153,8 @@ def run(args) -> int:
 
 
 def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora) -> int:
+    import numpy as np
+
     from sitl.vehicle.autopilot import Autopilot
     from sitl.vehicle.params import ParamStore, default_params
     from sitl.vehicle.server import Link, LinkError, VehicleServer
@@ -156,7 +163,16 @@ def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora) ->
 
     params = ParamStore(default_params(scenario.altitude_m, scenario.speed_m_s,
                                        FENCE_MARGIN * scenario.area_radius_m))
-    ap = Autopilot(params)
+    try:
+        wind = [float(v) for v in args.wind_m_s.split(",")]
+        if len(wind) != 2 or args.gust_sigma_m_s < 0:
+            raise ValueError
+    except ValueError:
+        print(f"sitl run: --wind-m-s {args.wind_m_s!r} / --gust-sigma-m-s {args.gust_sigma_m_s}: expected "
+              "EAST,NORTH and a sigma >= 0", file=sys.stderr)
+        return 2
+    ap = Autopilot(params, wind_en_m_s=wind, gust_sigma_m_s=args.gust_sigma_m_s,
+                   rng=np.random.default_rng(np.random.SeedSequence([scenario.seed, WIND_STREAM_KEY])))
     tm = TelemetryBuilder(ap, Home(scenario.home_lat_deg, scenario.home_lon_deg), time.time())
     links = [Link("companion", companion_url)] + ([Link("gcs", gcs_url)] if gcs_url else [])
 

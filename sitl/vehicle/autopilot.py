@@ -61,8 +61,12 @@ class Setpoint:
 class Autopilot:
     """One simulated multicopter and its PX4-like commander."""
 
-    def __init__(self, params: ParamStore, start_enu_m=(0.0, 0.0)):
+    def __init__(self, params: ParamStore, start_enu_m=(0.0, 0.0), wind_en_m_s=(0.0, 0.0),
+                 gust_sigma_m_s: float = 0.0, rng: np.random.Generator | None = None):
         self.params = params
+        self.wind_en_m_s = np.asarray(wind_en_m_s, dtype=float).reshape(1, 2)
+        self.gust_sigma_m_s = float(gust_sigma_m_s)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
         self.t_s = 0.0
         self._kin_key = None
         self._kin_cache = None
@@ -119,7 +123,8 @@ class Autopilot:
     def power_w(self) -> float:
         if not self.armed:
             return 0.0
-        return float(kin.power_w(self.kin_state.vel_enu_m_s, np.zeros((1, 2)), self._kin_params())[0])
+        air = self.wind_en_m_s + self.kin_state.gust_enu_m_s
+        return float(kin.power_w(self.kin_state.vel_enu_m_s, air, self._kin_params())[0])
 
     def prearm_problems(self) -> list[str]:
         """Why the vehicle may not arm now (empty when armable)."""
@@ -277,7 +282,8 @@ class Autopilot:
         if key != self._kin_key:
             self._kin_key = key
             self._kin_cache = kin.MulticopterParams(max_speed_xy_m_s=key[0], accel_xy_m_s2=key[1],
-                                                    max_climb_m_s=key[2], max_descent_m_s=key[3])
+                                                    max_climb_m_s=key[2], max_descent_m_s=key[3],
+                                                    gust_sigma_m_s=self.gust_sigma_m_s)
         return self._kin_cache
 
     def _hold_xy(self, target_enu_m, speed_limit_m_s: float | None = None) -> np.ndarray:
@@ -375,8 +381,10 @@ class Autopilot:
         else:
             sp, alt = [v_xy[0], v_xy[1], value], None
         before = self.kin_state.vel_enu_m_s[0].copy()
+        in_air = self.armed and not self.landed
         self.kin_state = kin.step(self.kin_state, np.array([sp]), dt_s, p, alt_sp_m=alt,
-                                  powered=np.array([self.armed]))
+                                  powered=np.array([self.armed]), wind_enu_m_s=self.wind_en_m_s,
+                                  rng=self.rng if in_air else None)
         self.accel_enu_m_s2 = (self.kin_state.vel_enu_m_s[0] - before) / dt_s
         self._update_yaw(dt_s)
         self._landing_logic()

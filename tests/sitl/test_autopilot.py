@@ -197,3 +197,24 @@ def test_battery_drains_in_about_20_minutes_and_critical_level_returns():
                                       ap.kin_state.battery_capacity_j * 0.05, ap.kin_state.battery_capacity_j)
     run(ap, 0.5, sp)
     assert ap.mode is FlightMode.RTL
+
+
+def test_gusts_push_a_hovering_vehicle_and_wind_costs_energy():
+    calm, gusty = airborne(), Autopilot(ParamStore(default_params(30.0, 20.0, 0.0)), gust_sigma_m_s=3.0,
+                                        rng=np.random.default_rng(1))
+    gusty.arm()
+    gusty.takeoff()
+    run(gusty, 20.0)
+    drift_m = []
+    for _ in range(30):
+        run(gusty, 1.0)
+        drift_m.append(float(np.hypot(*(gusty.pos_enu_m[:2] - gusty._hold_enu_m[:2]))))
+    assert max(drift_m) > 0.2  # the hold loop fights the gusts but they move it
+    assert max(drift_m) < 20.0
+    windy = Autopilot(ParamStore(default_params(30.0, 20.0, 0.0)), wind_en_m_s=(8.0, 0.0))
+    windy.arm()
+    windy.takeoff()
+    run(calm, 30.0)
+    run(windy, 16.0 + 30.0)
+    assert windy.power_w() == pytest.approx(calm.power_w() + 100.0 * (8.0 / 20.0) ** 2)
+    assert np.hypot(*windy.pos_enu_m[:2]) < 0.01  # the constant wind is trimmed out
