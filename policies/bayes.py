@@ -92,6 +92,7 @@ class BayesPolicy:
         self.hist_rec: list[bool] = []
         self.looks: list[tuple[float, float]] = []
         self.looking = False
+        self._look_at: tuple[float, float] | None = None
         self.target: int | None = None
         self._post: np.ndarray | None = None
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
@@ -126,8 +127,8 @@ class BayesPolicy:
         looked_here = any(math.dist(lk, here) < 0.8 * ctx.found_radius_m for lk in self.looks)
         if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
                 p_look[i_here] >= pp.look_ratio * p_look[best]:
-            return self._look(info)
-        est = self.estimate()
+            return self._look(info, here)
+        est = self._estimate_at(None, None)
         if est.radius95_m > pp.near_field_m:
             vel = self._far_heading(post, here) * ctx.speed_m_s
             info["mode"] = "far"
@@ -144,7 +145,7 @@ class BayesPolicy:
         step = ctx.speed_m_s * ctx.slot_s
         if dist < 0.25 * ctx.found_radius_m:
             if fine and not looked_here:
-                return self._look(info)
+                return self._look(info, here)
             # nothing new to learn by hovering here: draw a target from the posterior instead
             self.target = int(self.rng.choice(post.size, p=post))
             tgt = np.array([self.grid.e[self.target], self.grid.n[self.target]])
@@ -158,11 +159,20 @@ class BayesPolicy:
         return Command((float(vel[0]), float(vel[1])), None, False, info)
 
     def estimate(self) -> Estimate | None:
+        """While a look is declared (``Command.found``): the look point, i.e. the drone's
+        position, with the radius around it holding 95 % of the posterior; otherwise the
+        posterior mean and its 95 % radius."""
         if self._post is None:
             return None
+        if self.looking and self._look_at is not None:
+            return self._estimate_at(*self._look_at)
+        return self._estimate_at(None, None)
+
+    def _estimate_at(self, e: float | None, n: float | None) -> Estimate:
         w = self._post
-        e = float((w * self.grid.e).sum())
-        n = float((w * self.grid.n).sum())
+        if e is None:
+            e = float((w * self.grid.e).sum())
+            n = float((w * self.grid.n).sum())
         d = np.hypot(self.grid.e - e, self.grid.n - n)
         order = np.argsort(d)
         c = np.cumsum(w[order])
@@ -176,8 +186,9 @@ class BayesPolicy:
         return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
                               ctx.altitude_m)
 
-    def _look(self, info) -> Command:
+    def _look(self, info, here: np.ndarray) -> Command:
         self.looking = True
+        self._look_at = (float(here[0]), float(here[1]))
         self.target = None
         return Command((0.0, 0.0), int(Move.H), True, {**info, "look": True})
 
@@ -200,7 +211,7 @@ class BayesPolicy:
         gp, pp = self.params.grid, self.params
         if self.grid.cell_m <= gp.min_cell_m * 1.01:
             return False
-        est = self.estimate()
+        est = self._estimate_at(None, None)
         half_span = self.grid.cell_m * (self.grid.shape[0] - 1) / 2.0
         if est.radius95_m > pp.refine_ratio * half_span and est.radius95_m > pp.near_field_m:
             return False

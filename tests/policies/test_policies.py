@@ -179,3 +179,25 @@ def test_one_episode_of_every_builtin_policy_is_seeded(name):
         est = policies.make(name)
         assert est.estimate() is None
         assert math.isfinite(a.estimate_error_m) and a.estimate_radius95_m > 0
+
+
+def test_bayes_estimate_is_the_look_point_while_it_declares_found():
+    ctx = SearchContext(simulation=True, fence_radius_m=2000.0, radio={"tx_power_dbm": 14.0, "freq_mhz": 433.0})
+    pol = BayesPolicy(seed=0)
+    pol.reset(ctx)
+    from policies.greedy import free_space_dbm
+
+    person = (300.0, 200.0)
+    p0 = free_space_dbm(ctx, 1.0)
+    pos = np.zeros(2)
+    hist = _noiseless_history(person, p0, 2.25, [tuple(pos)])
+    for _ in range(400):
+        cmd = pol.act(hist)
+        if cmd.found:
+            est = pol.estimate()
+            assert (est.east_m, est.north_m) == pytest.approx(tuple(pos))
+            assert math.hypot(*cmd.vel_en_m_s) == 0.0
+            return
+        pos = pos + np.asarray(cmd.vel_en_m_s) * ctx.slot_s
+        hist = hist + _noiseless_history(person, p0, 2.25, [tuple(pos)])
+    pytest.fail("bayes never declared found in 400 slots of a noiseless world")
