@@ -14,6 +14,7 @@ import dataclasses
 import json
 import logging
 import math
+import resource
 import signal
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -456,6 +457,7 @@ class Mission:
             "ingest": self.ingest.snapshot() if self.ingest is not None else None,
             "frame_to_setpoint_ms_median": (lat_sorted[len(lat_sorted) // 2] * 1e3) if lat_sorted else None,
             "fence": {"center_en_m": list(self.fence.center_en_m), "radius_m": self.fence.radius_m},
+            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "error": error,
         }
 

@@ -1,0 +1,134 @@
+"""``python -m companion.bench``: how fast the companion decides, how much memory it needs, and how long a
+report frame takes from the pty to the next setpoint.
+
+Two parts:
+
+* **offline** (always): every policy of the registry flies a few canyon episodes in the world model
+  (``policies.rollout.run_episode``); the time of each ``act()`` call gives the decision time per slot.
+* **loop** (``--loop``, default on): ``python -m sitl mission canyon`` flies the real closed loop (SITL and
+  companion as two processes, MAVSDK, pty) for each policy in ``--loop-policies``; the companion's flight
+  record gives the decision time in the loop, the frame-on-pty -> setpoint-sent latency, and its summary
+  the companion's peak resident memory.
+
+Targets (issue 4): decision p99 <= 5 ms for every policy but online-training steps, frame-to-setpoint
+<= 20 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def offline(policies: list[str], episodes: int, max_slots: int, scenario: str) -> list[dict]:
+    import policies as registry
+    from policies.rollout import run_episode
+    from policies.tasks import make_task
+
+    task = make_task(scenario)
+    rows = []
+    for name in policies:
+        try:
+            pol = registry.make(name)
+        except Exception as exc:  # noqa: BLE001 - an unavailable policy is a row, not a failure
+            rows.append({"policy": name, "error": str(exc)})
+            continue
+        times: list[float] = []
+        for ep in range(episodes):
+            res = run_episode(pol, task, seed=100 + ep, max_slots=max_slots)
+            times.extend(float(t) for t in res.decision_s)
+        ms = [t * 1e3 for t in times]
+        rows.append({"policy": name, "decisions": len(ms), "decision_ms_median": _pct(ms, 50),
+                     "decision_ms_p99": _pct(ms, 99)})
+    return rows
+
+
+def loop(policy: str, speed: float, scenario: str, timeout_s: float) -> dict:
+    with tempfile.TemporaryDirectory(prefix="companion-bench-") as tmp:
+        t0 = time.monotonic()
+        lines: list[str] = []
+        out = subprocess.run([sys.executable, "-m", "sitl", "mission", scenario, "--policy", policy,
+                              "--speed", str(speed), "--report", tmp], cwd=REPO, capture_output=True, text=True,
+                             timeout=timeout_s)
+        wall = time.monotonic() - t0
+        lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+        mission = json.loads(lines[-1]) if lines else {}
+        flight = Path(tmp) / "flight"
+        if not (flight / "flight.jsonl").exists():
+            return {"policy": policy, "error": f"no flight record (exit {out.returncode}): {out.stderr[-400:]}"}
+        slots = [json.loads(ln) for ln in (flight / "flight.jsonl").read_text().splitlines()]
+        slots = [s for s in slots if s.get("type") == "slot"]
+        summary = json.loads((flight / "summary.json").read_text()) if (flight / "summary.json").exists() else {}
+        dec = [s["decision_ms"] for s in slots if s.get("decision_ms") is not None]
+        lat = [s["frame_to_setpoint_ms"] for s in slots if s.get("frame_to_setpoint_ms") is not None]
+        return {"policy": policy, "slots": len(slots), "wall_s": wall, "found": summary.get("found"),
+                "loop_decision_ms_median": _pct(dec, 50), "loop_decision_ms_p99": _pct(dec, 99),
+                "frame_to_setpoint_ms_median": _pct(lat, 50), "frame_to_setpoint_ms_p99": _pct(lat, 99),
+                "max_rss_mb": summary.get("max_rss_mb"), "reason": mission.get("companion_reason")}
+
+
+def _fmt(v, spec: str = ".2f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m companion.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policies", default=None, help="comma list (default: every registered policy)")
+    ap.add_argument("--episodes", type=int, default=3)
+    ap.add_argument("--max-slots", type=int, default=150)
+    ap.add_argument("--scenario", default="canyon")
+    ap.add_argument("--no-loop", dest="loop", action="store_false", help="skip the closed-loop part")
+    ap.add_argument("--loop-policies", default="oracle,bayes", help="policies flown in the closed loop")
+    ap.add_argument("--speed", type=float, default=8.0, help="SITL speed factor for the closed loop")
+    ap.add_argument("--json", action="store_true", help="print JSON rows instead of the table")
+    args = ap.parse_args(argv)
+    import policies as registry
+
+    names = args.policies.split(",") if args.policies else registry.available()
+    rows = offline(names, args.episodes, args.max_slots, args.scenario)
+    loops = [loop(p, args.speed, args.scenario, 600.0) for p in args.loop_policies.split(",")] if args.loop else []
+    if args.json:
+        for row in rows + loops:
+            print(json.dumps(row))
+        return 0
+    print(f"decision time per slot, world model, {args.scenario} ({args.episodes} episodes x <= {args.max_slots} slots)")
+    print(f"{'policy':<8} {'decisions':>9} {'median ms':>10} {'p99 ms':>8}")
+    for r in rows:
+        if "error" in r:
+            print(f"{r['policy']:<8} unavailable: {r['error'][:90]}")
+            continue
+        print(f"{r['policy']:<8} {r['decisions']:>9d} {_fmt(r['decision_ms_median'], '.3f'):>10} "
+              f"{_fmt(r['decision_ms_p99'], '.3f'):>8}")
+    if loops:
+        print(f"\nclosed loop: python -m sitl mission {args.scenario} --speed {args.speed:g} (SITL + companion)")
+        print(f"{'policy':<8} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'f->sp med':>10} "
+              f"{'f->sp p99':>10} {'RSS MB':>7} {'wall s':>7}")
+        for r in loops:
+            if "error" in r:
+                print(f"{r['policy']:<8} error: {r['error'][:100]}")
+                continue
+            print(f"{r['policy']:<8} {r['slots']:>5d} {str(r['found']):>5} {_fmt(r['loop_decision_ms_median']):>8} "
+                  f"{_fmt(r['loop_decision_ms_p99']):>8} {_fmt(r['frame_to_setpoint_ms_median']):>10} "
+                  f"{_fmt(r['frame_to_setpoint_ms_p99']):>10} {_fmt(r['max_rss_mb'], '.0f'):>7} {r['wall_s']:>7.1f}"
+                  f"  {(r.get('reason') or '')[:60]}")
+        print("(dec = policy decision in the loop, in a worker thread; f->sp = report frame read from the pty to the "
+              "velocity setpoint handed to MAVSDK)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
