@@ -92,7 +92,7 @@ def test_ci_missions_pass(tmp_path):
     """The whole ``ci`` subset, real processes; prints the summary table on failure."""
     report = tmp_path / "missions"
     cmd = [sys.executable, "-m", "sitl", "missions", str(LIBRARY), "--tag", "ci", "--jobs", "2",
-           "--report", str(report), "--timeout-s", "300", "--retries", "1"]
+           "--report", str(report), "--timeout-s", "300"]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=880)
     assert proc.returncode == 0, f"ci missions failed:\n{proc.stdout}\n{proc.stderr[-3000:]}"
     results = json.loads((report / "results.json").read_text())

@@ -20,6 +20,10 @@ more than ``SLOTS_TOLERANCE`` (25 %) plus ``SLOTS_SLACK`` (3) slots over the bas
 slots-to-find, or when its estimate error grows by more than ``ERROR_SLACK_M`` (25 m).
 ``--update-baseline`` rewrites the baseline from this run's passing missions; do it on
 purpose and commit the file.
+
+A run in which the vehicle failed safe on offboard loss with no injected fault to explain it
+(the machine stalled the 20 Hz setpoint stream past COM_OF_LOSS_T) is flown again, up to
+``--retries`` times (default 1); the summary says so. Every other failure is final.
 """
 
 from __future__ import annotations
@@ -105,9 +109,9 @@ def add_parser(sub) -> None:
     p.add_argument("--update-baseline", action="store_true",
                    help="write this run's passing results into the baseline (do it on purpose, then commit)")
     p.add_argument("--timeout-s", type=float, default=900.0, help="wall-clock limit per mission")
-    p.add_argument("--retries", type=int, default=0,
-                   help="fly a failed mission again up to N times (real-time loop on a loaded machine); "
-                        "the summary shows the attempts")
+    p.add_argument("--retries", type=int, default=1,
+                   help="fly a mission again (up to N times) when it failed because the machine stalled: the "
+                        "vehicle lost offboard with no injected fault to explain it; other failures are final")
     p.add_argument("--no-figures", action="store_true", help="skip the per-mission figures")
     p.add_argument("--list", action="store_true", help="list the selected missions and exit")
     p.set_defaults(func=run)
@@ -289,11 +293,34 @@ def fly(path: Path, report_dir: Path, timeout_s: float, retries: int = 0) -> Mis
     while True:
         attempts += 1
         rc, result, tail = _fly_once(path, mdir, timeout_s)
-        if rc == 0 or attempts > retries:
+        stalled = rc != 0 and machine_stalled(mdir, data)
+        if not stalled or attempts > retries:
             break
-        log.warning("mission %s: attempt %d failed (exit %d); flying it again", name, attempts, rc)
+        log.warning("mission %s: attempt %d lost offboard without an injected fault (machine stall); "
+                    "flying it again", name, attempts)
+    if stalled:
+        result["machine_stall"] = True
     return MissionOutcome(name, str(path), list(data.get("tags", [])), rc, time.monotonic() - t0, result, tail,
                           attempts=attempts)
+
+
+#: faults after which an offboard-loss failsafe is the expected outcome, not a machine stall
+LINK_FAULTS = ("pilot_override_slot", "link_drop_slot", "sigterm_slot")
+
+
+def machine_stalled(mdir: Path, data: dict) -> bool:
+    """True when the SITL failed safe on offboard loss although the mission injected nothing that explains it.
+
+    On a loaded machine the companion's 20 Hz setpoint stream can stall longer than COM_OF_LOSS_T of
+    simulated time (1 s = 250 ms of wall time at K=4); such a run says nothing about the search.
+    """
+    if set(data.get("faults", {})) & set(LINK_FAULTS) or data.get("runner"):
+        return False
+    try:
+        text = (mdir / "sitl.log").read_text(errors="replace")
+    except OSError:
+        return False
+    return "offboard lost" in text
 
 
 def compare_baseline(outcomes: list[MissionOutcome], baseline: dict) -> None:
@@ -328,7 +355,9 @@ def summary_rows(outcomes: list[MissionOutcome]) -> list[dict]:
         elif r.get("error"):
             note = note or str(r["error"])[:80]
         if o.attempts > 1:
-            note = f"[{o.attempts} attempts] {note}".strip()
+            note = f"[{o.attempts} attempts: machine stall] {note}".strip()
+        elif r.get("machine_stall"):
+            note = f"[machine stall: offboard lost with no fault injected] {note}".strip()
         rows.append({"mission": o.name, "policy": r.get("policy"), "result": o.status, "slots": r.get("slots"),
                      "oracle_slots": r.get("oracle_slots"), "ratio": r.get("ratio"),
                      "trajectory_gap_m": r.get("trajectory_gap_m"), "estimate_error_m": r.get("estimate_error_m"),
