@@ -95,6 +95,9 @@ class CompanionConfig:
     """the person's true position (simulation only, for the oracle policy)"""
     found_radius_m: float = 50.0
     """the found radius a policy aims for, metres"""
+    found_max_radius95_m: float = 150.0
+    """a policy's "found" ends the search only when its estimate's 95% radius is at most this, metres;
+    otherwise it is a look: hover that slot and search on (the policy is asked again)"""
     log_level: str = "INFO"
     """logging level: DEBUG, INFO, WARNING"""
 
@@ -172,7 +175,7 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
         return ConfigError(f"{source}: key '{key}': {why}")
 
     for key in ("altitude_m", "speed_m_s", "slot_s", "search_radius_m", "max_mission_s", "link_timeout_s",
-                "health_timeout_s", "pattern_leg_m", "found_radius_m"):
+                "health_timeout_s", "pattern_leg_m", "found_radius_m", "found_max_radius95_m"):
         if not getattr(cfg, key) > 0:
             raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
     if cfg.start not in ("takeoff", "handover"):

@@ -369,9 +369,14 @@ class Mission:
                     if est is not None:
                         entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
                                              "radius95_m": est.radius95_m}
-                    if cmd.found:
-                        self._set_estimate(est, pos_en)
-                    d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, cmd.found, est_en)
+                    accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
+                    entry["found_accepted"] = accepted
+                    if cmd.found and not accepted:
+                        d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
+                    else:
+                        if accepted:
+                            self._set_estimate(est, pos_en)
+                        d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en)
                     last_move = int(cmd.move) if cmd.move is not None else int(Move.H)
             else:
                 last_move = int(Move.H)

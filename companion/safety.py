@@ -320,6 +320,15 @@ class Supervisor:
             return self.found_step(pos_en_m)
         return self.fence_directive(pos_en_m, vel_en_m_s, "policy")
 
+    def on_look(self, radius95_m: float, max_radius95_m: float) -> Directive:
+        """The policy says "found" but is not sure enough: a look (hover this slot; the search goes on)."""
+        if not self.commanding or self.phase is not Phase.SEARCH:
+            return Directive(Action.NONE)
+        reason = (f"look: found declared with a 95% radius of {radius95_m:.0f} m > {max_radius95_m:.0f} m; "
+                  "hovering this slot, the search goes on")
+        self._note(reason)
+        return Directive(Action.VELOCITY, (0.0, 0.0), reason)
+
     def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float = 0.0) -> Directive:
         """Fly to the estimate, slowing down; once there and nearly still, Hold (or return, by option)."""
         if self.found_target_en_m is None:

@@ -295,7 +295,7 @@ def judge(mission: dict[str, Any], scenario: Any, flight: list[dict[str, Any]], 
     start = tuple(flight[0]["pos_enu_m"][:2]) if flight else tuple(float(v) for v in scenario.start_en_m)
     d0 = math.dist(start, person)
     oracle_slots = math.ceil(max(d0 - scenario.found_radius_m, 0.0) / slot_len_m) + 1
-    found_slot = next((s["slot"] for s in flight if s.get("found")), None)
+    found_slot = next((s["slot"] for s in flight if s.get("found_accepted", s.get("found"))), None)
     declared = found_slot is not None and bool(summary.get("found"))
     final_pos = None
     if sitl_rows:

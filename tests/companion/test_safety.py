@@ -136,3 +136,11 @@ def test_found_flies_to_estimate_then_holds():
     assert d.action is Action.VELOCITY and sup.phase is Phase.FOUND
     d = sup.on_slot(16.0, (29.0, 39.0), True, 0.9, ground_speed_m_s=1.0)
     assert d.action is Action.HOLD and "found" in sup.end_reason
+
+
+def test_an_unsure_found_is_a_look_and_the_search_goes_on():
+    sup = searching()
+    d = sup.on_look(400.0, 150.0)
+    assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and "look" in d.reason
+    assert sup.phase is Phase.SEARCH and sup.commanding
+    assert sup.on_slot(12.0, (0.0, 0.0), True, 0.9).action is Action.ASK_POLICY
