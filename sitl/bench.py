@@ -9,7 +9,9 @@ simulated/wall time ratio with MAVSDK in the loop, the firmware under simavr (si
 time per board), and the paper's search table over seeded episodes next to the paper's own
 numbers. It prints two tables and writes one JSON file (``--out``).
 
-Shared machines are noisy: compare figures within one run, not across runs. ``--quick`` is a
+Shared machines are noisy: throughputs are per second of this process's CPU time (what one
+free core gives); latencies (decision times, frame-to-setpoint) are wall time and include the
+machine's load, which the JSON records. Compare figures within one run, not across runs. ``--quick`` is a
 smoke run (short timings, 20 episodes, no second speed factor); ``--only`` picks sections.
 """
 
@@ -50,13 +52,15 @@ def row(section: str, what: str, value, unit: str, target=None, note: str = "", 
 
 
 def _rate(fn, n_items: int, min_time_s: float = 1.0) -> float:
+    """Items per second of this process's CPU time (not wall time: the machine is shared, and a
+    CPU-time rate is what one free core would give)."""
     fn()  # warm-up
     reps = 0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     while True:
         fn()
         reps += 1
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         if dt >= min_time_s:
             return reps * n_items / dt
 
@@ -442,7 +446,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         search = bench_search(quick=args.quick, episodes=args.episodes, jobs=args.search_jobs)
         timings["search"] = time.perf_counter() - t0
-    meta = {"machine": platform.node(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+    meta = {"machine": platform.node(), "loadavg_at_end": os.getloadavg(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "quick": args.quick, "section_wall_s": timings}
     if rows:
