@@ -50,6 +50,25 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+class _Stopper:
+    """SIGINT/SIGTERM: stop whatever runs now, or whatever starts later."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._stops = []
+
+    def add(self, stop) -> None:
+        self._stops.append(stop)
+        if self.requested:
+            stop()
+
+    def on_signal(self, signum, _frame) -> None:
+        log.info("signal %d: stopping", signum)
+        self.requested = True
+        for stop in self._stops:
+            stop()
+
+
 def _announce(line: str) -> None:
     sys.stdout.write(line + "\n")
     sys.stdout.flush()
@@ -92,6 +111,11 @@ def _make_lora(args, scenario, immediate: bool):
 def run(args) -> int:
     logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # handlers first: building the channel map takes seconds, and a signal then must not be lost
+    stopper = _Stopper()
+    signal.signal(signal.SIGINT, stopper.on_signal)
+    signal.signal(signal.SIGTERM, stopper.on_signal)
+    log.info("starting: scenario %s, signals handled", args.scenario)
     from sitl.vehicle.server import LinkError, normalise_url
     from sitl.vehicle.slots import GroundTruth, Recorder, SlotPipeline
     from sitl.world.scenario import ScenarioError, load_scenario
@@ -135,15 +159,9 @@ def run(args) -> int:
     if sinks and args.record:
         _ = sinks[0].channel  # build the channel map before announcing readiness
 
-    stopper = []
-
-    def _on_signal(signum, _frame):
-        log.info("signal %d: stopping", signum)
-        for stop in stopper:
-            stop()
-
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    if stopper.requested:
+        pipeline.close()
+        return 0
     try:
         if args.vehicle == "external":
             return _run_external(args, scenario, follow_url, pipeline, stopper)
@@ -198,7 +216,7 @@ def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora) ->
         scheduled.append((args.gps_failure_at_s, gps_off))
     server = VehicleServer(ap, tm, links, speed=args.speed, slot_s=scenario.slot_s, on_slot=on_slot,
                            scheduled=scheduled, on_step=on_step)
-    stopper.append(server.stop)
+    stopper.add(server.stop)
     try:
         for link in links:
             link.open()
@@ -216,7 +234,7 @@ def _run_external(args, scenario, follow_url, pipeline, stopper) -> int:
     from sitl.vehicle.server import LinkError
 
     follower = ExternalFollower(follow_url, scenario, pipeline)
-    stopper.append(follower.stop)
+    stopper.add(follower.stop)
     try:
         follower.open()
     except LinkError as exc:

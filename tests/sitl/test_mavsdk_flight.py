@@ -27,8 +27,13 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(120)]
 ALT_M = 40.0  # the fast test scenario's search altitude
 
 
-def wall_s(sim_s: float) -> float:
-    return sim_s / SPEED
+PY_STREAM_SPEED = min(SPEED, 6.0)
+"""Speed for the test whose setpoints come from a Python loop (not MAVSDK's C++ timer): slower,
+so a loaded machine cannot stretch the loop's own gaps past COM_OF_LOSS_T."""
+
+
+def wall_s(sim_s: float, speed: float = SPEED) -> float:
+    return sim_s / speed
 
 
 async def _full_flight(port: int) -> None:
@@ -103,28 +108,29 @@ async def _offboard_loss(companion_port: int, gcs_port: int) -> None:
             while streaming:  # 10 Hz of simulated time, from the GCS link
                 conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                             0, 0, 0, 5.0, 0, 0, 0, 0, 0, 0, 0)
-                await asyncio.sleep(wall_s(0.1))
+                await asyncio.sleep(wall_s(0.1, PY_STREAM_SPEED))
 
         streamer = asyncio.create_task(stream())
         try:
-            await asyncio.sleep(wall_s(1.6))
+            await asyncio.sleep(wall_s(1.6, PY_STREAM_SPEED))
             result = await asyncio.to_thread(command, conn, mav.MAV_CMD_DO_SET_MODE,
                                              mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
             assert result == mav.MAV_RESULT_ACCEPTED
             await wait_mode(drone, FlightMode.OFFBOARD, timeout_s=3.0)
             streaming = False  # the setpoints stop: Hold after COM_OF_LOSS_T (1 s) ...
             await streamer
-            await wait_mode(drone, FlightMode.HOLD, timeout_s=wall_s(3.0) + 2.0)
+            await wait_mode(drone, FlightMode.HOLD, timeout_s=wall_s(3.0, PY_STREAM_SPEED) + 2.0)
             # ... then COM_OBL_RC_ACT = 0 (Position) after COM_FAIL_ACT_T (5 s)
-            await wait_mode(drone, FlightMode.POSCTL, timeout_s=wall_s(8.0) + 2.0)
+            await wait_mode(drone, FlightMode.POSCTL, timeout_s=wall_s(8.0, PY_STREAM_SPEED) + 2.0)
         finally:
             streaming = False
             await streamer
             conn.close()
 
 
-def test_setpoints_stopping_longer_than_com_of_loss_t_gives_hold(sitl):
-    asyncio.run(_offboard_loss(sitl.companion_port, sitl.gcs_port))
+def test_setpoints_stopping_longer_than_com_of_loss_t_gives_hold(sitl_factory):
+    sp = sitl_factory(speed=PY_STREAM_SPEED)
+    asyncio.run(_offboard_loss(sp.companion_port, sp.gcs_port))
 
 
 async def _gps_failure(port: int) -> None:

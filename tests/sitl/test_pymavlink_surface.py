@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import struct
 import subprocess
 import sys
@@ -190,13 +191,16 @@ def test_external_follow_tracks_a_second_instance(sitl_factory, tmp_path):
     assert any(rb["armed"] and rb["mode"] in ("AUTO.TAKEOFF", "AUTO.LOITER") for _, rb in matched)
 
 
-def test_record_has_state_and_ground_truth_per_slot_and_survives_sigterm(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_record_has_state_and_ground_truth_per_slot_and_survives_a_signal(tmp_path, signum):
     rec = tmp_path / "rec.jsonl"
     sp = start_sitl("--record", str(rec))
     try:
         deadline = time.monotonic() + 10.0
         while len(_read_jsonl(rec)) < 3 and time.monotonic() < deadline:
             time.sleep(0.05)
+        sp.proc.send_signal(signum)
+        sp.proc.wait(10)
     finally:
         code = sp.stop()
     assert code == 0
@@ -214,6 +218,23 @@ def test_record_has_state_and_ground_truth_per_slot_and_survives_sigterm(tmp_pat
     assert recs[1]["person_en_m"] == pytest.approx(list(scenario.person_en_m))
 
 
+def test_a_signal_during_startup_still_exits_0():
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--scenario", str(FAST_SCENARIO), "--gcs", "none",
+                             "--mavlink", f"udpout:127.0.0.1:{free_udp_port()}", "--record", "/dev/null",
+                             "--log-level", "INFO"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while "signals handled" not in (line := proc.stderr.readline()):
+            assert line, "sitl run ended before handling signals"
+        proc.send_signal(signal.SIGINT)  # the channel map for the record is still being built
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--mavlink", "udpout:10.1.2.3:14540"], "not loopback"),
     (["--mavlink", "serial:/dev/ttyS0"], "expected udpout"),
@@ -227,7 +248,11 @@ def test_cli_rejects_bad_arguments_with_a_message(args, needle):
     assert needle in out.stderr
 
 
-def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_loss(sitl):
+def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_loss(sitl_factory):
+    # this client streams from Python with sleeps: a slower clock keeps a loaded machine from
+    # stretching its own gaps past COM_OF_LOSS_T
+    speed = min(SPEED, 4.0)
+    sitl = sitl_factory(speed=speed)
     conn = gcs(sitl.gcs_port)
     try:
         wire = struct.unpack("<f", struct.pack("<i", 1))[0]
@@ -240,7 +265,7 @@ def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_lo
             for _ in range(int(sim_s / 0.1)):
                 conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                             0, 0, 0, 2.0, 0, 0, 0, 0, 0, 0, 0)
-                time.sleep(0.1 / SPEED)
+                time.sleep(0.1 / speed)
 
         stream(1.5)
         assert command(conn, mav.MAV_CMD_DO_SET_MODE, 1, 6, 0) == mav.MAV_RESULT_ACCEPTED
