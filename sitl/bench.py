@@ -34,7 +34,7 @@ import numpy as np
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]
 POLICIES = ("oracle", "greedy", "rl", "meta", "bayes")
-SEARCH_SCENARIOS = ("canyon", "plain", "plain_08r")
+SEARCH_SCENARIOS = ("canyon", "plain_08r", "plain")
 #: the paper's own figures (Catch Me If You Can, canyon and plain experiments), slots to find
 PAPER = {
     ("canyon", "oracle"): {"slots": 31}, ("canyon", "meta"): {"slots": 50, "gap_m": 619},
@@ -347,7 +347,8 @@ def _eval_one(policy: str, scenario: str, episodes: int) -> dict:
     return mine[0] | {"eval_wall_s": time.perf_counter() - t0}
 
 
-def bench_search(quick: bool = False, episodes: int | None = None, jobs: int = 2, **_) -> list[dict]:
+def bench_search(quick: bool = False, episodes: int | None = None, jobs: int = 2, partial: Path | None = None,
+                 **_) -> list[dict]:
     """The paper's table through ``python -m policies eval --json``, one process per (policy, scenario).
 
     A policy that is missing or fails on one scenario becomes an ``unavailable`` row with the error;
@@ -358,8 +359,24 @@ def bench_search(quick: bool = False, episodes: int | None = None, jobs: int = 2
     n = episodes or (20 if quick else 200)
     avail = available_policies()
     jobs_list = [(p, sc) for sc in SEARCH_SCENARIOS for p in POLICIES if p in avail]
+    done: dict[tuple[str, str], dict] = {}
+    if partial is not None and partial.exists():  # resume: rows already measured with this many episodes
+        for line in partial.read_text().splitlines():
+            r = json.loads(line)
+            if r.get("episodes") == n:
+                done[(r["policy"], r["scenario"])] = r
+
+    def one(ps: tuple[str, str]) -> dict:
+        if ps in done:
+            return done[ps]
+        r = _eval_one(ps[0], ps[1], n)
+        if partial is not None and not r.get("unavailable"):
+            with partial.open("a") as fh:
+                fh.write(json.dumps(r) + "\n")
+        return r
+
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        out = list(pool.map(lambda ps: _eval_one(ps[0], ps[1], n), jobs_list))
+        out = list(pool.map(one, jobs_list))
     for sc in SEARCH_SCENARIOS:
         for p in POLICIES:
             if p not in avail:
@@ -423,6 +440,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help=f"comma-separated sections ({', '.join(SECTIONS)}, search)")
     ap.add_argument("--episodes", type=int, default=None, help="search episodes per scenario (default 200)")
     ap.add_argument("--search-jobs", type=int, default=2, help="policies eval processes at once")
+    ap.add_argument("--search-partial", type=Path, default=None,
+                    help="JSON-lines file: each finished (policy, scenario) row is appended; a rerun reuses them")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     only = {s.strip() for s in args.only.split(",") if s.strip()}
@@ -444,7 +463,8 @@ def main(argv=None) -> int:
     search: list[dict] = []
     if not only or "search" in only:
         t0 = time.perf_counter()
-        search = bench_search(quick=args.quick, episodes=args.episodes, jobs=args.search_jobs)
+        search = bench_search(quick=args.quick, episodes=args.episodes, jobs=args.search_jobs,
+                              partial=args.search_partial)
         timings["search"] = time.perf_counter() - t0
     meta = {"machine": platform.node(), "loadavg_at_end": os.getloadavg(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
