@@ -2,7 +2,8 @@
 
 Prints a table of drone-slots per second for ``BatchedLoRaSAR`` (N drones sharing one
 task, or spread over a few tasks; discrete and continuous actions) and the per-slot
-decision time of the non-learned policies. Single process, single core.
+decision time of the non-learned policies. Single process; rates are per CPU-second of this process (``time.process_time``), so a
+busy machine does not distort them; decision times are wall-clock.
 """
 
 from __future__ import annotations
@@ -24,10 +25,10 @@ def bench_batched(n: int, n_tasks: int, discrete: bool, steps: int, scenario: st
     rng = np.random.default_rng(0)
     acts = rng.integers(0, 5, (steps, n)) if discrete else rng.uniform([-1, 0], [1, 1], (steps, n, 2))
     env.step(acts[0])
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: the figure is per core, whatever else the machine runs
     for a in acts[1:]:
         env.step(a)
-    return (steps - 1) * n / (time.perf_counter() - t0)
+    return (steps - 1) * n / max(time.process_time() - t0, 1e-9)
 
 
 def bench_policy(name: str, scenario: str, episodes: int) -> tuple[float, float, float]:

@@ -134,8 +134,8 @@ def test_batched_throughput_exceeds_target():
     b.reset(seed=0)
     acts = np.random.default_rng(0).integers(0, 5, (5, 20000))
     b.step(acts[0])
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time of this process: the target is per core, whatever else runs
     for a in acts[1:]:
         b.step(a)
-    rate = 4 * 20000 / (time.perf_counter() - t0)
-    assert rate > 1e5, f"{rate:.0f} drone-slots/s"
+    rate = 4 * 20000 / max(time.process_time() - t0, 1e-9)
+    assert rate > 1e5, f"{rate:.0f} drone-slots/s per core"
