@@ -201,7 +201,10 @@ def _proc_sample(pid: int) -> tuple[float, float] | None:
         stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
         return None
-    rss_kib = int(re.search(r"VmRSS:\s+(\d+)", status).group(1))
+    m = re.search(r"VmRSS:\s+(\d+)", status)
+    if m is None:  # a zombie (exited, not yet reaped) has no resident set
+        return None
+    rss_kib = int(m.group(1))
     tick = os.sysconf("SC_CLK_TCK")
     return rss_kib / 1024.0, (int(stat[11]) + int(stat[12])) / tick
 
