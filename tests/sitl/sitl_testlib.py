@@ -18,8 +18,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 FAST_SCENARIO = Path(__file__).with_name("fast.toml")
-SPEED = float(os.environ.get("SITL_TEST_SPEED", "12"))
-"""Speed factor for the tests: the largest that MAVSDK flies reliably (sitl/vehicle/README.md)."""
+SPEED = float(os.environ.get("SITL_TEST_SPEED", "8"))
+"""Speed factor for the tests: 8 leaves MAVSDK a 125 ms stall margin on a loaded machine (sitl/vehicle/README.md)."""
 
 
 def free_udp_port() -> int:

@@ -175,12 +175,18 @@ def test_external_follow_tracks_a_second_instance(sitl_factory, tmp_path):
     b_recs = _read_jsonl(rec_b)
     matched = [(a_by_slot[r["slot"]], r) for r in b_recs if r["slot"] in a_by_slot]
     assert len(matched) >= 4
+    channel = load_scenario(FAST_SCENARIO).build_channel()
     for ra, rb in matched:
         assert rb["source"] == "external" and ra["source"] == "sim"
         # same slot on the same (vehicle) clock: positions agree to one telemetry period of climb
         assert rb["t_s"] == pytest.approx(ra["t_s"], abs=0.15)
         assert math.dist(ra["pos_enu_m"], rb["pos_enu_m"]) < 1.0
-        assert rb["mean_power_dbm"] == pytest.approx(ra["mean_power_dbm"], abs=1.0)
+        # the follower's truth is the channel at the followed position
+        mean_dbm, los = channel.mean_and_los(np.array([rb["pos_enu_m"]]))
+        assert rb["mean_power_dbm"] == pytest.approx(float(mean_dbm[0]), abs=1e-6)
+        assert rb["los"] == bool(los[0])
+        if min(ra["pos_enu_m"][2], rb["pos_enu_m"][2]) > 5.0:  # near the grass a metre flips LoS
+            assert rb["mean_power_dbm"] == pytest.approx(ra["mean_power_dbm"], abs=1.0)
         assert rb["person_en_m"] == ra["person_en_m"]
         # the follower's gateway reports carry the followed vehicle's position
         frames = FrameDecoder().feed(bytes.fromhex("".join(ev["hex"] for ev in rb["lora"]["events"])))
