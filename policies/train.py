@@ -124,7 +124,7 @@ class TrainConfig:
     """LSTM state size"""
     fc_hidden: int = 64
     """hidden FC + sigmoid width"""
-    window: int = 32
+    window: int = 64
     """slots of history summarised into the network's derived inputs"""
     action_repeat: int = 1
     """T: slots a chosen move is held, open loop (hover: one slot)"""
@@ -203,6 +203,11 @@ def evaluate_net(net: PolicyNet, cfg: TrainConfig, episodes: int, seed: int, fra
 
 
 # -- one gradient iteration -------------------------------------------------------------------------
+def pg_share_gap(bc_coef: float, cfg: TrainConfig) -> float:
+    """How much of the policy-gradient term is switched off while imitating (1 at the start)."""
+    return min(1.0, bc_coef / cfg.bc_coef) if cfg.bc_coef > 0 else 0.0
+
+
 def update(net: PolicyNet, opt: torch.optim.Optimizer, chunk: Chunk, cfg: TrainConfig,
            gen: torch.Generator, bc_coef: float = 0.0) -> dict[str, float]:
     adv, ret = gae(chunk.rewards, chunk.values, chunk.dones, chunk.last_value, cfg.gamma, cfg.gae_lambda)
@@ -232,8 +237,10 @@ def update(net: PolicyNet, opt: torch.optim.Optimizer, chunk: Chunk, cfg: TrainC
                 lab = chunk.labels[:, idx].reshape(-1)
                 ok = lab >= 0
                 ce = torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1])[ok], lab[ok])
-                loss = loss + bc_coef * ce
+                # the imitation term fades in place of the policy-gradient term
+                loss = loss - pg_share_gap(bc_coef, cfg) * stats["pg_t"] + bc_coef * ce
                 stats["bc"] = float(ce.detach())
+            stats.pop("pg_t", None)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)

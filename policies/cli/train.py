@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("--n-envs", type=int, default=TrainConfig.n_envs, help="drones flown in parallel")
     p.add_argument("--chunk-len", type=int, default=TrainConfig.chunk_len, help="slots per drone per iteration")
     p.add_argument("--minibatches", type=int, default=TrainConfig.minibatches, help="minibatches per iteration")
+    p.add_argument("--epochs", type=int, default=TrainConfig.epochs, help="passes over the memory per iteration")
+    p.add_argument("--bc-fraction", type=float, default=TrainConfig.bc_fraction,
+                   help="share of the training with the imitation warm start (0: pure REINFORCE)")
     p.add_argument("--lr", type=float, default=TrainConfig.lr, help="alpha_RL (rl) or alpha_2 (meta)")
     p.add_argument("--alpha1", type=float, default=TrainConfig.alpha1, help="meta: adaptation rate alpha_1")
     p.add_argument("--radio-variants", type=int, default=None,
@@ -46,7 +49,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     radio_variants = args.radio_variants if args.radio_variants is not None else (0 if args.algo == "rl" else 6)
     return TrainConfig(
         algo=args.algo, scenarios=scenarios, steps=args.steps, seed=args.seed, out=args.out, resume=args.resume,
-        n_envs=args.n_envs, chunk_len=args.chunk_len, minibatches=args.minibatches, lr=args.lr, alpha1=args.alpha1,
+        n_envs=args.n_envs, chunk_len=args.chunk_len, minibatches=args.minibatches, epochs=args.epochs,
+        bc_fraction=args.bc_fraction, lr=args.lr, alpha1=args.alpha1,
         radio_variants=radio_variants, reward_mode=args.reward_mode,
         curriculum_start_frac=args.curriculum_start_frac, max_distance_frac=args.max_distance_frac,
         start_bearing_deg=args.start_bearing_deg, max_slots=args.max_slots,

@@ -109,4 +109,4 @@ def reinforce_loss(logits: torch.Tensor, actions: torch.Tensor, adv: torch.Tenso
     pg = -(logp * adv * d).sum() / nd
     vf = 0.5 * ((values - returns) ** 2).mean()
     loss = pg + vf_coef * vf - ent_coef * entropy
-    return loss, {"pg": float(pg.detach()), "vf": float(vf.detach()), "entropy": float(entropy.detach())}
+    return loss, {"pg_t": pg, "pg": float(pg.detach()), "vf": float(vf.detach()), "entropy": float(entropy.detach())}

@@ -44,7 +44,9 @@ POS_INPUT_SCALE_KM = 5.0
 GRAD_RIDGE_KM2 = 0.02
 #: the fitted gradient (normalised power per km) is multiplied by this before tanh
 GRAD_INPUT_GAIN = 2.0
-N_DERIVED = 6
+N_DERIVED = 9
+#: the vector to the strongest slot of the window (km) is multiplied by this
+PEAK_INPUT_GAIN = 2.5
 
 
 class WeightsError(PolicyUnavailable):
@@ -57,7 +59,7 @@ class NetConfig:
 
     n_obs: int = F.n_features(True)
     """columns of one observation row (LoRaSAR-v0: 11)"""
-    window: int = 32
+    window: int = 64
     """slots of history the derived features summarise"""
     action_repeat: int = 4
     """T: a chosen move (E, W, N, S) is held for T slots, open loop (the paper's next-T-actions
@@ -71,10 +73,12 @@ class NetConfig:
 
 
 def window_features(window: np.ndarray) -> np.ndarray:
-    """Summaries of windows of rows (B, W, n_obs), oldest first -> (B, 6) float32:
+    """Summaries of windows of rows (B, W, n_obs), oldest first -> (B, 9) float32:
     tanh(gain * d power / d east, d power / d north) from a ridge fit over received rows,
-    the east/north standard deviation of their positions (km), the received share, and
-    the mean normalised power. Plain numpy: the same code serves training and flight."""
+    the east/north standard deviation of their positions (km), the received share, the
+    mean normalised power, the (squashed) vector from the newest position to the window's
+    strongest slot, and how much stronger that slot was. Plain numpy: the same code
+    serves training and flight."""
     w = np.asarray(window, dtype=np.float64)
     m = ((w[..., F.COL_VALID] > 0.5) & (w[..., F.COL_LOST] < 0.5)).astype(np.float64)
     n = np.maximum(m.sum(1), 1.0)
@@ -90,7 +94,15 @@ def window_features(window: np.ndarray) -> np.ndarray:
     spread = np.sqrt(np.diagonal(xtx, axis1=1, axis2=2) / n[:, None])
     valid = np.maximum((w[..., F.COL_VALID] > 0.5).sum(1), 1.0)
     share = m.sum(1) / valid
-    out = np.concatenate([np.tanh(GRAD_INPUT_GAIN * grad), spread, share[:, None], mu_y[:, None]], axis=1)
+    # where in the window the power was highest, relative to the newest position, and by how much
+    masked = np.where(m > 0, y, -np.inf)
+    best = np.argmax(masked, axis=1)
+    has = m.sum(1) > 0
+    ar = np.arange(w.shape[0])
+    to_peak = np.where(has[:, None], pos[ar, best] - pos[:, -1], 0.0)
+    gain = np.where(has & (m[:, -1] > 0), y[ar, best] - y[:, -1], np.where(has, y[ar, best] - mu_y, 0.0))
+    out = np.concatenate([np.tanh(GRAD_INPUT_GAIN * grad), spread, share[:, None], mu_y[:, None],
+                          np.tanh(PEAK_INPUT_GAIN * to_peak), gain[:, None]], axis=1)
     return out.astype(np.float32)
 
 
