@@ -31,18 +31,41 @@ def bench_batched(n: int, n_tasks: int, discrete: bool, steps: int, scenario: st
     return (steps - 1) * n / max(time.process_time() - t0, 1e-9)
 
 
-def bench_policy(name: str, scenario: str, episodes: int) -> tuple[float, float, float]:
+class _CpuTimed:
+    """Wraps a policy and records the process CPU time of every ``act``."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.name = inner.name
+        self.needs_truth = getattr(inner, "needs_truth", False)
+        self.cpu_s: list[float] = []
+
+    def reset(self, ctx, seed=None):
+        self.inner.reset(ctx, seed)
+
+    def act(self, history):
+        t0 = time.process_time()
+        cmd = self.inner.act(history)
+        self.cpu_s.append(time.process_time() - t0)
+        return cmd
+
+    def estimate(self):
+        return self.inner.estimate()
+
+
+def bench_policy(name: str, scenario: str, episodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(wall ms, CPU ms) of every decision."""
     import policies
     from policies.rollout import run_episode
 
     base = make_task(scenario)
-    dec = []
+    wall, cpu = [], []
     for i in range(episodes):
-        res = run_episode(policies.make(name), base.with_shadow_seed(i), seed=i, start_mode="bearing",
-                          max_slots=200)
-        dec.append(res.decision_s)
-    d = np.concatenate(dec) * 1e3
-    return float(np.median(d)), float(np.percentile(d, 99)), float(d.max())
+        pol = _CpuTimed(policies.make(name))
+        res = run_episode(pol, base.with_shadow_seed(i), seed=i, start_mode="bearing", max_slots=300)
+        wall.append(res.decision_s)
+        cpu.append(np.array(pol.cpu_s))
+    return np.concatenate(wall) * 1e3, np.concatenate(cpu) * 1e3
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,11 +80,12 @@ def main(argv: list[str] | None = None) -> int:
         for discrete in (True, False):
             rate = bench_batched(n, k, discrete, args.steps, args.scenario)
             print(f"{n:>8} {k:>6} {'discrete' if discrete else 'heading':>10} {rate:>15,.0f}")
-    print(f"\npolicy decision time on {args.scenario} (ms per slot, {args.episodes} episodes x <= 200 slots)")
-    print(f"{'policy':>8} {'median':>8} {'p99':>8} {'max':>8}")
+    print(f"\npolicy decision time on {args.scenario} (ms per slot, {args.episodes} episodes x <= 300 slots)")
+    print(f"{'policy':>8} {'cpu med':>8} {'cpu p99':>8} {'cpu max':>8} {'wall p99':>9}")
     for name in ("oracle", "greedy", "bayes"):
-        med, p99, mx = bench_policy(name, args.scenario, args.episodes)
-        print(f"{name:>8} {med:>8.3f} {p99:>8.3f} {mx:>8.3f}")
+        wall, cpu = bench_policy(name, args.scenario, args.episodes)
+        print(f"{name:>8} {np.median(cpu):>8.3f} {np.percentile(cpu, 99):>8.3f} {cpu.max():>8.3f} "
+              f"{np.percentile(wall, 99):>9.3f}")
     return 0
 
 
