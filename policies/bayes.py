@@ -13,15 +13,16 @@ planner, every slot:
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
 4. While the 95 % radius is above ``near_field_m`` it flies towards a target drawn from the
    posterior, redrawn every ``resample_slots`` slots (Thompson sampling).
-5. Otherwise it flies at full speed towards a target: the cell with the highest ``P_look``
-   kept while it stays within
-   ``hysteresis`` of the best, so the path does not zig-zag between posterior modes. A target
-   within one step is landed on exactly, and the next slot is a look there.
+5. Otherwise it flies at full speed towards the cell with the best ``P_look`` per slot of
+   travel (the search-theory rule: probability over cost), kept while it stays within
+   ``hysteresis`` of the best so the path does not zig-zag; a target within a step is landed
+   on exactly and the next slot is a look there.
 6. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
-   posterior and caught up on the stored reports over the following decisions.
+   posterior from the coarse one (interpolated, no replay). Looks happen only on a grid
+   finer than the found radius, and never twice at the same place.
 
-``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass.
-No ground truth is used.
+``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
+while a look is declared it is the look point. No ground truth is used.
 """
 
 from __future__ import annotations
