@@ -192,23 +192,34 @@ class Mission:
             await self._handover()
         await self._climb()
 
-    async def _prestream(self, wall_s: float = 1.2) -> None:
-        """Setpoints for >= 1 s (wall and vehicle time) before asking for offboard, as PX4 requires."""
+    async def _prestream(self, wall_s: float = 1.2, vehicle_s: float = 1.5) -> None:
+        """Setpoints for >= 1 s (wall and vehicle time, with margin) before asking for offboard, as PX4
+        requires; the vehicle-time count starts once the first setpoint has been handed over."""
         self.vel_en_m_s = (0.0, 0.0)
+        await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
         t_start = self.vehicle.state.t_boot_s or 0.0
         w_start = time.monotonic()
         while True:
             await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
             await asyncio.sleep(0.05)
             t = self.vehicle.state.t_boot_s or 0.0
-            if time.monotonic() - w_start >= wall_s and t - t_start >= 1.0:
+            if time.monotonic() - w_start >= wall_s and t - t_start >= vehicle_s:
                 return
             if time.monotonic() - w_start > 30.0:
                 raise VehicleError("vehicle clock does not advance while streaming setpoints")
 
-    async def _enter_offboard(self) -> None:
+    async def _enter_offboard(self, attempts: int = 5) -> None:
         await self._prestream()
-        await self.vehicle.start_offboard()
+        for attempt in range(1, attempts + 1):
+            try:
+                await self.vehicle.start_offboard()
+                break
+            except VehicleError as exc:
+                if attempt == attempts:
+                    raise
+                # e.g. denied because the vehicle has not yet seen 1 s of setpoints (a loaded machine)
+                log.warning("offboard start refused (%s); streaming on and retrying (%d/%d)", exc, attempt, attempts)
+                await self._prestream(wall_s=0.5, vehicle_s=1.0)
         deadline = time.monotonic() + 5.0
         while self.vehicle.state.mode != "OFFBOARD":
             await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, System
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
@@ -251,7 +251,10 @@ class Vehicle:
                     "offboard velocity setpoint")
 
     async def start_offboard(self) -> None:
-        await timed(self.offboard.start(), CALL_TIMEOUT_S, "offboard start")
+        try:
+            await timed(self.offboard.start(), CALL_TIMEOUT_S, "offboard start")
+        except OffboardError as exc:
+            raise VehicleError(f"offboard start refused by the vehicle: {exc}") from exc
 
     async def hold(self) -> None:
         """Leave offboard into Hold (MAVSDK's offboard stop requests Hold); fall back to action.hold."""

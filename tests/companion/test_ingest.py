@@ -95,3 +95,32 @@ def test_missing_port_is_retried_then_opened(tmp_path, pty_pair):
         assert wait_for(lambda: ing.counters.frames == 1)
     finally:
         ing.stop()
+
+
+def test_unplugged_port_is_reopened(tmp_path):
+    m1, s1 = os.openpty()
+    tty.setraw(s1)
+    link = tmp_path / "lora"
+    link.symlink_to(os.ttyname(s1))
+    got = []
+    ing = SerialIngest(str(link), 115200, got.append, retry_s=0.05)
+    ing.start()
+    try:
+        assert ing.connected.wait(5.0)
+        os.write(m1, encode_report(report(1)))
+        assert wait_for(lambda: len(got) == 1)
+        os.close(m1)  # the gateway's USB cable is pulled: reads fail
+        os.close(s1)
+        assert wait_for(lambda: ing.counters.read_errors >= 1)
+        m2, s2 = os.openpty()  # plugged back in (a new device node)
+        tty.setraw(s2)
+        link.unlink()
+        link.symlink_to(os.ttyname(s2))
+        assert wait_for(lambda: ing.connected.is_set(), 5.0)
+        os.write(m2, encode_report(report(2)))
+        assert wait_for(lambda: len(got) == 2)
+        assert got[1].seq == 2
+        os.close(m2)
+        os.close(s2)
+    finally:
+        ing.stop()
