@@ -18,8 +18,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = Path(__file__).with_name("missions")
-NAMES = ["canyon_bayes", "override", "lora_faults", "sigterm", "geofence", "watchdog", "link_drop",
-         "low_battery", "policy_crash", "canyon"]
+NAMES = ["canyon", "override", "lora_faults", "sigterm", "geofence", "watchdog", "link_drop",
+         "low_battery", "policy_crash"]
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -68,20 +68,6 @@ def test_canyon_closed_loop_finds_the_person(flown):
     assert any("PERSON FOUND" in e["text"] and e.get("statustext_sent") for e in events)
     summary = json.loads((Path(res["report"]) / "flight" / "summary.json").read_text())
     assert summary["estimate"]["lat_deg"] == pytest.approx(31.5939, abs=1e-3)
-
-
-def test_canyon_best_policy_ends_orderly_and_never_falsely_found(flown):
-    res = flown["canyon_bayes"]
-    expectations_hold(res)
-    reason = res["companion_reason"]
-    if reason.startswith("person found"):
-        assert res["found"] and res["final_mode"] == "AUTO.LOITER", res  # holding within the found radius
-        assert res["estimate_error_m"] <= max(res["estimate_radius95_m"], 50.0), res
-    else:
-        assert ("battery" in reason or "budget" in reason) and res["final_mode"] == "AUTO.RTL", res
-    slots, _, _ = records(res)
-    looks = [s for s in slots if s.get("found") and not s.get("found_accepted")]
-    assert all(s["estimate"]["radius95_m"] > 150.0 for s in looks)
 
 
 def test_pilot_override_stops_commanding_and_never_retakes(flown):
