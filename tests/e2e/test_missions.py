@@ -149,3 +149,13 @@ def test_policy_crash_holds_and_reports(flown):
     _, events, sitl = records(res)
     assert any(e["text"].startswith("Hold: policy") for e in events)
     assert sitl[-1]["mode"] == "AUTO.LOITER"
+
+
+@pytest.mark.parametrize("name", ["canyon", "lora_faults"])
+def test_replay_of_a_real_flight_chooses_the_same_actions(flown, name):
+    folder = Path(flown[name]["report"]) / "flight"
+    out = subprocess.run([sys.executable, "-m", "companion", "replay", str(folder)], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["checked"] >= 10 and res["mismatches"] == []
