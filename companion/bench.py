@@ -56,13 +56,14 @@ def offline(policies: list[str], episodes: int, max_slots: int, scenario: str) -
     return rows
 
 
-def loop(policy: str, speed: float, scenario: str, timeout_s: float) -> dict:
+def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="companion-bench-") as tmp:
+        mission = Path(tmp) / "bench.toml"
+        mission.write_text(f'name = "bench"\nscenario = "{scenario}"\npolicy = "{policy}"\nspeed = {speed}\n'
+                           f"[vehicle_params]\nCOM_OF_LOSS_T = {of_loss_s}\n")
         t0 = time.monotonic()
-        lines: list[str] = []
-        out = subprocess.run([sys.executable, "-m", "sitl", "mission", scenario, "--policy", policy,
-                              "--speed", str(speed), "--report", tmp], cwd=REPO, capture_output=True, text=True,
-                             timeout=timeout_s)
+        out = subprocess.run([sys.executable, "-m", "sitl", "mission", str(mission), "--report", tmp], cwd=REPO,
+                             capture_output=True, text=True, timeout=timeout_s)
         wall = time.monotonic() - t0
         lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
         mission = json.loads(lines[-1]) if lines else {}
@@ -94,13 +95,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-loop", dest="loop", action="store_false", help="skip the closed-loop part")
     ap.add_argument("--loop-policies", default="oracle,bayes", help="policies flown in the closed loop")
     ap.add_argument("--speed", type=float, default=8.0, help="SITL speed factor for the closed loop")
+    ap.add_argument("--of-loss-s", type=float, default=5.0,
+                    help="the vehicle's COM_OF_LOSS_T for the closed loop (a loaded machine stalls longer than 1 s/K)")
     ap.add_argument("--json", action="store_true", help="print JSON rows instead of the table")
     args = ap.parse_args(argv)
     import policies as registry
 
     names = args.policies.split(",") if args.policies else registry.available()
     rows = offline(names, args.episodes, args.max_slots, args.scenario)
-    loops = [loop(p, args.speed, args.scenario, 600.0) for p in args.loop_policies.split(",")] if args.loop else []
+    loops = ([loop(p, args.speed, args.scenario, 600.0, args.of_loss_s) for p in args.loop_policies.split(",")]
+             if args.loop else [])
     if args.json:
         for row in rows + loops:
             print(json.dumps(row))

@@ -16,6 +16,7 @@ import logging
 import math
 import resource
 import signal
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
@@ -38,6 +39,15 @@ EXIT_WATCHDOG = 1
 """the companion's own watchdog ended the mission (a stalled decision): Hold"""
 EXIT_ERROR = 2
 """configuration, startup, link or internal error (the vehicle was put in Hold if we commanded it)"""
+
+
+def _settle(future: asyncio.Future, result: Any, error: BaseException | None) -> None:
+    if future.done():
+        return
+    if error is not None:
+        future.set_exception(error)
+    else:
+        future.set_result(result)
 
 
 class Mission(StartupMixin):
@@ -201,7 +211,18 @@ class Mission(StartupMixin):
         if self._policy_future is not None and not self._policy_future.done():
             future = self._policy_future
         else:
-            future = loop.run_in_executor(None, self.policy.act, list(history))
+            future = loop.create_future()
+            snapshot = list(history)
+
+            def work() -> None:
+                # a daemon thread: a policy that never returns cannot keep the process from exiting
+                try:
+                    result, error = self.policy.act(snapshot), None
+                except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
+                    result, error = None, exc
+                loop.call_soon_threadsafe(_settle, future, result, error)
+
+            threading.Thread(target=work, name="policy", daemon=True).start()
             self._policy_future = future
         rate = self.vehicle.state.clock_rate()
         wall_s = self.cfg.watchdog_fraction * self.cfg.slot_s / max(rate, 1e-3)
