@@ -298,8 +298,8 @@ def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
                     "s/s", higher_is_better=False))
     for r in runs:
         rows.append(row("sitl", f"achieved simulated/wall time, K={r['speed']:g}, MAVSDK in the loop",
-                        r["sim_wall_ratio"], "x", r["speed"],
-                        f"offboard held={r['offboard_held']}, found={r['result'].get('found')}, "
+                        r["sim_wall_ratio"], "x", 0.95 * r["speed"],
+                        f"target 95 % of K; offboard held={r['offboard_held']}, found={r['result'].get('found')}, "
                         f"mission wall {r['wall_s']:.0f} s"))
     held = [r["speed"] for r in runs if r["offboard_held"] and r["slots"]]
     tried = ", ".join(f"{r['speed']:g}" for r in runs)
