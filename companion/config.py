@@ -225,10 +225,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         flag = _CLI_NAMES.get(f.name, "--" + f.name.replace("_", "-"))
         doc = (f.metadata.get("doc") or _DOCS.get(f.name, "")).replace("%", "%%")
         default = f.default if f.default is not dataclasses.MISSING else None
-        helptext = f"{doc} (default: {default})"
+        helptext = doc if default is None else f"{doc} (default: {default})"
         ftype = str(f.type)
         kind = int if ftype.startswith("int") else float if ftype.startswith("float") else str
-        parser.add_argument(flag, dest=f.name, type=kind, default=None, metavar=f.name.split("_")[0].upper(),
+        parser.add_argument(flag, dest=f.name, type=kind, default=None, metavar=_metavar(f.name, kind),
                             help=helptext)
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--takeoff", dest="start", action="store_const", const="takeoff", default=None,
@@ -239,6 +239,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="running against python -m sitl run: allows the oracle policy and --truth-en-m")
     parser.add_argument("--truth-en-m", dest="truth_en_m", type=float, nargs=2, metavar=("EAST", "NORTH"),
                         default=None, help="the person's true position (simulation only; for the oracle)")
+
+
+def _metavar(name: str, kind: type) -> str:
+    for suffix, unit in (("_m_s", "M/S"), ("_per_s", "1/S"), ("_dbm", "DBM"), ("_m", "M"), ("_s", "S")):
+        if name.endswith(suffix):
+            return unit
+    return {int: "N", float: "X"}.get(kind, name.split("_")[0].upper())
 
 
 def from_args(args: argparse.Namespace) -> CompanionConfig:
