@@ -289,7 +289,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 "--slot-s", str(scenario.slot_s), "--search-radius-m", str(scenario.area_radius_m),
                 "--found-radius-m", str(scenario.found_radius_m), "--max-mission-s", str(budget_s),
                 "--seed", str(seed if seed is not None else scenario.seed), "--record", str(flight_dir)]
-    comp_opts = dict(mission.get("companion", {}))
+    # the judged budget is the scenario's max_slots (the paper's 600 = 20 min): a field reserve of 25 %
+    # would end the search near slot 450, so simulation keeps only a 10 % reserve unless told otherwise
+    comp_opts = {"battery_reserve": 0.10, **dict(mission.get("companion", {}))}
     if "low_battery_reserve" in faults:
         comp_opts["battery_reserve"] = faults["low_battery_reserve"]
     for key, value in comp_opts.items():
