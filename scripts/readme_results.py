@@ -49,7 +49,7 @@ def markdown_table(search: list[dict]) -> str:
         title = SCENARIO_TITLES.get(r["scenario"], r["scenario"])
         paper = r.get("paper_note") or _f(r.get("paper_slots"), "d")
         if r.get("unavailable"):
-            lines.append(f"| {title} | {r['policy']} | – | not available yet | | | | | | {paper} | "
+            lines.append(f"| {title} | {r['policy']} | – | not measured | | | | | | {paper} | "
                          f"{_f(r.get('paper_gap_m'), 'd')} |")
             continue
         lines.append(
@@ -102,22 +102,57 @@ def replace_block(text: str, block: str) -> str:
     return text[:i] + block + text[j + len(END):]
 
 
+def _meta() -> dict:
+    import os
+    import platform
+    import time
+
+    return {"machine": platform.node(), "cpus": os.cpu_count(), "python": platform.python_version(),
+            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+def _rows_from(files: list[Path]) -> list[dict]:
+    from sitl.bench import PAPER, POLICIES, SEARCH_SCENARIOS
+
+    got: dict[tuple[str, str], dict] = {}
+    for f in files:
+        for line in f.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                if not r.get("unavailable"):
+                    got[(r["scenario"], r["policy"])] = r
+    rows = []
+    for sc in SEARCH_SCENARIOS:
+        for p in POLICIES:
+            r = got.get((sc, p)) or {"policy": p, "scenario": sc, "episodes": 0, "unavailable": True}
+            paper = PAPER.get((sc, p), {})
+            r |= {"paper_slots": paper.get("slots"), "paper_gap_m": paper.get("gap_m"),
+                  "paper_note": paper.get("note", "")}
+            rows.append(r)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bench", type=Path, default=REPO / "out" / "bench.json", help="bench JSON with search rows")
     ap.add_argument("--run", action="store_true", help="run python -m sitl.bench --only search first")
     ap.add_argument("--episodes", type=int, default=200, help="episodes per scenario when running the search")
     ap.add_argument("--no-figure", action="store_true", help="keep the committed figure as it is")
+    ap.add_argument("--rows", type=Path, nargs="*", default=[],
+                    help="JSON-lines files of search rows (python -m sitl.bench --search-partial); they replace "
+                         "the bench file's rows, and the (policy, scenario) pairs not in them show as not measured")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     bench = json.loads(args.bench.read_text()) if args.bench.exists() else {}
-    if args.run or not bench.get("search"):
+    if not args.rows and (args.run or not bench.get("search")):
         out = REPO / "out" / "bench_search.json"
         cmd = [sys.executable, "-m", "sitl.bench", "--only", "search", "--episodes", str(args.episodes),
                "--out", str(out)]
         log.info("running: %s", " ".join(cmd[1:]))
         subprocess.run(cmd, cwd=REPO, check=True, timeout=7200)
         bench = json.loads(out.read_text())
+    if args.rows:
+        bench = {"meta": bench.get("meta") or _meta(), "search": _rows_from(args.rows)}
     policies = [r["policy"] for r in bench["search"] if r["scenario"] == "canyon" and not r.get("unavailable")]
     figure = FIGURE if FIGURE.exists() else None
     if not args.no_figure:
