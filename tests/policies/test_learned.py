@@ -26,12 +26,12 @@ ROOT = Path(__file__).resolve().parents[2]
 #: the tiny setting: plain, start 600 m west of the person (fixed bearing), 60-slot budget
 TINY = ["--scenarios", "plain", "--start-bearing-deg", "180", "--curriculum-start-frac", "0.1",
         "--max-distance-frac", "0.1", "--max-slots", "60", "--n-envs", "64", "--chunk-len", "32",
-        "--minibatches", "2", "--lr", "2e-3", "--seed", "3", "--no-progress"]
+        "--minibatches", "2", "--seed", "3", "--no-progress"]
 
 
 def _train(algo: str, out: Path, steps: int) -> None:
     cmd = [sys.executable, "-m", "policies", "train", algo, "--steps", str(steps), "--out", str(out), *TINY,
-           "--radio-variants", "0" if algo == "rl" else "2"]
+           "--radio-variants", "0" if algo == "rl" else "2", "--lr", "5e-3" if algo == "rl" else "2e-3"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert out.is_file()
@@ -48,9 +48,9 @@ def _tiny_cfg(algo: str) -> TrainConfig:
 @pytest.mark.parametrize("algo", ["rl", "meta"])
 def test_tiny_training_improves_mean_return(algo, tmp_path):
     out = tmp_path / f"{algo}.pt"
-    _train(algo, out, steps=16_384 if algo == "rl" else 24_576)
+    _train(algo, out, steps=24_576)
     trained, blob = load_weights(out, kind=algo)
-    assert blob["progress"]["steps"] >= 16_384
+    assert blob["progress"]["steps"] >= 24_576
     torch.manual_seed(3)
     untrained = PolicyNet(trained.cfg)
     cfg = _tiny_cfg(algo)
