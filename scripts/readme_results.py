@@ -53,7 +53,7 @@ def markdown_table(search: list[dict]) -> str:
                          f"{_f(r.get('paper_gap_m'), 'd')} |")
             continue
         lines.append(
-            f"| {title} | {r['policy']} | {r['episodes']} | {r['success_rate']:.0%} | {r['slots_median']:.0f} | "
+            f"| {title} | {r['policy']} | {r['episodes']} | {r['success_rate']:.1%} | {r['slots_median']:.0f} | "
             f"{r['slots_p90']:.0f} | {r['oracle_ratio_median']:.2f} | {_f(r.get('trajectory_gap_m'), '.0f')} | "
             f"{_f(r.get('estimate_error_m'), '.0f')} | {paper} | {_f(r.get('paper_gap_m'), 'd')} |")
     return "\n".join(lines)
@@ -152,7 +152,7 @@ def main(argv=None) -> int:
         subprocess.run(cmd, cwd=REPO, check=True, timeout=7200)
         bench = json.loads(out.read_text())
     if args.rows:
-        bench = {"meta": bench.get("meta") or _meta(), "search": _rows_from(args.rows)}
+        bench = {"meta": _meta(), "search": _rows_from(args.rows)}  # rows finished just now
     policies = [r["policy"] for r in bench["search"] if r["scenario"] == "canyon" and not r.get("unavailable")]
     figure = FIGURE if FIGURE.exists() else None
     if not args.no_figure:
