@@ -54,7 +54,7 @@ maps: venv
 	  $(PY) -m sitl map $$s --out out/maps/$$s.png || exit 1; done
 
 demo: setup firmware
-	@bash scripts/demo.sh
+	@DEMO_SPEED=$(DEMO_SPEED) DEMO_POLICY=$(DEMO_POLICY) bash scripts/demo.sh
 
 bench: setup firmware
 	$(PY) -m sitl.bench

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # `make demo`: the closed loop, as in the field, on the canyon scenario.
-# Two processes: `python -m sitl run` (vehicle, terrain, radio, gateways on a pty) and
-# `python -m companion` (pyserial reads the pty, the policy decides, MAVSDK flies).
+# Each mission is two processes: `python -m sitl run` (vehicle, terrain, radio, gateways on a
+# pty) and `python -m companion` (pyserial reads the pty, the policy decides, MAVSDK flies).
+#   1. the oracle (it is handed the truth: the physical limit) shows the whole chain working;
+#   2. bayes, our best policy that sees only what a real drone sees, flies the same search.
+# Every number printed is measured from the flight; nothing is assumed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
@@ -11,5 +14,28 @@ OUT=out/demo
 mkdir -p "$OUT"
 echo "==> the world: canyon scenario map -> $OUT/canyon-map.png"
 $PY -m sitl map canyon --out "$OUT/canyon-map.png" >/dev/null
-echo "==> closed-loop mission: policy $POLICY, speed x$SPEED (simulated seconds per wall second)"
-$PY -m sitl mission canyon --policy "$POLICY" --speed "$SPEED" --report "$OUT/mission"
+
+summary() {  # the mission command's last line is its JSON result
+  $PY -c 'import json,sys
+r = json.loads(sys.argv[1])
+found = "FOUND" if r.get("found") else "NOT FOUND"
+err = r.get("estimate_error_m")
+print(f"    {r.get(\"policy\")}: {found}; slots {r.get(\"slots\")} (oracle {r.get(\"oracle_slots\")}); "
+      f"estimate error {\"-\" if err is None else f\"{err:.0f} m\"}; report {r.get(\"report\")}")' "$1"
+}
+
+run_mission() {
+  local policy=$1
+  echo "==> closed-loop mission: policy $policy, speed x$SPEED (simulated seconds per wall second)"
+  local line rc=0
+  line=$($PY -m sitl mission canyon --policy "$policy" --speed "$SPEED" --report "$OUT/$policy" | tail -n 1) || rc=$?
+  if [[ $rc -ge 2 || -z $line ]]; then
+    echo "error: the $policy mission could not be flown (exit $rc); see $OUT/$policy" >&2
+    exit 1
+  fi
+  summary "$line"
+}
+
+run_mission oracle
+run_mission "$POLICY"
+echo "==> flight records, KML/GPX and figures under $OUT/"
