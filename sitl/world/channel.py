@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from sitl.world import lora
+from sitl.world.grid import bilinear
 from sitl.world.shadowing import ShadowField, exponential_field
 from sitl.world.terrain import Terrain, knife_edge_loss_db, wavelength_m
 
@@ -194,16 +195,7 @@ class Channel:
         )
 
     def _lookup(self, grid: np.ndarray, east, north) -> np.ndarray:
-        ny, nx = grid.shape
-        fx = np.clip((east - self.map_origin_en_m[0]) / self.map_cell_m, 0, nx - 1.000001)
-        fy = np.clip((north - self.map_origin_en_m[1]) / self.map_cell_m, 0, ny - 1.000001)
-        ix = fx.astype(np.intp)
-        iy = fy.astype(np.intp)
-        tx = fx - ix
-        ty = fy - iy
-        return (grid[iy, ix] * (1 - tx) + grid[iy, ix + 1] * tx) * (1 - ty) + (
-            grid[iy + 1, ix] * (1 - tx) + grid[iy + 1, ix + 1] * tx
-        ) * ty
+        return bilinear(grid, self.map_origin_en_m, self.map_cell_m, east, north)
 
     def mean_and_los(self, drone_enu_m) -> tuple[np.ndarray, np.ndarray]:
         enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))

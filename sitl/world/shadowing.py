@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sitl.world.grid import bilinear
+
 
 @dataclass(frozen=True)
 class ShadowField:
@@ -24,17 +26,7 @@ class ShadowField:
     decorrelation_m: float
 
     def at(self, east_m, north_m) -> np.ndarray:
-        v = self.values
-        ny, nx = v.shape
-        fx = np.clip((np.asarray(east_m, dtype=float) - self.origin_en_m[0]) / self.cell_m, 0, nx - 1.000001)
-        fy = np.clip((np.asarray(north_m, dtype=float) - self.origin_en_m[1]) / self.cell_m, 0, ny - 1.000001)
-        ix = fx.astype(np.intp)
-        iy = fy.astype(np.intp)
-        tx = fx - ix
-        ty = fy - iy
-        return (v[iy, ix] * (1 - tx) + v[iy, ix + 1] * tx) * (1 - ty) + (
-            v[iy + 1, ix] * (1 - tx) + v[iy + 1, ix + 1] * tx
-        ) * ty
+        return bilinear(self.values, self.origin_en_m, self.cell_m, east_m, north_m)
 
 
 def exponential_field(

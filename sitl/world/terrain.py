@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sitl.world.grid import bilinear
+
 SPEED_OF_LIGHT_M_S = 299_792_458.0
 #: nu of a path that is far clear of the terrain (J(nu) = 0 below -0.78)
 NU_CLEAR = -5.0
@@ -79,19 +81,7 @@ class Terrain:
 
     def height_at(self, east_m, north_m) -> np.ndarray:
         """Bilinear height at arbitrary points (clamped to the map edge)."""
-        h = self.heights_m
-        ny, nx = h.shape
-        fx = np.clip((np.asarray(east_m, dtype=float) - self.origin_en_m[0]) / self.cell_m, 0, nx - 1.000001)
-        fy = np.clip((np.asarray(north_m, dtype=float) - self.origin_en_m[1]) / self.cell_m, 0, ny - 1.000001)
-        ix = fx.astype(np.intp)
-        iy = fy.astype(np.intp)
-        tx = fx - ix
-        ty = fy - iy
-        h00 = h[iy, ix]
-        h01 = h[iy, ix + 1]
-        h10 = h[iy + 1, ix]
-        h11 = h[iy + 1, ix + 1]
-        return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
+        return bilinear(self.heights_m, self.origin_en_m, self.cell_m, east_m, north_m)
 
     def fresnel_nu(self, tx_enu_m, rx_enu_m, wavelength_m: float, max_samples: int = 256) -> np.ndarray:
         """Largest Fresnel-Kirchhoff nu of the terrain along each path tx -> rx.
