@@ -16,19 +16,15 @@ echo "==> the world: canyon scenario map -> $OUT/canyon-map.png"
 $PY -m sitl map canyon --out "$OUT/canyon-map.png" >/dev/null
 
 summary() {  # the mission command's last line is its JSON result
-  $PY -c 'import json,sys
-r = json.loads(sys.argv[1])
-found = "FOUND" if r.get("found") else "NOT FOUND"
-err = r.get("estimate_error_m")
-print(f"    {r.get(\"policy\")}: {found}; slots {r.get(\"slots\")} (oracle {r.get(\"oracle_slots\")}); "
-      f"estimate error {\"-\" if err is None else f\"{err:.0f} m\"}; report {r.get(\"report\")}")' "$1"
+  $PY scripts/mission_summary.py "$1"
 }
 
 run_mission() {
   local policy=$1
   echo "==> closed-loop mission: policy $policy, speed x$SPEED (simulated seconds per wall second)"
   local line rc=0
-  line=$($PY -m sitl mission canyon --policy "$policy" --speed "$SPEED" --report "$OUT/$policy" | tail -n 1) || rc=$?
+  line=$($PY -m sitl mission scripts/demo/canyon.toml --policy "$policy" --speed "$SPEED" \
+           --report "$OUT/$policy" | tail -n 1) || rc=$?
   if [[ $rc -ge 2 || -z $line ]]; then
     echo "error: the $policy mission could not be flown (exit $rc); see $OUT/$policy" >&2
     exit 1
