@@ -227,7 +227,10 @@ class Supervisor:
             return Directive(Action.NONE)
         if mode == self.requested_mode:
             return Directive(Action.NONE)
-        reason = (f"control released: pilot override, flight mode changed to {mode} "
+        # a pilot selects a manual mode; the autopilot's own failsafes go to Hold, RTL or Land
+        who = "pilot override" if mode in {"POSCTL", "ALTCTL", "MANUAL", "STABILIZED", "ACRO"} else (
+            "the autopilot took over (failsafe or operator)")
+        reason = (f"control released: {who}, flight mode changed to {mode} "
                   f"(we had requested {self.requested_mode})")
         d = self._end(Action.RELEASE, reason)
         self.requested_mode = None

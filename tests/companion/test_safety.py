@@ -47,6 +47,12 @@ def test_always_east_never_leaves_the_fence():
     assert pos[0] > 900.0  # it did go east, up to the margin
 
 
+def test_a_failsafe_hold_is_not_called_a_pilot_override():
+    sup = searching()
+    d = sup.on_mode("HOLD")
+    assert d.action is Action.RELEASE and "pilot override" not in d.reason and "autopilot" in d.reason
+
+
 def test_unrequested_mode_change_releases_for_good():
     sup = searching()
     assert sup.on_mode("OFFBOARD").action is Action.NONE
