@@ -17,7 +17,9 @@ A mission file (TOML) names the scenario and may add expectations and faults::
                                      # never_commanded_after_override = true, min_garbage_errors = 1,
                                      # max_distance_from_home_m = 2900
     [faults]                         # pilot_override_slot = 10, lora_blackout_slots = [5, 15],
-                                     # link_drop_slot = 8, link_drop_s = 5.0 (simulated seconds),
+                                     # link_drop_slot = 8, link_drop_s = 5.0 (simulated seconds, plus
+                                     #   3.5 wall seconds: the companion's 3 s heartbeat timeout runs
+                                     #   on MAVSDK's wall clock and must be able to trip),
                                      # serial_garbage_bytes = 40 (before each frame), sigterm_slot = 12,
                                      # low_battery_reserve = 0.97 (companion reserve: RTL when crossed)
 
