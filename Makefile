@@ -63,7 +63,7 @@ missions: setup firmware
 	$(PY) -m sitl missions tests/missions --jobs 2 --report out/missions
 
 results: setup
-	$(PY) scripts/readme_results.py
+	$(PY) scripts/readme_results.py --run
 
 clean:
 	rm -rf out runs firmware/build .pytest_cache
