@@ -184,11 +184,7 @@ class LoraLink:
         frame = report
         if self.mode == "ground" and report is not None:
             frame, t_frame = self._relay(out, enu, report, blackout, t_frame)
-        if frame is not None:
-            out.frames.append(frame)
-            self.frames_emitted += 1
-            self._emit(out, t_frame, frame)
-        return out
+        return self._deliver(out, frame, t_frame)
 
     def _relay(self, out: SlotOutput, enu: np.ndarray, report: bytes, blackout: bool, t_s: float):
         link = self.station_channel.sample(enu, self.rng)
@@ -197,6 +193,14 @@ class LoraLink:
             return None, t_s
         out.gl_pkt_rssi, out.gl_pkt_snr = int(link.pkt_rssi[0]), int(link.pkt_snr[0])
         return self.gl.on_packet(report, out.gl_pkt_rssi, out.gl_pkt_snr), t_s + REPORT_TOA_S
+
+    def _deliver(self, out: SlotOutput, frame: bytes | None, t_frame: float) -> SlotOutput:
+        """The slot's frame (if any) onto the serial side; shared by every gateway implementation."""
+        if frame is not None:
+            out.frames.append(frame)
+            self.frames_emitted += 1
+            self._emit(out, t_frame, frame)
+        return out
 
     def _emit(self, out: SlotOutput, t_s: float, frame: bytes) -> None:
         f = self.faults

@@ -336,11 +336,7 @@ class SimavrLink(LoraLink):
         frame, t_frame = report, t_of(t_us)
         if self.mode == "ground" and report is not None:
             frame, t_frame = self._relay_fw(out, enu, blackout, fl_tx, t_of)
-        if frame is not None:
-            out.frames.append(frame)
-            self.frames_emitted += 1
-            self._emit(out, t_frame, frame)
-        return out
+        return self._deliver(out, frame, t_frame)
 
     def _relay_fw(self, out: SlotOutput, enu: np.ndarray, blackout: bool, fl_tx: TxEvent | None, t_of):
         link = self.station_channel.sample(enu, self.rng)
