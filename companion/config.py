@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -49,6 +50,11 @@ class CompanionConfig:
     """policy name from the policies registry, or module:Class / path/to/file.py:Class"""
     weights: str | None = None
     """weights file for a learned policy (default: the policy's shipped weights)"""
+    terrain: str | None = None
+    """height map for policies that use one (bayes): a sitl scenario name or TOML file whose terrain is
+    the map, in the companion's frame (home at the scenario's origin); a DEM file reader is not built yet"""
+    terrain_seed: int | None = None
+    """seed of that scenario's terrain (default: the scenario's own)"""
     seed: int = 0
     """seed handed to the policy (replay uses the same seed)"""
     altitude_m: float = 300.0
@@ -190,9 +196,28 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
         raise bad("lost_lora_slots", f"must be >= 1, got {cfg.lost_lora_slots}")
     if cfg.truth_en_m is not None and not cfg.simulation:
         raise bad("truth_en_m", "the truth is only allowed with simulation = true")
+    if cfg.terrain is not None:
+        try:
+            load_terrain(cfg.terrain, cfg.terrain_seed)
+        except ConfigError as exc:
+            raise bad("terrain", str(exc)) from exc
     if cfg.log_level.upper() not in ("DEBUG", "INFO", "WARNING", "ERROR"):
         raise bad("log_level", f"unknown level {cfg.log_level!r}")
     return cfg
+
+
+@functools.lru_cache(maxsize=4)
+def load_terrain(source: str, seed: int | None = None):
+    """The height map named by the ``terrain`` setting (a sitl scenario's terrain), cached."""
+    from sitl.world.scenario import ScenarioError, load_scenario
+
+    try:
+        sc = load_scenario(source)
+    except (ScenarioError, FileNotFoundError, OSError) as exc:
+        raise ConfigError(f"cannot load the scenario {source!r} for its terrain: {exc}") from exc
+    if seed is not None:
+        sc = sc.with_seed(int(seed))
+    return sc.build_terrain()
 
 
 def load_toml(path: str) -> dict[str, Any]:

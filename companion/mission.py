@@ -24,7 +24,7 @@ from typing import Any
 
 from companion.config import CompanionConfig
 from companion.ingest import Reading, SerialIngest, summarize_slot
-from companion.policy_loader import en_to_latlon, load_policy, make_context, reset_policy
+from companion.policy_loader import context_record, en_to_latlon, load_policy, make_context, reset_policy
 from companion.record import FlightRecord
 from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
 from companion.startup import StartupMixin
@@ -244,7 +244,7 @@ class Mission(StartupMixin):
         self.pending.clear()
         reset_policy(self.policy, make_context(cfg, (pos[0], pos[1])), cfg.seed)
         if self.record is not None:
-            self.record.header(config=dataclasses.asdict(cfg), context=dataclasses.asdict(
+            self.record.header(config=dataclasses.asdict(cfg), context=context_record(
                 make_context(cfg, (pos[0], pos[1]))), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,
                 home_lat_deg=st.home_lat_deg, home_lon_deg=st.home_lon_deg, start_utc=self.start_utc)
         self.sup.start(self.t0_s, (pos[0], pos[1]))

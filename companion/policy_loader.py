@@ -55,13 +55,26 @@ def make_context(cfg: Any, start_en_m: tuple[float, float]) -> SearchContext:
     """The SearchContext a policy is reset with (the same for the mission and for replay)."""
     fence = cfg.fence()
     truth = tuple(cfg.truth_en_m) if (cfg.simulation and cfg.truth_en_m is not None) else None
+    terrain = None
+    if getattr(cfg, "terrain", None):
+        from companion.config import load_terrain
+
+        terrain = load_terrain(cfg.terrain, getattr(cfg, "terrain_seed", None))
     return SearchContext(
         slot_s=float(cfg.slot_s), speed_m_s=float(cfg.speed_m_s), altitude_m=float(cfg.altitude_m),
         start_enu_m=(float(start_en_m[0]), float(start_en_m[1])),
         fence_center_en_m=fence.center_en_m, fence_radius_m=fence.radius_m,
         found_radius_m=float(cfg.found_radius_m), max_slots=int(cfg.max_mission_s / cfg.slot_s),
-        simulation=bool(cfg.simulation), truth_en_m=truth,
+        simulation=bool(cfg.simulation), truth_en_m=truth, terrain=terrain,
     )
+
+
+def context_record(ctx: SearchContext) -> dict[str, Any]:
+    """The context as it goes into a flight record: every field but the height map (which the
+    record names through the ``terrain`` setting instead)."""
+    import dataclasses
+
+    return {f.name: getattr(ctx, f.name) for f in dataclasses.fields(ctx) if f.name != "terrain"}
 
 
 def reset_policy(policy: Any, ctx: SearchContext, seed: int) -> None:

@@ -7,6 +7,7 @@ different move or velocity is a mismatch; the command exits 1 when there is one.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from typing import Any
@@ -44,7 +45,12 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
     cfg = header.get("config", {})
     name = policy_override or header["policy"]
     policy = load_policy(name, int(header.get("seed", 0)), cfg.get("weights"))
-    reset_policy(policy, _context(header["context"]), int(header.get("seed", 0)))
+    ctx = _context(header["context"])
+    if cfg.get("terrain"):  # the height map the policy flew with, rebuilt from its setting
+        from companion.config import load_terrain
+
+        ctx = dataclasses.replace(ctx, terrain=load_terrain(cfg["terrain"], cfg.get("terrain_seed")))
+    reset_policy(policy, ctx, int(header.get("seed", 0)))
     history: list[SlotObservation] = []
     checked = 0
     mismatches: list[dict[str, Any]] = []

@@ -69,6 +69,11 @@ class SearchContext:
     """the person's true position; only the oracle may read it, only in simulation"""
     radio: dict[str, float] = field(default_factory=dict)
     """optional nominal radio facts (tx_power_dbm, sf, bw_hz, freq_mhz) a policy may use as priors"""
+    terrain: Any = field(default=None, compare=False, repr=False)
+    """optional height map of the search area in the same (east, north) frame, home at
+    (0, 0), heights above the datum ``altitude_m`` is measured from: ``height_at(east,
+    north)`` and ``fresnel_nu(tx, rx, wavelength)`` like :class:`sitl.world.terrain.Terrain`
+    (a public DEM in the field). Not part of a flight record; a policy must work without it."""
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,9 @@
 """``bayes``: our policy, a grid Bayesian localiser with a look-search planner.
 
 The localiser (:mod:`policies.bayes_grid`) keeps the posterior over the person's cell
-jointly with the path-loss exponent and the error scale, with P0 integrated out. The
+jointly with the path-loss exponent, with P0 and the correlated shadowing integrated out
+by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
+cell's own LoS / NLoS verdict and knife-edge loss for every report. The
 planner, every slot:
 
 1. If the previous slot was a look (hover + declared found) and the search goes on, that
@@ -17,9 +19,12 @@ planner, every slot:
    travel (the search-theory rule: probability over cost), kept while it stays within
    ``hysteresis`` of the best so the path does not zig-zag; a target within a step is landed
    on exactly and the next slot is a look there.
+   A place already looked at is never a target again.
 6. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
    posterior from the coarse one (interpolated, no replay). Looks happen only on a grid
-   finer than the found radius, and never twice at the same place.
+   finer than the found radius, and never twice at the same place. The whole-area grid
+   keeps absorbing every report underneath: when it holds less than ``revert_mass``
+   inside the refined grid, the refined grid was a wrong early lock and is dropped.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
 while a look is declared it is the look point. No ground truth is used.
@@ -43,7 +48,7 @@ class PlannerParams:
     """posterior mass within the found radius that justifies a look here"""
     look_ratio: float = 0.7
     """... provided it is at least this fraction of the best cell's"""
-    miss_factor: float = 0.05
+    miss_factor: float = 1e-3
     """posterior weight left near a failed look"""
     hysteresis: float = 0.6
     """keep the current target while its score is at least this fraction of the best"""
@@ -54,6 +59,8 @@ class PlannerParams:
     drone) or "thompson" (always Thompson draws)"""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
+    revert_mass: float = 0.3
+    """go back to the whole-area grid when it holds less than this inside the refined one"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     grid: BayesParams = field(default_factory=BayesParams)
@@ -86,6 +93,10 @@ class BayesPolicy:
         r = ctx.fence_radius_m
         cell = max(gp.min_cell_m, 2.0 * r / math.sqrt(gp.max_cells))
         self.grid = self._make_grid(ctx.fence_center_en_m, r, cell)
+        self.coarse = self.grid
+        """the whole search area, kept up to date under any finer grid: the check that a
+        refined grid has not lost the person"""
+        self.reverts = 0
         self.seen = 0
         self.hist_e: list[float] = []
         self.hist_n: list[float] = []
@@ -112,8 +123,10 @@ class BayesPolicy:
         if self.looking:
             self.looking = False
             self.looks.append((float(here[0]), float(here[1])))
-            self.grid.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
+            for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
+                g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
         self._absorb(new)
+        self._maybe_revert()
         self._post = self.grid.position_posterior()
         if self._maybe_refine():
             self._post = self.grid.position_posterior()
@@ -123,7 +136,7 @@ class BayesPolicy:
         i_here = self._cell_of(here)
         best = int(np.argmax(p_look))
         info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
-                "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m}
+                "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m, "reverts": self.reverts}
         fine = self.grid.cell_m <= ctx.found_radius_m
         looked_here = any(math.dist(lk, here) < 0.8 * ctx.found_radius_m for lk in self.looks)
         if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
@@ -137,6 +150,8 @@ class BayesPolicy:
             return Command((float(vel[0]), float(vel[1])), None, False, info)
         dist_c = np.hypot(self.grid.e - here[0], self.grid.n - here[1])
         score = p_look / (np.ceil(dist_c / (ctx.speed_m_s * ctx.slot_s)) + 1.0)
+        for le, ln in self.looks:  # a place already looked at is not a target again
+            score[np.hypot(self.grid.e - le, self.grid.n - ln) < 0.8 * ctx.found_radius_m] = 0.0
         best = int(np.argmax(score))
         if self.target is None or score[self.target] < pp.hysteresis * score[best]:
             self.target = best
@@ -184,8 +199,9 @@ class BayesPolicy:
     def _make_grid(self, center, half_span, cell) -> LikelihoodGrid:
         ctx = self.ctx
         e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
+        freq = float(ctx.radio.get("freq_mhz", 433.0))
         return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
-                              ctx.altitude_m)
+                              ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq)
 
     def _look(self, info, here: np.ndarray) -> Command:
         self.looking = True
@@ -206,6 +222,25 @@ class BayesPolicy:
         arrays = (np.array(self.hist_e[-k:]), np.array(self.hist_n[-k:]), np.array(self.hist_prx[-k:]),
                   np.array(self.hist_rec[-k:]))
         self.grid.absorb(*arrays)
+        if self.coarse is not self.grid:
+            self.coarse.absorb(*arrays)
+
+    def _maybe_revert(self) -> None:
+        """Drop a refined grid when the whole-area grid no longer agrees that the person is
+        inside it (a wrong early lock would otherwise be final: a grid cannot put mass
+        outside itself)."""
+        if self.coarse is self.grid:
+            return
+        post = self.coarse.position_posterior()
+        g = self.grid
+        half = 0.5 * g.cell_m * (g.shape[0] - 1)
+        cx, cy = 0.5 * (g.e.min() + g.e.max()), 0.5 * (g.n.min() + g.n.max())
+        inside = (np.abs(self.coarse.e - cx) <= half + 0.5 * self.coarse.cell_m) & \
+            (np.abs(self.coarse.n - cy) <= half + 0.5 * self.coarse.cell_m)
+        if float(post[inside].sum()) < self.params.revert_mass:
+            self.grid = self.coarse
+            self.target = None
+            self.reverts += 1
 
     def _maybe_refine(self) -> bool:
         """Swap in a finer grid around the posterior once it fits well inside this one."""

@@ -1,19 +1,33 @@
 """The likelihood grid of the Bayesian localiser: person position x radio parameters.
 
-Model, for a drone at horizontal position p and altitude z and a person at cell c:
+Model, for a drone at horizontal position p_t and altitude z and a person at cell c:
 
-    x_t = P_rx,t + 10 n log10 d_t(c)  =  P0 + e_t,      d_t(c) = |(p_t, z) - (c, 0)|
+    P_rx,t = P0 - 10 n log10 d_t(c) - L_t(c) + sigma_t(c) z_t + f_t,   d_t(c) = |(p_t, z) - (c, 0)|
 
-with the reference power P0 (dBm at 1 m) unknown, the path-loss exponent n on a grid,
-and e_t a Student-t error (nu = 4) whose scale sigma is on a grid: the heavy tail absorbs
-NLoS outliers and fading dips. P0 is integrated out sequentially: each received report is
-scored by its *predictive* density given the running mean of the earlier x's (with a weak
-prior at the nominal free-space P0), so the sum of scores is the marginal likelihood by
-the chain rule, and it needs only a running sum per (n, cell). A lost beacon scores
-log(eps + (1 - eps) Phi((floor - mu) / sigma)) and a received one adds
-log((1 - eps)(1 - Phi(...))): a cell that predicts power under the demodulation floor is
-unlikely to be heard at all. Scores are tempered (x lambda) because consecutive slots
-are 40 m apart and the shadowing is correlated over ~80 m.
+* P0, the reference power (dBm at 1 m), is unknown, with a prior at the nominal
+  free-space value; the path-loss exponent n is on a small grid.
+* L_t(c) is the terrain's share: with a height map (``SearchContext.terrain``, a public
+  DEM in the field) the Fresnel-nu of the ray from the cell to the drone, sampled at up to
+  3 x 3 points inside the cell, gives the fraction of the cell in view (the prior of the
+  LoS / NLoS mixture) and the knife-edge loss J(nu) of the hidden part (ITU-R P.526,
+  capped like the walls' scattering), so a cell behind a canyon wall predicts a weak
+  report and a cell in view a strong one, whatever the shadowing does. Without a map the
+  NLoS component is a fixed 15 dB weaker and the mixture is 50 / 50.
+* sigma_t(c) z_t is the shadowing: z a unit AR(1) process along the drone's path
+  (rho = exp(-step / d_c), Gudmundson), sigma following the published air-to-ground form,
+  falling with the elevation angle of the drone seen from the cell (floor + (sigma_0 -
+  floor) exp(-theta / 20 deg), LoS and NLoS apart; the scale is on a grid). Steep reports
+  are trusted more, which is what resolves the last few hundred metres.
+* f_t is what is independent from report to report: fading and the 1 dB rounding.
+
+Per (scale, n, cell) a two-state Kalman filter over [P0, z] integrates out P0 and the
+shadowing exactly for a Gaussian model, so the sum of the one-step predictive log
+densities is the marginal likelihood (chain rule) and correlated reports are not counted
+twice. The predictive density is a Student-t (nu = 4) for NLoS outliers and fading dips,
+and the update clips the innovation at 2.5 sigma. A lost beacon scores log(eps + (1 -
+eps) Phi((floor - mu) / s)) and a received one adds log(1 - that): a cell that predicts
+power under the demodulation floor is unlikely to be heard at all. The posterior is
+tempered (x lambda) because the model is still approximate (cells, sub-cell LoS).
 
 The grid is rebuilt finer around the posterior (coarse-to-fine) by interpolating the
 coarse state at the fine cells (no replay of the history, so no decision pays for it).
@@ -35,8 +49,31 @@ class BayesParams:
 
     exponents: tuple[float, ...] = (2.0, 2.25, 2.6)
     """path-loss exponent grid"""
-    sigmas_db: tuple[float, ...] = (5.5,)
-    """error scale grid, dB"""
+    sigmas_db: tuple[float, ...] = (1.0,)
+    """error scale grid: multipliers of the elevation profile below"""
+    sigma_los_db: tuple[float, float] = (5.0, 1.5)
+    """LoS error profile: (at grazing elevation, straight overhead), dB"""
+    sigma_nlos_db: tuple[float, float] = (7.0, 3.0)
+    """NLoS error profile"""
+    sigma_elevation_deg: float = 20.0
+    """the error falls from grazing to overhead as exp(-elevation / this)"""
+    fading_db: float = 1.0
+    """small-scale fading and RSSI rounding left in a report, added in quadrature"""
+    use_terrain: bool = True
+    """use SearchContext.terrain (when there is one) for per-cell LoS and knife-edge loss"""
+    terrain_los_prior: float = 0.9
+    """with a height map: probability that a report is LoS where the map says LoS (and
+    1 - this where it says NLoS): the map is right most of the time, not always"""
+    terrain_max_excess_db: float = 25.0
+    """cap on the knife-edge loss the filter predicts"""
+    terrain_unseen_excess_db: float = 20.0
+    """NLoS loss assumed for a cell whose sample points are all in view"""
+    terrain_samples: int = 24
+    """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
+    terrain_flat_m: float = 20.0
+    """terrain whose relief over the grid is below this gets one LoS sample per cell"""
+    terrain_subcell_m: float = 75.0
+    """LoS is sampled at points about this far apart inside a cell (up to 3 x 3)"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
     los_prior_sd_db: float = 3.0
@@ -49,7 +86,9 @@ class BayesParams:
     los_fraction: float = 0.5
     """prior probability that a report came over line of sight"""
     temper: float = 0.5
-    """likelihood tempering for correlated shadowing"""
+    """global likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
+    decorrelation_m: float = 80.0
+    """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 1600
@@ -61,17 +100,16 @@ class BayesParams:
 
 
 class LikelihoodGrid:
-    """Scores over (sigma, exponent, cell) for one set of cell centres.
+    """Scores and filter states over (sigma scale, exponent, cell) for one set of cells.
 
-    Each report is LoS or NLoS with its own reference power (NLoS: knife-edge and
-    scattering losses on top of the path loss); the class is unknown, so a report is
-    scored by the two-component predictive mixture and the two running means are
-    updated with its responsibilities (online EM).
+    Each report is LoS or NLoS (NLoS: steeper, plus the knife-edge loss); the class is
+    unknown, so a report is scored by the two-component predictive mixture and the state
+    is updated by both classes' Kalman updates weighted by their responsibilities.
     """
 
     def __init__(self, east_m: np.ndarray, north_m: np.ndarray, inside: np.ndarray, cell_m: float,
                  shape: tuple[int, int], params: BayesParams, p0_nominal_dbm: float, floor_dbm: float,
-                 altitude_m: float):
+                 altitude_m: float, terrain=None, wavelength_m: float = 0.692):
         self.e = east_m.ravel()
         self.n = north_m.ravel()
         self.inside = inside.ravel()
@@ -79,26 +117,40 @@ class LikelihoodGrid:
         self.shape = shape
         self.p = params
         self.alt2 = altitude_m ** 2
+        self.altitude_m = float(altitude_m)
         self.floor_dbm = floor_dbm
+        self.terrain = terrain if params.use_terrain else None
+        self.wavelength_m = float(wavelength_m)
+        if self.terrain is not None:
+            # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
+            # the floor hidden and the rim in view, not the verdict at its centre
+            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, 3))
+            if float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m:
+                k = 1  # nothing in the area tall enough to hide part of a cell
+            off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
+            oe, on = np.meshgrid(off, off)
+            se = (self.e[:, None] + oe.ravel()[None, :]).ravel()
+            sn = (self.n[:, None] + on.ravel()[None, :]).ravel()
+            ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
+            self.tx_cells = np.column_stack([se, sn, ground + 1.0])
+            self.sub_k2 = k * k
         k, s, c = len(params.exponents), len(params.sigmas_db), self.e.size
-        self.nk10 = 10.0 * np.asarray(params.exponents)[:, None]  # (K, 1)
-        sig = np.asarray(params.sigmas_db)
-        self.var = (sig ** 2)[:, None, None]  # (S, 1, 1)
-        self.sig_mid = float(np.sqrt((sig ** 2).mean()))
-        w_l = (self.sig_mid / params.los_prior_sd_db) ** 2
-        w_n = (self.sig_mid / params.nlos_prior_sd_db) ** 2
-        # running (weight, weighted sum) of x per class
-        self.w = [np.full((k, c), w_l), np.full((k, c), w_n)]
-        self.sx = [np.full((k, c), w_l * p0_nominal_dbm),
-                   np.full((k, c), w_n * (p0_nominal_dbm - params.nlos_offset_db))]
+        self.nk10 = 10.0 * np.asarray(params.exponents)[None, :, None]  # (1, K, 1)
+        self.scales = np.asarray(params.sigmas_db, dtype=float)[:, None, None]  # (S, 1, 1)
+        self.nlos_offset = 0.0 if self.terrain is not None else params.nlos_offset_db
+        # per (scale, exponent, cell): Kalman state of [P0, z], z the unit shadowing
+        shape3 = (s, k, c)
+        self.m0 = np.full(shape3, float(p0_nominal_dbm))
+        self.mz = np.zeros(shape3)
+        self.p00 = np.full(shape3, params.los_prior_sd_db ** 2)
+        self.p0z = np.zeros(shape3)
+        self.pzz = np.ones(shape3)
         self.pi_l = params.los_fraction
-        self.log_pi = (math.log(params.los_fraction), math.log(1.0 - params.los_fraction))
-        self.var_s = [float(v) for v in sig ** 2]
-        self.logvar_s = [math.log(v) for v in self.var_s]
-        self.score = np.zeros((s, k, c))
+        self.score = np.zeros(shape3)
         self.log_miss = np.zeros(c)
         self.replayed = 0
         """how many history entries this grid has absorbed"""
+        self.prev_pos: tuple[float, float] | None = None
 
     # -- updates ---------------------------------------------------------------------------------
     def absorb(self, pe: np.ndarray, pn: np.ndarray, prx: np.ndarray, received: np.ndarray) -> None:
@@ -106,53 +158,104 @@ class LikelihoodGrid:
         for i in range(len(pe)):
             self.absorb_one(float(pe[i]), float(pn[i]), float(prx[i]), bool(received[i]))
 
+    def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
+        if self.terrain is None:
+            return None
+        from sitl.world.terrain import knife_edge_loss_db
+
+        # the map's heights share the flight altitude's datum (as in the simulator)
+        drone = np.array([[pe, pn, self.altitude_m]])
+        nu = self.terrain.fresnel_nu(self.tx_cells, drone, self.wavelength_m, max_samples=self.p.terrain_samples,
+                                     geometric_from_m=5.0)
+        nu = nu.reshape(-1, self.sub_k2)
+        los = nu <= 0.0
+        frac = los.mean(axis=1)
+        loss = np.minimum(knife_edge_loss_db(nu), self.p.terrain_max_excess_db)
+        hidden = np.maximum(1.0 - frac, 1e-9) * self.sub_k2
+        # a cell whose samples are all in view may still hide the person in a gully the
+        # samples missed: its NLoS component then carries a typical wall's loss
+        excess = np.where(frac < 1.0, loss.sum(axis=1) / hidden, self.p.terrain_unseen_excess_db)
+        return excess, frac
+
+    def _sigmas(self, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shadowing spread of a report at every cell, LoS and NLoS (elevation profile), dB."""
+        p = self.p
+        elev = np.degrees(np.arctan2(self.altitude_m, np.sqrt(np.maximum(d2 - self.alt2, 0.0))))
+        decay = np.exp(-elev / p.sigma_elevation_deg)
+        s_l = p.sigma_los_db[1] + (p.sigma_los_db[0] - p.sigma_los_db[1]) * decay
+        s_n = p.sigma_nlos_db[1] + (p.sigma_nlos_db[0] - p.sigma_nlos_db[1]) * decay
+        return s_l, s_n
+
+    def _predict(self, pe: float, pn: float) -> None:
+        """Carry the shadowing state to the new position: AR(1) along the drone's path."""
+        if self.prev_pos is not None:
+            step = math.hypot(pe - self.prev_pos[0], pn - self.prev_pos[1])
+            rho = math.exp(-step / self.p.decorrelation_m)
+            self.mz *= rho
+            self.p0z *= rho
+            self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
+        self.prev_pos = (pe, pn)
+
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
         d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
         logd = 0.5 * np.log10(d2)
-        a = self.nk10 * logd  # (K, C): 10 n log10 d, LoS
-        a_n = a + (10.0 * p.nlos_extra_exponent) * logd  # NLoS: steeper
-        m_l = self.sx[0] / self.w[0]
-        m_n = self.sx[1] / self.w[1]
-        # detection probability against the floor, both classes (logistic approximation of Phi)
-        k = 1.702 / self.sig_mid
-        phi_l = 1.0 / (1.0 + np.exp(k * (m_l - a - self.floor_dbm)))
-        phi_n = 1.0 / (1.0 + np.exp(k * (m_n - a_n - self.floor_dbm)))
-        pl = self.pi_l
-        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi_l + (1.0 - pl) * phi_n)
+        a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
+        terr = self._terrain_excess(pe, pn)
+        if terr is not None:
+            excess, los_frac = terr
+            pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
+        else:
+            excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
+        a_n = a_l + (10.0 * p.nlos_extra_exponent) * logd + excess  # NLoS: steeper, diffracted
+        s_l, s_n = self._sigmas(d2)
+        s_l = s_l * self.scales  # (S, 1, C)
+        s_n = s_n * self.scales
+        self._predict(pe, pn)
+        f2 = p.fading_db ** 2
+        pred, var, sig = [], [], []
+        for a, sg in ((a_l, s_l), (a_n, s_n)):
+            pred.append(self.m0 - a + sg * self.mz)
+            var.append(self.p00 + 2.0 * sg * self.p0z + sg ** 2 * self.pzz + f2)
+            sig.append(sg)
+        # detection against the floor, both classes (logistic approximation of Phi)
+        phi = [1.0 / (1.0 + np.exp(np.clip(1.702 * (pr - self.floor_dbm) / np.sqrt(v), -50.0, 50.0)))
+               for pr, v in zip(pred, var, strict=True)]
+        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
         self.replayed += 1
         if not received:
             self.score += np.log(p_lost)
             return
-        x = prx + a
-        x_n = prx + a_n
         half = 0.5 * (p.t_dof + 1.0)
-        infl_l = 1.0 + 1.0 / self.w[0]
-        infl_n = 1.0 + 1.0 / self.w[1]
-        u_l = (x - m_l) ** 2 / infl_l  # (K, C)
-        u_n = (x_n - m_n) ** 2 / infl_n
-        base = np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
-        cl = self.log_pi[0] - 0.5 * np.log(infl_l)
-        cn = self.log_pi[1] - 0.5 * np.log(infl_n)
-        diff_sum = 0.0
-        for i, (var, lvar) in enumerate(zip(self.var_s, self.logvar_s, strict=True)):
-            lt_l = cl - half * np.log1p(u_l * (1.0 / (p.t_dof * var)))
-            lt_n = cn - half * np.log1p(u_n * (1.0 / (p.t_dof * var)))
-            hi = np.maximum(lt_l, lt_n)
-            dd = lt_l - lt_n
-            self.score[i] += hi + np.log1p(np.exp(-np.abs(dd))) - 0.5 * lvar + base
-            diff_sum = diff_sum + dd
-        # responsibilities at the scale-averaged component scores (online EM)
-        resp_l = 1.0 / (1.0 + np.exp(np.clip(-diff_sum / len(self.var_s), -50.0, 50.0)))
-        self.w[0] += resp_l
-        self.sx[0] += resp_l * x
-        self.w[1] += 1.0 - resp_l
-        self.sx[1] += (1.0 - resp_l) * x_n
+        lt, nus = [], []
+        for j, lpi in enumerate((np.log(pl), np.log1p(-pl))):
+            nu = prx - pred[j]
+            nus.append(nu)
+            lt.append(lpi - 0.5 * np.log(var[j]) - half * np.log1p(nu ** 2 / (p.t_dof * var[j])))
+        hi = np.maximum(lt[0], lt[1])
+        dd = lt[0] - lt[1]
+        self.score += hi + np.log1p(np.exp(-np.abs(dd))) + np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
+        # Kalman update, per class, mixed by responsibility; the Student-t's heavy tail
+        # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
+        resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
+        new = [np.zeros_like(self.m0) for _ in range(5)]
+        for j, r in ((0, resp), (1, 1.0 - resp)):
+            sg, v, nu = sig[j], var[j], nus[j]
+            lim = 2.5 * np.sqrt(v)
+            nu = np.clip(nu, -lim, lim)
+            k0 = (self.p00 + sg * self.p0z) / v
+            k1 = (self.p0z + sg * self.pzz) / v
+            parts = (self.m0 + k0 * nu, self.mz + k1 * nu, self.p00 - k0 * k0 * v,
+                     self.p0z - k0 * k1 * v, self.pzz - k1 * k1 * v)
+            for acc, part in zip(new, parts, strict=True):
+                acc += r * part
+        self.m0, self.mz, self.p00, self.p0z, self.pzz = new
 
     def inherit(self, coarse: LikelihoodGrid) -> None:
         """Start from a coarser grid's state, bilinearly interpolated at this grid's cells.
 
-        The log-likelihood and the running means are smooth at the coarse scale away from
+        The log-likelihood and the filter states are smooth at the coarse scale away from
         the drone's track, so the refined grid needs no replay of the history; the reports
         that follow are scored exactly on the fine cells.
         """
@@ -168,10 +271,10 @@ class LikelihoodGrid:
         def lerp(a: np.ndarray) -> np.ndarray:
             return a[..., i00] * w00 + a[..., i01] * w01 + a[..., i10] * w10 + a[..., i11] * w11
 
-        self.w = [lerp(coarse.w[0]), lerp(coarse.w[1])]
-        self.sx = [lerp(coarse.sx[0]), lerp(coarse.sx[1])]
-        self.score = lerp(coarse.score)
+        for name in ("m0", "mz", "p00", "p0z", "pzz", "score"):
+            setattr(self, name, lerp(getattr(coarse, name)))
         self.replayed = coarse.replayed
+        self.prev_pos = coarse.prev_pos
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
@@ -201,15 +304,15 @@ class LikelihoodGrid:
         return w / w.sum()
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
-        """Posterior-mean (LoS P0, n, sigma) at the position posterior ``w_pos``."""
+        """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""
         lp = self.p.temper * self.score
         lp = lp - lp.max(axis=(0, 1), keepdims=True)
         w = np.exp(lp)
         w /= w.sum(axis=(0, 1), keepdims=True)
         w = w * w_pos[None, None]
-        n = float((w.sum(axis=0) * self.nk10 / 10.0).sum())
-        sig = float((w.sum(axis=(1, 2)) * np.asarray(self.p.sigmas_db)).sum())
-        p0 = float((w.sum(axis=0) * (self.sx[0] / self.w[0])).sum())
+        n = float((w * self.nk10 / 10.0).sum())
+        sig = float((w * self.scales).sum())
+        p0 = float((w * self.m0).sum())
         return p0, n, sig
 
 

@@ -103,6 +103,7 @@ class Task:
             simulation=simulation,
             truth_en_m=self.person_en_m if with_truth else None,
             radio=radio_facts,
+            terrain=self.channel.terrain,
         )
 
     def with_shadow_seed(self, shadow_seed: int | None) -> Task:

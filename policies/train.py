@@ -153,7 +153,7 @@ def _radio_pool(cfg: TrainConfig, rng: np.random.Generator) -> dict[str, list[di
         variants: list[dict[str, float] | None] = [None]
         for _ in range(cfg.radio_variants):
             variants.append({"n_los": float(rng.uniform(2.0, 2.6)), "tx_power_dbm": float(rng.uniform(10.0, 17.0)),
-                             "sigma_los_db": float(rng.uniform(3.0, 6.0))})
+                             "sigma_los_db": float(rng.uniform(4.5, 7.5))})
         pool[sc] = variants
     return pool
 

@@ -259,6 +259,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
     from sitl.world.scenario import load_scenario
 
     scenario = load_scenario(str(mission["scenario"]))
+    scenario_source = str(mission["scenario"])
+    if Path(scenario_source).exists():
+        scenario_source = str(Path(scenario_source).resolve())
     seed = args.seed if args.seed is not None else mission.get("seed")
     if seed is not None:
         scenario = scenario.with_seed(int(seed))
@@ -290,7 +293,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 "--altitude-m", str(scenario.altitude_m), "--speed-m-s", str(scenario.speed_m_s),
                 "--slot-s", str(scenario.slot_s), "--search-radius-m", str(scenario.area_radius_m),
                 "--found-radius-m", str(scenario.found_radius_m), "--max-mission-s", str(budget_s),
-                "--seed", str(seed if seed is not None else scenario.seed), "--record", str(flight_dir)]
+                "--seed", str(seed if seed is not None else scenario.seed), "--record", str(flight_dir),
+                # the map of the area, as a rescue team has one (the canyon's floor and walls, not the person)
+                "--terrain", str(scenario_source), "--terrain-seed", str(scenario.seed)]
     # the judged budget is the scenario's max_slots (the paper's 600 = 20 min): a field reserve of 25 %
     # would end the search near slot 450, so simulation keeps only a 10 % reserve unless told otherwise
     comp_opts = {"battery_reserve": 0.10, **dict(mission.get("companion", {}))}

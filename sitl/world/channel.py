@@ -3,7 +3,8 @@
 Per packet: log-distance path loss with separate LoS/NLoS exponents (LoS decided by the
 terrain), single knife-edge excess loss over the worst edge (capped, since canyon walls
 scatter as well as block), antenna gains and TX power give the mean power; a spatially
-correlated shadowing field (Gudmundson) and per-packet small-scale fading (Rician in LoS,
+correlated shadowing field (Gudmundson) whose spread falls with the elevation angle, and
+per-packet small-scale fading (Rician in LoS,
 Nakagami-m in NLoS, m = 1 is Rayleigh; averaged over the packet as the drone moves)
 make it a draw; thermal noise gives the SNR; the
 packet is lost below the spreading factor's demodulation floor; the SX1278 reports RSSI
@@ -15,8 +16,13 @@ random draws, which is what makes millions of packets per second possible.
 
 Default parameters (433 MHz, LoRa air-to-ground): path-loss exponents of 2.0-2.5 in LoS
 and ~3 in NLoS and log-normal shadowing of 3-8 dB are the ranges reported by published
-LoRa air-to-ground measurement campaigns; we take n_LoS = 2.2, n_NLoS = 2.8, sigma 4/6 dB,
-d_c = 80 m. TX +14 dBm is a typical SX1278 setting (max +20 dBm on PA_BOOST); 2.15 dBi
+LoRa air-to-ground measurement campaigns; we take n_LoS = 2.2, n_NLoS = 2.8. Air-to-ground
+studies (Al-Hourani et al., "Modeling air-to-ground path loss for low altitude platforms
+in urban environments", 2014, and ITU-R P.1410) fit the shadowing spread as falling
+exponentially with the elevation angle, sigma(theta) = a exp(-b theta): the steeper the
+ray, the less clutter it crosses. We take sigma = floor + (sigma_0 - floor) exp(-theta / 20 deg)
+with sigma_0 = 5 / 7 dB at grazing and floors of 1.5 / 3 dB (LoS / NLoS), correlated over
+d_c = 80 m of the receiver's path. TX +14 dBm is a typical SX1278 setting (max +20 dBm on PA_BOOST); 2.15 dBi
 is a half-wave dipole; NF 6 dB is the datasheet's order for the LF port.
 """
 
@@ -60,12 +66,18 @@ class RadioParams:
     """path-loss exponent without line of sight"""
     max_excess_loss_db: float = 25.0
     """cap on knife-edge loss: walls scatter energy into the shadow"""
-    sigma_los_db: float = 4.0
-    """shadowing standard deviation in LoS"""
-    sigma_nlos_db: float = 6.0
-    """shadowing standard deviation in NLoS"""
+    sigma_los_db: float = 5.0
+    """shadowing standard deviation in LoS at grazing elevation (0 deg)"""
+    sigma_nlos_db: float = 7.0
+    """shadowing standard deviation in NLoS at grazing elevation"""
+    sigma_floor_los_db: float = 1.5
+    """LoS shadowing standard deviation straight overhead (the limit at 90 deg)"""
+    sigma_floor_nlos_db: float = 3.0
+    """NLoS shadowing standard deviation straight overhead"""
+    sigma_elevation_deg: float = 20.0
+    """the shadowing spread falls towards its floor as exp(-elevation / this)"""
     decorrelation_m: float = 80.0
-    """shadowing decorrelation distance (exp(-1) correlation)"""
+    """shadowing decorrelation distance along the receiver's path (exp(-1) correlation)"""
     rician_k_db: float = 6.0
     """Rician K-factor of LoS small-scale fading"""
     nakagami_m_nlos: float = 1.0
@@ -233,8 +245,17 @@ class Channel:
         enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))
         if los is None:
             los = self.los(enu)
-        z = self.shadow.at(enu[:, 0], enu[:, 1])
-        return z * np.where(los, self.radio.sigma_los_db, self.radio.sigma_nlos_db)
+        rel = enu - self.tx_enu_m
+        elev = np.degrees(np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1])))
+        return self.shadow.at(enu[:, 0], enu[:, 1]) * self.shadowing_sigma_db(elev, los)
+
+    def shadowing_sigma_db(self, elevation_deg, los) -> np.ndarray:
+        """Shadowing standard deviation at an elevation angle (degrees, seen from the node)."""
+        r = self.radio
+        s0 = np.where(los, r.sigma_los_db, r.sigma_nlos_db)
+        fl = np.where(los, r.sigma_floor_los_db, r.sigma_floor_nlos_db)
+        decay = np.exp(-np.maximum(np.asarray(elevation_deg, dtype=float), 0.0) / r.sigma_elevation_deg)
+        return fl + (s0 - fl) * decay
 
     # ---------------------------------------------------------------- packets
 

@@ -83,10 +83,12 @@ class Terrain:
         """Bilinear height at arbitrary points (clamped to the map edge)."""
         return bilinear(self.heights_m, self.origin_en_m, self.cell_m, east_m, north_m)
 
-    def fresnel_nu(self, tx_enu_m, rx_enu_m, wavelength_m: float, max_samples: int = 256) -> np.ndarray:
+    def fresnel_nu(self, tx_enu_m, rx_enu_m, wavelength_m: float, max_samples: int = 256,
+                   geometric_from_m: float | None = None) -> np.ndarray:
         """Largest Fresnel-Kirchhoff nu of the terrain along each path tx -> rx.
 
-        ``tx_enu_m`` is one ground point (3,), ``rx_enu_m`` is (N, 3). Samples run from the
+        ``tx_enu_m`` is one ground point (3,), ``rx_enu_m`` is (N, 3); or ``tx_enu_m`` is
+        (N, 3), one transmitter per path (a receiver (1, 3) is shared by all of them). Samples run from the
         transmitter to where the straight path has climbed above the highest terrain
         (beyond that nothing can block it), at about one cell spacing, capped at
         ``max_samples``. Clipped below at ``NU_CLEAR`` (= -5: far clear of the first Fresnel
@@ -94,23 +96,36 @@ class Terrain:
         """
         tx = np.asarray(tx_enu_m, dtype=float)
         rx = np.atleast_2d(np.asarray(rx_enu_m, dtype=float))
-        d_h = np.hypot(rx[:, 0] - tx[0], rx[:, 1] - tx[1])
-        rise = rx[:, 2] - tx[2]
+        if tx.ndim == 2:  # one transmitter per receiver (N, 3), or many to one receiver
+            n_paths = max(tx.shape[0], rx.shape[0])
+            tx = np.broadcast_to(tx, (n_paths, 3))
+            rx = np.broadcast_to(rx, (n_paths, 3))
+            te, tn, tz = tx[:, 0:1], tx[:, 1:2], tx[:, 2:3]
+        else:
+            te, tn, tz = tx[0], tx[1], tx[2]
+        d_h = np.hypot(rx[:, 0] - np.ravel(te), rx[:, 1] - np.ravel(tn))
+        rise = rx[:, 2] - np.ravel(tz)
         top = self.max_height_m
         # fraction of the horizontal path after which the ray is above every peak
         with np.errstate(divide="ignore", invalid="ignore"):
-            frac_clear = np.where(rise > 0, (top - tx[2]) / rise, 1.0)
+            frac_clear = np.where(rise > 0, (top - np.ravel(tz)) / rise, 1.0)
         frac_clear = np.clip(frac_clear, 0.0, 1.0)
         reach_m = d_h * frac_clear
         n_samp = int(np.clip(np.ceil(reach_m.max(initial=0.0) / self.cell_m), 1, max_samples))
         nu_max = np.full(rx.shape[0], NU_CLEAR)
         if reach_m.max(initial=0.0) <= 0.0:
             return nu_max
-        # sample fractions in (0, frac_clear], never exactly at either end
-        u = (np.arange(1, n_samp + 1) / (n_samp + 1))[None, :] * frac_clear[:, None]
-        e = tx[0] + u * (rx[:, 0:1] - tx[0])
-        n = tx[1] + u * (rx[:, 1:2] - tx[1])
-        ray_h = tx[2] + u * rise[:, None]
+        if geometric_from_m is not None:
+            n_samp = max(int(max_samples), 2)
+            q0 = np.clip(geometric_from_m / np.maximum(reach_m, 1e-9), 1e-6, 1.0)[:, None]
+            t = np.linspace(0.0, 1.0, n_samp)[None, :]
+            u = np.exp(np.log(q0) * (1.0 - t)) * frac_clear[:, None] * 0.999
+        else:
+            # sample fractions in (0, frac_clear], never exactly at either end
+            u = (np.arange(1, n_samp + 1) / (n_samp + 1))[None, :] * frac_clear[:, None]
+        e = te + u * (rx[:, 0:1] - te)
+        n = tn + u * (rx[:, 1:2] - tn)
+        ray_h = tz + u * rise[:, None]
         ground = self.height_at(e, n)
         clearance = ground - ray_h
         d_total = np.sqrt(d_h**2 + rise**2)[:, None]

@@ -77,3 +77,24 @@ def test_shipped_example_config_parses():
     exec_line = next(ln for ln in service.splitlines() if ln.startswith("ExecStart="))
     assert "--wait-for-handover" in exec_line and "--takeoff" not in exec_line
     assert "Restart=on-failure" in service
+
+
+def test_terrain_setting_gives_the_policy_a_height_map(tmp_path):
+    import json
+
+    from companion.policy_loader import context_record, make_context
+
+    cfg = parse("--terrain", "canyon", "--terrain-seed", "0")
+    ctx = make_context(cfg, (0.0, 0.0))
+    assert ctx.terrain is not None
+    # the canyon's floor is below its rim: the map is the scenario's, not a flat stand-in
+    import numpy as np
+
+    h = ctx.terrain.height_at(np.array([0.0, 1073.87]), np.array([0.0, 620.0]))
+    assert h[0] > 100.0 and h[1] < 10.0
+    # the flight record's context leaves the map out (it is named by the setting) and is JSON
+    rec = context_record(ctx)
+    assert "terrain" not in rec and json.loads(json.dumps(rec))["altitude_m"] == 300.0
+    assert make_context(parse(), (0.0, 0.0)).terrain is None
+    with pytest.raises(ConfigError, match="key 'terrain'"):
+        parse("--terrain", str(tmp_path / "missing.toml"))

@@ -37,10 +37,29 @@ def test_shadowing_sigma_and_decorrelation():
     e = np.array([12.3, 500.0])
     n = np.array([-40.0, 77.0])
     assert np.array_equal(f.at(e, n), f.at(e, n))
-    # and the channel's shadowing scales the field by sigma
-    ch = _flat_channel(sigma_los_db=5.0)
+
+
+def test_shadowing_spread_falls_with_elevation():
+    ch = _flat_channel(sigma_los_db=5.0, sigma_floor_los_db=1.5, sigma_elevation_deg=20.0)
+    # over many fields at one place: the floor straight overhead, near sigma_0 at grazing angles
+    overhead = np.array([[0.0, 0.0, 300.0]])
+    far = np.array([[4500.0, 0.0, 300.0]])
+    vals = {"overhead": [], "far": []}
+    for seed in range(300):
+        ch.shadow = exponential_field(ch.terrain.extent_m, 80.0, np.random.default_rng(seed))
+        vals["overhead"].append(ch.shadowing_db(overhead)[0])
+        vals["far"].append(ch.shadowing_db(far)[0])
+    elev_far = np.degrees(np.arctan2(299.0, 4500.0))
+    expect_far = 1.5 + 3.5 * np.exp(-elev_far / 20.0)
+    assert np.std(vals["overhead"]) == pytest.approx(1.5 + 3.5 * np.exp(-90 / 20), rel=0.2)
+    assert np.std(vals["far"]) == pytest.approx(expect_far, rel=0.2)
+    assert expect_far > 2.5 * np.std(vals["overhead"])
+    # NLoS spreads more than LoS at the same elevation
+    assert ch.shadowing_sigma_db(10.0, False) > ch.shadowing_sigma_db(10.0, True)
+    # and with a flat profile the channel's shadowing is the field scaled by sigma
+    flat = _flat_channel(sigma_los_db=5.0, sigma_floor_los_db=5.0)
     pts = np.column_stack([np.linspace(-4000, 4000, 3000), np.linspace(-3000, 3500, 3000), np.full(3000, 300.0)])
-    assert ch.shadowing_db(pts).std() == pytest.approx(5.0, rel=0.15)
+    assert flat.shadowing_db(pts).std() == pytest.approx(5.0, rel=0.15)
 
 
 def test_packets_lost_below_the_demodulation_floor():

@@ -45,3 +45,26 @@ def test_plain_is_line_of_sight_nearly_everywhere():
     sc = load_scenario("plain")
     ch = sc.build_channel()
     assert ch.los_map.mean() > 0.99
+
+
+def test_many_transmitters_to_one_receiver_match_the_single_path_form():
+    sc = load_scenario("canyon")
+    t = sc.build_terrain()
+    rng = np.random.default_rng(0)
+    cells = np.column_stack([rng.uniform(-1500, 2500, 60), rng.uniform(-1500, 2500, 60), np.zeros(60)])
+    cells[:, 2] = t.height_at(cells[:, 0], cells[:, 1]) + 1.0
+    drone = np.array([[800.0, 300.0, 300.0]])
+    many = t.fresnel_nu(cells, drone, 0.692, max_samples=192)
+    one_by_one = np.array([t.fresnel_nu(c, drone, 0.692, max_samples=192)[0] for c in cells])
+    # the shared sample count differs from the per-path one, so compare the verdicts and the size
+    assert np.mean((many > 0) == (one_by_one > 0)) >= 0.95
+    assert np.median(np.abs(many - one_by_one)) < 0.5
+    # geometric spacing (dense near the node) is a cheap stand-in with the same verdicts mostly
+    geo = t.fresnel_nu(cells, drone, 0.692, max_samples=24, geometric_from_m=5.0)
+    assert np.mean((geo > 0) == (one_by_one > 0)) >= 0.9
+    # a cell on the canyon floor under a wall is hidden; the drone right above it sees it
+    floor = np.array([[sc.person_en_m[0], sc.person_en_m[1], 1.0]])
+    assert t.fresnel_nu(floor, np.array([[sc.person_en_m[0] + 1500.0, sc.person_en_m[1], 300.0]]), 0.692,
+                        max_samples=24, geometric_from_m=5.0)[0] > 0
+    assert t.fresnel_nu(floor, np.array([[sc.person_en_m[0], sc.person_en_m[1], 300.0]]), 0.692,
+                        max_samples=24, geometric_from_m=5.0)[0] <= 0
