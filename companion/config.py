@@ -101,6 +101,11 @@ class CompanionConfig:
     """the person's true position (simulation only, for the oracle policy)"""
     found_radius_m: float = 50.0
     """the found radius a policy aims for, metres"""
+    look_confirm: str = "none"
+    """who confirms a look (the policy declaring found): "none" (nobody: the look is accepted when its
+    95% radius is at most found_max_radius95_m), or "simulated-camera" (simulation only: a downward
+    camera that sees the person when the hovering drone is within found_radius_m of truth_en_m, the
+    simulator's found rule; a look that sees nobody is reported back to the policy)"""
     found_max_radius95_m: float = 150.0
     """a policy's "found" ends the search only when its estimate's 95% radius is at most this, metres;
     otherwise it is a look: hover that slot and search on (the policy is asked again)"""
@@ -196,6 +201,10 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
         raise bad("lost_lora_slots", f"must be >= 1, got {cfg.lost_lora_slots}")
     if cfg.truth_en_m is not None and not cfg.simulation:
         raise bad("truth_en_m", "the truth is only allowed with simulation = true")
+    if cfg.look_confirm not in ("none", "simulated-camera"):
+        raise bad("look_confirm", f"must be 'none' or 'simulated-camera', got {cfg.look_confirm!r}")
+    if cfg.look_confirm == "simulated-camera" and (not cfg.simulation or cfg.truth_en_m is None):
+        raise bad("look_confirm", "'simulated-camera' needs simulation = true and truth_en_m")
     if cfg.terrain is not None:
         try:
             load_terrain(cfg.terrain, cfg.terrain_seed)

@@ -29,7 +29,7 @@ from companion.record import FlightRecord
 from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
 from companion.startup import StartupMixin
 from companion.vehicle import Vehicle, VehicleError
-from policies.api import Move, SlotObservation
+from policies.api import Estimate, Move, SlotObservation
 
 log = logging.getLogger(__name__)
 
@@ -303,10 +303,26 @@ class Mission(StartupMixin):
                     if est is not None:
                         entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
                                              "radius95_m": est.radius95_m}
-                    accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
+                    if cfg.look_confirm == "simulated-camera":
+                        # the simulator's found rule as a sensor: the person within the found
+                        # radius under the drone that hovers this slot
+                        seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
+                        accepted = bool(cmd.found) and seen
+                        if cmd.found:
+                            entry["look_seen"] = seen
+                        if accepted:  # the camera saw the person within its footprint: keep the
+                            # policy's point when it lies inside the footprint, else the drone's
+                            inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
+                            est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
+                            est_en = (est.east_m, est.north_m)
+                    else:
+                        accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
                     entry["found_accepted"] = accepted
                     if cmd.found and not accepted:
-                        d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
+                        if cfg.look_confirm == "simulated-camera":
+                            d = self.sup.on_look_unseen()
+                        else:
+                            d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
                     else:
                         if accepted:
                             self._set_estimate(est, pos_en)

@@ -66,6 +66,7 @@ def make_context(cfg: Any, start_en_m: tuple[float, float]) -> SearchContext:
         fence_center_en_m=fence.center_en_m, fence_radius_m=fence.radius_m,
         found_radius_m=float(cfg.found_radius_m), max_slots=int(cfg.max_mission_s / cfg.slot_s),
         simulation=bool(cfg.simulation), truth_en_m=truth, terrain=terrain,
+        look_feedback=getattr(cfg, "look_confirm", "none") != "none",
     )
 
 

@@ -332,6 +332,14 @@ class Supervisor:
         self._note(reason)
         return Directive(Action.VELOCITY, (0.0, 0.0), reason)
 
+    def on_look_unseen(self) -> Directive:
+        """The policy says "found" and the look's confirmation sees nobody: hover this slot, search on."""
+        if not self.commanding or self.phase is not Phase.SEARCH:
+            return Directive(Action.NONE)
+        reason = "look: the camera sees nobody here; hovering this slot, the search goes on"
+        self._note(reason)
+        return Directive(Action.VELOCITY, (0.0, 0.0), reason)
+
     def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float = 0.0) -> Directive:
         """Fly to the estimate, slowing down; once there and nearly still, Hold (or return, by option)."""
         if self.found_target_en_m is None:

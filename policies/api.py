@@ -69,6 +69,11 @@ class SearchContext:
     """the person's true position; only the oracle may read it, only in simulation"""
     radio: dict[str, float] = field(default_factory=dict)
     """optional nominal radio facts (tx_power_dbm, sf, bw_hz, freq_mhz) a policy may use as priors"""
+    look_feedback: bool = False
+    """true where a look (hover + ``Command.found``) that finds nobody is reported back by the
+    search going on (the simulator's judge, or a camera / rescuer confirming): a policy asked
+    again after a look may then treat the place as searched. False in the companion today:
+    nothing confirms a look, so being asked again says nothing about the place."""
     terrain: Any = field(default=None, compare=False, repr=False)
     """optional height map of the search area in the same (east, north) frame, home at
     (0, 0), heights above the datum ``altitude_m`` is measured from: ``height_at(east,

@@ -6,10 +6,11 @@ by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``)
 cell's own LoS / NLoS verdict and knife-edge loss for every report. The
 planner, every slot:
 
-1. If the previous slot was a look (hover + declared found) and the search goes on, that
-   look failed: the cells within the found radius of it are down-weighted (x ``miss_factor``).
-   (The environment's found rule makes a hover a look: a camera under the drone, or the
-   rescuer confirming. This is the only feedback used besides the reports.)
+1. If the previous slot was a look (hover + declared found) and the search goes on, and
+   looks are judged (``SearchContext.look_feedback``: the environment's found rule, a
+   camera under the drone or a rescuer confirming), that look failed: the cells within the
+   found radius of it are down-weighted (x ``miss_factor``). This is the only feedback used
+   besides the reports. Without it (the companion today) the place is only not looked at again.
 2. It computes the posterior mass within the found radius around every cell, ``P_look``.
 3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
@@ -123,8 +124,9 @@ class BayesPolicy:
         if self.looking:
             self.looking = False
             self.looks.append((float(here[0]), float(here[1])))
-            for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
-                g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
+            if ctx.look_feedback:  # asked again after a judged look: nobody is there
+                for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
+                    g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
         self._absorb(new)
         self._maybe_revert()
         self._post = self.grid.position_posterior()
@@ -257,7 +259,7 @@ class BayesPolicy:
             return False
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
         g.inherit(self.grid)
-        for le, ln in self.looks:
+        for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
         self.grid = g
         self.target = None

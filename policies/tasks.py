@@ -104,6 +104,7 @@ class Task:
             truth_en_m=self.person_en_m if with_truth else None,
             radio=radio_facts,
             terrain=self.channel.terrain,
+            look_feedback=True,  # the environment's found rule judges every look
         )
 
     def with_shadow_seed(self, shadow_seed: int | None) -> Task:

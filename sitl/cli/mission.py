@@ -27,6 +27,12 @@ The pilot override and the link drop are MAVLink commands from a second client o
 vehicle's ground-station port (MAV_CMD_USER_1, MAV_CMD_INJECT_FAILURE); the LoRa blackout and
 the serial garbage are injected by a pty relay between the SITL's gateway pty and the
 companion's. Exit code 1 when an expectation fails; 2 when the mission could not be flown.
+
+The companion is given the scenario's height map (``--terrain``, as a rescue team has a DEM)
+and, unless the mission says ``look_confirm = "none"`` under ``[companion]``, a simulated
+downward camera (``--look-confirm simulated-camera``): a look (the policy's "found") is
+confirmed when the hovering drone is within the found radius of the person, the same rule
+the evaluation judges by, and a look that sees nobody is reported back to the policy.
 """
 
 from __future__ import annotations
@@ -298,7 +304,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 "--terrain", str(scenario_source), "--terrain-seed", str(scenario.seed)]
     # the judged budget is the scenario's max_slots (the paper's 600 = 20 min): a field reserve of 25 %
     # would end the search near slot 450, so simulation keeps only a 10 % reserve unless told otherwise
-    comp_opts = {"battery_reserve": 0.10, **dict(mission.get("companion", {}))}
+    # looks are judged as in the evaluation: a simulated downward camera sees the person within the
+    # found radius (override with [companion] look_confirm = "none")
+    comp_opts = {"battery_reserve": 0.10, "look_confirm": "simulated-camera", **dict(mission.get("companion", {}))}
     if "low_battery_reserve" in faults:
         comp_opts["battery_reserve"] = faults["low_battery_reserve"]
     for key, value in comp_opts.items():

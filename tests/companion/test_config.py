@@ -98,3 +98,15 @@ def test_terrain_setting_gives_the_policy_a_height_map(tmp_path):
     assert make_context(parse(), (0.0, 0.0)).terrain is None
     with pytest.raises(ConfigError, match="key 'terrain'"):
         parse("--terrain", str(tmp_path / "missing.toml"))
+
+
+def test_look_confirmation_is_simulation_only_and_tells_the_policy():
+    from companion.policy_loader import make_context
+
+    with pytest.raises(ConfigError, match="key 'look_confirm'"):
+        parse("--look-confirm", "simulated-camera")  # no simulation, no truth
+    with pytest.raises(ConfigError, match="key 'look_confirm'"):
+        parse("--simulation", "--truth-en-m", "1", "2", "--look-confirm", "binoculars")
+    cfg = parse("--simulation", "--truth-en-m", "1", "2", "--look-confirm", "simulated-camera")
+    assert make_context(cfg, (0.0, 0.0)).look_feedback is True
+    assert make_context(parse(), (0.0, 0.0)).look_feedback is False
