@@ -76,7 +76,8 @@ def test_reports_name_the_failing_expectation(tmp_path):
     outs = [_outcome("good"), _outcome("bad", rc=1, expectations={"found": "ok",
                                                                  "found_within_slots": "FAIL: slots=90 > 60"})]
     table = M.summary_table(outs)
-    assert "bad" in table and "found_within_slots: slots=90 > 60" in table and "1 passed, 1 failed" in table
+    assert "bad" in table and "found_within_slots: slots=90 > 60" in table and "1 passed, 0 known failures" in table
+    assert "1 failed" in table
     M.write_junit(outs, tmp_path / "junit.xml")
     suite = ET.parse(tmp_path / "junit.xml").getroot()
     assert suite.get("tests") == "2" and suite.get("failures") == "1"
@@ -84,6 +85,24 @@ def test_reports_name_the_failing_expectation(tmp_path):
     assert failure is not None and "found_within_slots" in failure.get("message")
     base = M.update_baseline(outs, {}, tmp_path / "baseline.json")
     assert set(base) == {"good"} and base["good"]["slots"] == 40
+
+
+def test_known_failures_excuse_only_the_search_targets(tmp_path):
+    search_miss = {"found": "FAIL: found=False", "found_within_slots": "FAIL: slots=None > 60"}
+    safety_miss = {"found": "FAIL: found=False", "final_mode": "FAIL: final_mode=OFFBOARD"}
+    outs = [_outcome("xfail", rc=1, expectations=search_miss, known_failure="issue 5"),
+            _outcome("unsafe", rc=1, expectations=safety_miss, known_failure="issue 5"),
+            _outcome("crashed", rc=2, known_failure="issue 5"),
+            _outcome("xpass", known_failure="issue 5"),
+            _outcome("plain_fail", rc=1, expectations=search_miss)]
+    assert [o.status for o in outs] == ["XFAIL", "FAIL", "ERROR", "XPASS", "FAIL"]
+    assert [o.passed for o in outs] == [True, False, False, True, False]
+    table = M.summary_table(outs)
+    assert "1 passed, 1 known failures" in table and "3 failed" in table
+    M.write_junit(outs, tmp_path / "junit.xml")
+    suite = ET.parse(tmp_path / "junit.xml").getroot()
+    assert suite.get("failures") == "3"
+    assert suite.find("testcase[@name='xfail']/skipped") is not None
 
 
 @pytest.mark.slow

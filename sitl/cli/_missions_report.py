@@ -53,8 +53,10 @@ def summary_table(outcomes: list[MissionOutcome]) -> str:
             f"{r['mission']:<22} {_fmt(r['policy']):<7} {r['result']:<7} {_fmt(r['slots']):>5} "
             f"{_fmt(r['oracle_slots']):>6} {_fmt(r['ratio'], '.2f'):>6} {_fmt(r['trajectory_gap_m'], '.0f'):>6} "
             f"{_fmt(r['estimate_error_m'], '.1f'):>6} {_fmt(r['final_mode']):<12} {r['wall_s']:>6.1f}  {r['note']}")
-    n_pass = sum(o.passed for o in outcomes)
-    lines.append(f"{n_pass} passed, {len(outcomes) - n_pass} failed")
+    n_x = sum(o.status == "XFAIL" for o in outcomes)
+    n_pass = sum(o.passed for o in outcomes) - n_x
+    lines.append(f"{n_pass} passed, {n_x} known failures (XFAIL: search targets not met yet), "
+                 f"{len(outcomes) - n_pass - n_x} failed")
     return "\n".join(lines)
 
 
@@ -66,7 +68,9 @@ def write_junit(outcomes: list[MissionOutcome], path: Path) -> None:
     for o in outcomes:
         parts.append(f'  <testcase classname="missions.{escape(o.result.get("policy") or "?")}" '
                      f'name="{escape(o.name)}" time="{o.wall_s:.1f}">')
-        if not o.passed:
+        if o.status == "XFAIL":
+            parts.append(f'    <skipped message="known failure: {escape(o.known_failure, {chr(34): "&quot;"})}"/>')
+        elif not o.passed:
             msg = o.regression or "; ".join(o.failed_expectations()) or f"exit code {o.returncode}"
             parts.append(f'    <failure message="{escape(msg, {chr(34): "&quot;"})}">'
                          f"{escape(json.dumps(o.result))}\n{escape(o.log_tail)}</failure>")

@@ -10,6 +10,7 @@ A mission file (TOML) names the scenario and may add expectations and faults::
 
     name = "canyon_override"         scenario = "canyon"      policy = "greedy"
     seed = 1                         speed = 8                tags = ["safety"]
+    known_failure = "why (issue N)"  # optional: search targets not met yet (see sitl missions)
     [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
     [vehicle_params]                 # PX4 parameters set over the GCS link first, e.g. COM_OF_LOSS_T = 3.0
     [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
@@ -54,7 +55,8 @@ from typing import Any
 from sitl.cli._mission_judge import RecordTail, check_expectations, judge, read_jsonl
 
 REPO = Path(__file__).resolve().parents[2]
-MISSION_KEYS = {"name", "description", "scenario", "policy", "seed", "speed", "tags", "companion", "expect",
+MISSION_KEYS = {"name", "description", "scenario", "policy", "seed", "speed", "tags", "known_failure", "companion",
+                "expect",
                 "faults", "timeout_s", "lora_link", "vehicle_params"}
 EXPECT_KEYS = {"found", "found_within_slots", "max_estimate_error_m", "max_ratio", "final_mode", "companion_exit",
                "never_commanded_after_override", "min_garbage_errors", "max_distance_from_home_m", "success",

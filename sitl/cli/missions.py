@@ -21,6 +21,12 @@ slots-to-find, or when its estimate error grows by more than ``ERROR_SLACK_M`` (
 ``--update-baseline`` rewrites the baseline from this run's passing missions; do it on
 purpose and commit the file.
 
+A mission may say ``known_failure = "why (issue N)"``: its search expectations (found, slots,
+estimate error, ratio) are targets the policy does not meet yet. When only those fail the
+mission is XFAIL and does not fail the library; every safety expectation (fence, final mode,
+exit code, no command after an override) still counts, and a run that meets the targets is
+XPASS: time to remove the marker. The JUnit report lists an XFAIL as skipped.
+
 A run in which the vehicle failed safe on offboard loss with no injected fault to explain it
 (the machine stalled the 20 Hz setpoint stream past COM_OF_LOSS_T) is flown again, up to
 ``--retries`` times (default 1); the summary says so. Every other failure is final.
@@ -64,6 +70,10 @@ BASELINE_KEYS = ("slots", "oracle_slots", "ratio", "estimate_error_m", "trajecto
                  "found")
 
 
+#: expectations about how well the search went (as opposed to safety: fence, final mode, exit code); a
+#: mission with ``known_failure = "why"`` that fails only these is XFAIL, not a failure of the library
+SEARCH_EXPECTATIONS = {"found", "found_within_slots", "max_estimate_error_m", "max_ratio"}
+
 #: keys of a mission file's ``[runner]`` table: faults this runner injects itself (``sitl mission`` has no
 #: SIGKILL fault); the table is removed before the file is handed to ``sitl mission``
 RUNNER_KEYS = {"sigkill_companion_slot"}
@@ -84,13 +94,27 @@ class MissionOutcome:
     log_tail: str = ""
     regression: str = ""
     attempts: int = 1
+    known_failure: str = ""
+    """the mission file's ``known_failure`` reason: its search expectations are targets not met yet"""
+
+    @property
+    def expected_failure(self) -> bool:
+        """Failed only on the search's own expectations, and marked as a known failure."""
+        if not self.known_failure or self.returncode != 1 or self.regression:
+            return False
+        failed = {k for k, v in (self.result.get("expectations") or {}).items() if v != "ok"}
+        return bool(failed) and failed <= SEARCH_EXPECTATIONS
 
     @property
     def passed(self) -> bool:
-        return self.returncode == 0 and not self.regression
+        return (self.returncode == 0 and not self.regression) or self.expected_failure
 
     @property
     def status(self) -> str:
+        if self.expected_failure:
+            return "XFAIL"
+        if self.passed and self.known_failure:
+            return "XPASS"
         if self.passed:
             return "PASS"
         if self.returncode == 124:
@@ -308,7 +332,7 @@ def fly(path: Path, report_dir: Path, timeout_s: float, retries: int = 0) -> Mis
     if stalled:
         result["machine_stall"] = True
     return MissionOutcome(name, str(path), list(data.get("tags", [])), rc, time.monotonic() - t0, result, tail,
-                          attempts=attempts)
+                          attempts=attempts, known_failure=str(data.get("known_failure", "")))
 
 
 #: faults after which an offboard-loss failsafe is the expected outcome, not a machine stall
