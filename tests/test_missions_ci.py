@@ -122,3 +122,12 @@ def test_ci_missions_pass(tmp_path):
     suite = ET.parse(report / "junit.xml").getroot()
     assert suite.get("failures") == "0" and suite.get("tests") == str(n_ci)
     assert "## canyon_oracle" in (report / "report.md").read_text()
+
+
+def test_final_mode_may_list_the_acceptable_safe_ends():
+    from sitl.cli._mission_judge import check_expectations
+
+    either = {"final_mode": ["AUTO.LOITER", "AUTO.RTL"]}
+    assert check_expectations(either, {"final_mode": "AUTO.RTL"}) == {"final_mode": "ok"}
+    assert check_expectations(either, {"final_mode": "OFFBOARD"})["final_mode"].startswith("FAIL")
+    assert check_expectations({"final_mode": "AUTO.LOITER"}, {"final_mode": "AUTO.RTL"})["final_mode"] != "ok"

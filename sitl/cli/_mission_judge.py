@@ -119,7 +119,8 @@ def check_expectations(expect: dict[str, Any], res: dict[str, Any]) -> dict[str,
         elif key == "max_ratio":
             check(key, res["ratio"] is not None and res["ratio"] <= want, f"ratio={res['ratio']} > {want}")
         elif key == "final_mode":
-            check(key, res["final_mode"] == want, f"final_mode={res['final_mode']}")
+            ok = res["final_mode"] in want if isinstance(want, list) else res["final_mode"] == want
+            check(key, ok, f"final_mode={res['final_mode']}")
         elif key == "companion_exit":
             check(key, res["companion_exit"] == want, f"companion_exit={res['companion_exit']}")
         elif key == "max_distance_from_home_m":

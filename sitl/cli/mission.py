@@ -14,7 +14,8 @@ A mission file (TOML) names the scenario and may add expectations and faults::
     [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
     [vehicle_params]                 # PX4 parameters set over the GCS link first, e.g. COM_OF_LOSS_T = 3.0
     [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
-                                     # max_ratio = 3.0, final_mode = "AUTO.LOITER", companion_exit = 0,
+                                     # max_ratio = 3.0, final_mode = "AUTO.LOITER" (or a list of
+                                     #   acceptable modes), companion_exit = 0,
                                      # never_commanded_after_override = true, min_garbage_errors = 1,
                                      # max_distance_from_home_m = 2900
     [faults]                         # pilot_override_slot = 10, lora_blackout_slots = [5, 15],
