@@ -151,7 +151,7 @@ def test_bayes_localises_within_one_grid_cell_on_a_noiseless_channel():
 
 
 def test_bayes_marks_a_failed_look_and_moves_on():
-    ctx = SearchContext(simulation=True, fence_radius_m=2000.0)
+    ctx = SearchContext(simulation=True, fence_radius_m=2000.0, look_feedback=True)  # looks are judged
     pol = BayesPolicy(seed=0)
     pol.reset(ctx)
     hist = [_obs(0, (0.0, 0.0), -80.0)]
