@@ -8,7 +8,7 @@ Model, for a drone at horizontal position p_t and altitude z and a person at cel
   free-space value; the path-loss exponent n is on a small grid.
 * L_t(c) is the terrain's share: with a height map (``SearchContext.terrain``, a public
   DEM in the field) the Fresnel-nu of the ray from the cell to the drone, sampled at up to
-  3 x 3 points inside the cell, gives the fraction of the cell in view (the prior of the
+  2 x 2 points inside the cell, gives the fraction of the cell in view (the prior of the
   LoS / NLoS mixture) and the knife-edge loss J(nu) of the hidden part (ITU-R P.526,
   capped like the walls' scattering), so a cell behind a canyon wall predicts a weak
   report and a cell in view a strong one, whatever the shadowing does. Without a map the
@@ -73,7 +73,8 @@ class BayesParams:
     terrain_flat_m: float = 20.0
     """terrain whose relief over the grid is below this gets one LoS sample per cell"""
     terrain_subcell_m: float = 75.0
-    """LoS is sampled at points about this far apart inside a cell (up to 3 x 3)"""
+    """LoS is sampled at points about this far apart inside a cell (up to 2 x 2: the decision
+    must stay well inside a slot even at the SITL's speed factor)"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
     los_prior_sd_db: float = 3.0
@@ -124,7 +125,7 @@ class LikelihoodGrid:
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
             # the floor hidden and the rim in view, not the verdict at its centre
-            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, 3))
+            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, 2))
             if float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m:
                 k = 1  # nothing in the area tall enough to hide part of a cell
             off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
