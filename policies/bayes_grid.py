@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sitl.world.terrain import knife_edge_loss_db
+
 LN10 = math.log(10.0)
 
 
@@ -49,7 +51,7 @@ class BayesParams:
 
     exponents: tuple[float, ...] = (2.0, 2.25, 2.6)
     """path-loss exponent grid"""
-    sigmas_db: tuple[float, ...] = (1.0,)
+    sigma_scales: tuple[float, ...] = (1.0,)
     """error scale grid: multipliers of the elevation profile below"""
     sigma_los_db: tuple[float, float] = (5.0, 1.5)
     """LoS error profile: (at grazing elevation, straight overhead), dB"""
@@ -135,9 +137,9 @@ class LikelihoodGrid:
             ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
             self.tx_cells = np.column_stack([se, sn, ground + 1.0])
             self.sub_k2 = k * k
-        k, s, c = len(params.exponents), len(params.sigmas_db), self.e.size
+        k, s, c = len(params.exponents), len(params.sigma_scales), self.e.size
         self.nk10 = 10.0 * np.asarray(params.exponents)[None, :, None]  # (1, K, 1)
-        self.scales = np.asarray(params.sigmas_db, dtype=float)[:, None, None]  # (S, 1, 1)
+        self.scales = np.asarray(params.sigma_scales, dtype=float)[:, None, None]  # (S, 1, 1)
         self.nlos_offset = 0.0 if self.terrain is not None else params.nlos_offset_db
         # per (scale, exponent, cell): Kalman state of [P0, z], z the unit shadowing
         shape3 = (s, k, c)
@@ -163,8 +165,6 @@ class LikelihoodGrid:
         """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
         if self.terrain is None:
             return None
-        from sitl.world.terrain import knife_edge_loss_db
-
         # the map's heights share the flight altitude's datum (as in the simulator)
         drone = np.array([[pe, pn, self.altitude_m]])
         nu = self.terrain.fresnel_nu(self.tx_cells, drone, self.wavelength_m, max_samples=self.p.terrain_samples,
