@@ -14,8 +14,12 @@ planner, every slot:
 2. It computes the posterior mass within the found radius around every cell, ``P_look``.
 3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
-4. While the 95 % radius is above ``near_field_m`` it flies towards a target drawn from the
-   posterior, redrawn every ``resample_slots`` slots (Thompson sampling).
+4. While the 95 % radius is above ``near_field_m`` it flies legs chosen for what they will
+   tell (``far_mode="info"``): every few slots a dozen candidate legs towards targets drawn
+   from the posterior are scored by the spread of the report predicted at their middle and
+   end across the posterior's hypotheses (the map's LoS verdicts included), plus a little
+   for the expected distance to the person they close; the best is flown. (``"thompson"``,
+   the previous rule: towards one posterior draw, redrawn every ``resample_slots`` slots.)
 5. Otherwise it flies at full speed towards the cell with the best ``P_look`` per slot of
    travel (the search-theory rule: probability over cost), kept while it stays within
    ``hysteresis`` of the best so the path does not zig-zag; a target within a step is landed
@@ -55,9 +59,24 @@ class PlannerParams:
     """keep the current target while its score is at least this fraction of the best"""
     near_field_m: float = 800.0
     """below this 95 % radius the planner targets cells and looks; above it, it flies headings"""
-    far_mode: str = "thompson"
-    """far field: "mean" (towards the posterior mean, Thompson draws when it sits under the
-    drone) or "thompson" (always Thompson draws)"""
+    far_mode: str = "info"
+    """far field: "info" (of a few legs towards posterior draws, the one whose reports are
+    expected to tell the hypotheses apart best, see ``_info_heading``), "thompson" (towards
+    a posterior draw) or "mean" (towards the posterior mean, Thompson draws when it sits
+    under the drone)"""
+    info_candidates: int = 12
+    """info: candidate legs (each towards a posterior draw; plus the leg flown now)"""
+    info_leg_slots: int = 0
+    """info: length of a candidate leg, slots (reports are predicted at its middle and end);
+    0: an eighth of the posterior's 95 % radius, within ``info_leg_range``"""
+    info_leg_range: tuple[int, int] = (8, 30)
+    """info: shortest and longest automatic leg, slots"""
+    info_hypotheses: int = 160
+    """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
+    info_replan_slots: int = 6
+    """info: slots between two choices of leg"""
+    info_progress: float = 0.02
+    """info: value (nats) of one step of expected distance to the person closed by a leg"""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     revert_mass: float = 0.3
@@ -273,6 +292,10 @@ class BayesPolicy:
         step = self.ctx.speed_m_s * self.ctx.slot_s
         if self.far_target is not None:
             self.far_age += 1
+        if pp.far_mode == "info":
+            return self._info_heading(post, here)
+        if pp.far_mode not in ("mean", "thompson"):
+            raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")
         if pp.far_mode == "mean":
             mean = np.array([(post * self.grid.e).sum(), (post * self.grid.n).sum()])
             if math.dist(mean, here) > 3.0 * step:
@@ -283,6 +306,60 @@ class BayesPolicy:
             i = int(self.rng.choice(post.size, p=post))
             jitter = self.rng.uniform(-0.5, 0.5, 2) * self.grid.cell_m
             self.far_target = np.array([self.grid.e[i], self.grid.n[i]]) + jitter
+            self.far_age = 0
+        rel = self.far_target - here
+        return rel / max(float(np.hypot(*rel)), 1e-9)
+
+    def _info_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """Unit heading of the most informative of a few candidate legs.
+
+        Every ``info_replan_slots`` slots (or on arrival) candidate targets are drawn from the
+        posterior (Thompson draws); the leg towards each, ``info_leg_slots`` long, is scored
+        by what its reports should tell: at its middle and end, the predicted report's spread
+        across the posterior hypotheses against its spread under one hypothesis,
+        0.5 log(1 + Var_h[mu] / E_h[var]) nats (a Gaussian stand-in for the mutual
+        information), plus ``info_progress`` per step of expected distance to the person
+        closed. In a canyon this picks the legs that look along a branch the map says could
+        hold the person; on a plain the legs across the posterior's long axis."""
+        pp = self.params
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        keep = (self.far_target is not None and self.far_age < pp.info_replan_slots
+                and math.dist(self.far_target, here) >= 2.0 * step)
+        if not keep:
+            g = self.grid
+            s_i, k_i, cells, wt = g.top_hypotheses(post, pp.info_hypotheses, self.rng)
+            cands = []
+            for _ in range(pp.info_candidates):
+                i = int(self.rng.choice(post.size, p=post))
+                cands.append(np.array([g.e[i], g.n[i]]) + self.rng.uniform(-0.5, 0.5, 2) * g.cell_m)
+            if self.far_target is not None:
+                cands.append(self.far_target)
+            if pp.info_leg_slots > 0:
+                leg = pp.info_leg_slots * step
+            else:
+                r95 = self._estimate_at(None, None).radius95_m
+                leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
+            ends, mids = [], []
+            for t in cands:
+                rel = t - here
+                dist = max(float(np.hypot(*rel)), 1e-9)
+                end = here + rel / dist * min(dist, leg)
+                ends.append(end)
+                mids.append(0.5 * (here + end))
+            pts = np.array(mids + ends)
+            mu, var = g.predictive_at(pts, cells, k_i, s_i)
+            mean = (wt * mu).sum(axis=1, keepdims=True)
+            between = (wt * (mu - mean) ** 2).sum(axis=1)
+            within = (wt * var).sum(axis=1)
+            info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
+            nc = len(cands)
+            info = info[:nc] + info[nc:]
+            ce, cn = g.e[cells], g.n[cells]
+            d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
+            d_end = np.array([(wt * np.hypot(ce - e[0], cn - e[1])).sum() for e in ends])
+            score = info + pp.info_progress * (d_here - d_end) / step
+            j = int(np.argmax(score))
+            self.far_target = cands[j]
             self.far_age = 0
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)

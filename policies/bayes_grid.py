@@ -293,6 +293,69 @@ class LikelihoodGrid:
         keep = 1.0 - frac * (1.0 - math.exp(log_factor))
         self.log_miss[cand] += np.log(np.maximum(keep, 1e-12))
 
+    # -- prediction at places not yet flown (the planner's information score) --------------------
+    def predictive_at(self, points_en_m: np.ndarray, cells: np.ndarray, k_idx: np.ndarray,
+                      s_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variance of the report a drone would get at each of ``points_en_m`` (P, 2)
+        under each hypothesis (scale ``s_idx``, exponent ``k_idx``, cell ``cells``), M of them:
+        (P, M) arrays. The shadowing state is taken as decorrelated (the points are legs
+        away), so the spread is the filter's P0 variance, the shadowing and the fading, plus
+        the LoS / NLoS mixture's own spread; with a map the LoS fraction and knife-edge loss
+        come from the ray from the cell's centre."""
+        p = self.p
+        pts = np.atleast_2d(np.asarray(points_en_m, dtype=float))
+        ce, cn = self.e[cells], self.n[cells]
+        d2 = (ce[None, :] - pts[:, 0:1]) ** 2 + (cn[None, :] - pts[:, 1:2]) ** 2 + self.alt2  # (P, M)
+        logd = 0.5 * np.log10(d2)
+        nk10 = self.nk10[0, k_idx, 0][None, :]
+        a_l = nk10 * logd
+        if self.terrain is not None:
+            tx = np.column_stack([ce, cn, np.asarray(self.terrain.height_at(ce, cn), dtype=float) + 1.0])
+            exc, frac = [], []
+            for q in pts:
+                nu = self.terrain.fresnel_nu(tx, np.array([[q[0], q[1], self.altitude_m]]), self.wavelength_m,
+                                             max_samples=p.terrain_samples, geometric_from_m=5.0)
+                los = nu <= 0.0
+                frac.append(los.astype(float))
+                exc.append(np.where(los, p.terrain_unseen_excess_db,
+                                    np.minimum(knife_edge_loss_db(nu), p.terrain_max_excess_db)))
+            excess, los_frac = np.array(exc), np.array(frac)
+            pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
+        else:
+            excess, pl = self.nlos_offset, np.full(d2.shape, self.pi_l)
+        a_n = a_l + (10.0 * p.nlos_extra_exponent) * logd + excess
+        s_l, s_n = self._sigmas(d2)
+        sc = self.scales[s_idx, 0, 0][None, :]
+        m0 = self.m0[s_idx, k_idx, cells][None, :]
+        p00 = self.p00[s_idx, k_idx, cells][None, :]
+        mu_l, mu_n = m0 - a_l, m0 - a_n
+        v_l = p00 + (sc * s_l) ** 2 + p.fading_db ** 2
+        v_n = p00 + (sc * s_n) ** 2 + p.fading_db ** 2
+        mu = pl * mu_l + (1.0 - pl) * mu_n
+        var = pl * v_l + (1.0 - pl) * v_n + pl * (1.0 - pl) * (mu_l - mu_n) ** 2
+        # a report under the floor is a loss: what it can tell is bounded by the floor
+        mu = np.maximum(mu, self.floor_dbm - 3.0)
+        return mu, var
+
+    def top_hypotheses(self, w_pos: np.ndarray, m: int, rng: np.random.Generator | None = None):
+        """Up to ``m`` (scale, exponent, cell) hypotheses and their weights: the most probable
+        ones, or drawn in proportion to the joint posterior when ``rng`` is given."""
+        lp = self.p.temper * self.score
+        lp = lp - lp.max(axis=(0, 1), keepdims=True)
+        w = np.exp(lp)
+        w /= w.sum(axis=(0, 1), keepdims=True)
+        joint = (w * w_pos[None, None]).ravel()
+        joint = joint / joint.sum()
+        nz = int(np.count_nonzero(joint > 0))
+        if rng is None or nz <= m:
+            idx = np.argsort(joint)[::-1][:min(m, nz)]
+            wt = joint[idx]
+        else:
+            idx = rng.choice(joint.size, size=m, replace=True, p=joint)
+            wt = np.full(m, 1.0 / m)
+        s_idx, k_idx, cells = np.unravel_index(idx, lp.shape)
+        return s_idx, k_idx, cells, wt / wt.sum()
+
     # -- posterior -------------------------------------------------------------------------------
     def position_posterior(self) -> np.ndarray:
         """p(cell) over this grid, normalised; zero outside the search area."""

@@ -106,6 +106,10 @@ class TrainConfig:
     """training episodes are truncated at this many times the oracle's slots (min 60), at most max_slots"""
     start_bearing_deg: float | None = None
     """fixed bearing (deg, counter-clockwise from east) from the person to every start; None: random per episode"""
+    shadow_seed: int | None = None
+    """fixed shadowing field for every task (with a fixed bearing and distance: one radio geometry); None: drawn"""
+    init_from: str | None = None
+    """weights file whose network (not optimizer or progress) starts the run: fine-tuning, e.g. adapting to one geometry"""
     bc_fraction: float = 0.5
     """share of the training with the imitation term (DAgger-style warm start, see module doc)"""
     bc_coef: float = 1.0
@@ -174,7 +178,7 @@ def sample_tasks(cfg: TrainConfig, rng: np.random.Generator, frac_hi: float,
         oracle = int(math.ceil(max(d - base.found_radius_m, 0.0) / base.step_m)) + 1
         budget = int(min(cfg.max_slots, max(60, cfg.slot_budget_factor * oracle)))
         tasks.append(make_task(sc, radio=radio, max_slots=budget, start_en_m=tuple(start),
-                               shadow_seed=int(rng.integers(0, 64))))
+                               shadow_seed=int(rng.integers(0, 64)) if cfg.shadow_seed is None else cfg.shadow_seed))
     return tasks
 
 
@@ -278,6 +282,12 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             rng.bit_generator.state = blob["rng"]["numpy"]
             gen.set_state(blob["rng"]["torch"])
         log.info("resumed %s at %d steps", cfg.resume, done_steps)
+    if cfg.init_from and not cfg.resume:
+        blob = read_blob(cfg.init_from)
+        if blob["net_config"] != dataclasses.asdict(net.cfg):
+            raise WeightsError(f"init_from {cfg.init_from}: net_config {blob['net_config']} differs from {net.cfg}")
+        net.load_state_dict(blob["state_dict"])
+        log.info("network initialised from %s (a %r run)", cfg.init_from, blob.get("kind"))
     radios = _radio_pool(cfg, np.random.default_rng(cfg.seed + 7919))
 
     per_iter = cfg.n_envs * cfg.chunk_len

@@ -37,6 +37,12 @@ def add_parser(sub) -> None:
                    help="largest start distance as a fraction of the scenario's")
     p.add_argument("--start-bearing-deg", type=float, default=None,
                    help="fixed bearing from the person to the start (deg from east); default random")
+    p.add_argument("--shadow-seed", type=int, default=None,
+                   help="one shadowing field for every task (with --start-bearing-deg and a fixed distance: "
+                        "one radio geometry, the paper's fixed-environment setting); default: drawn per task")
+    p.add_argument("--init-from", default=None,
+                   help="weights file whose network starts this run (fine-tuning; unlike --resume, the optimizer "
+                        "and step count start fresh)")
     p.add_argument("--max-slots", type=int, default=TrainConfig.max_slots, help="battery budget per episode")
     p.add_argument("--threads", type=int, default=TrainConfig.threads, help="torch CPU threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -53,7 +59,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         bc_fraction=args.bc_fraction, lr=args.lr, alpha1=args.alpha1,
         radio_variants=radio_variants, reward_mode=args.reward_mode,
         curriculum_start_frac=args.curriculum_start_frac, max_distance_frac=args.max_distance_frac,
-        start_bearing_deg=args.start_bearing_deg, max_slots=args.max_slots,
+        start_bearing_deg=args.start_bearing_deg, shadow_seed=args.shadow_seed, init_from=args.init_from,
+        max_slots=args.max_slots,
         threads=args.threads, progress=not args.no_progress,
         extra_meta={"command": "python -m policies train " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else [])},
     )

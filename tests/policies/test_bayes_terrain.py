@@ -28,7 +28,7 @@ def test_the_canyon_map_makes_bayes_find_the_person_sooner():
         without.append(_fly(task, 1000 + i, False))
     found_map = sum(r.found for r in with_map)
     found_without = sum(r.found for r in without)
-    # measured: 3 of 4 within 150 slots with the map (79, 53, -, 126), none without it
+    # measured (information-seeking far field): 4 of 4 within 150 slots with the map (66, 92, 45, 106), none without it
     assert found_map >= 2, [r.slots for r in with_map]
     assert found_map > found_without, ([r.slots for r in with_map], [r.slots for r in without])
 
@@ -49,3 +49,23 @@ def test_without_look_feedback_a_look_teaches_nothing():
         pol.act(obs)
         assert bool(np.any(pol.coarse.log_miss < 0)) is expect_miss
         assert len(pol.looks) == 1
+
+
+def test_the_information_score_separates_hypotheses_only_where_their_reports_differ():
+    """predictive_at, the planner's view of a report not yet received: two hypotheses 2 km
+    apart predict the same report on the line halfway between them and different ones
+    near either, so only a leg towards one of them is informative."""
+    task = make_task("plain")
+    pol = BayesPolicy(seed=0)
+    pol.reset(task.context(simulation=True))
+    g = pol.grid
+    a = int(np.argmin(np.hypot(g.e + 1000.0, g.n)))
+    b = int(np.argmin(np.hypot(g.e - 1000.0, g.n)))
+    ae, be = g.e[a], g.e[b]
+    mid = 0.5 * (ae + be)
+    pts = np.array([[mid, 3000.0], [ae + 100.0, 0.0]])
+    mu, var = g.predictive_at(pts, np.array([a, b]), np.array([1, 1]), np.array([0, 0]))
+    assert mu.shape == var.shape == (2, 2)
+    assert abs(mu[0, 0] - mu[0, 1]) < 1e-6  # equidistant: nothing to learn there
+    assert mu[1, 0] - mu[1, 1] > 10.0  # 300 m slant range against ~2 km: the reports differ by >10 dB
+    assert np.all(var > 0)

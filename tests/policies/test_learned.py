@@ -71,6 +71,26 @@ def test_resume_continues_the_step_count(tmp_path):
     assert load_weights(out, "rl")[1]["progress"]["steps"] == 2 * first
 
 
+@pytest.mark.timeout(300)
+def test_init_from_starts_from_the_given_network_and_checks_its_shape(tmp_path):
+    out = tmp_path / "tuned.pt"
+    # learning rate 0: the run must end exactly where it started, i.e. at the shipped network
+    cmd = [sys.executable, "-m", "policies", "train", "rl", "--steps", "2048", "--out", str(out), *TINY,
+           "--lr", "0", "--init-from", str(DEFAULT_WEIGHTS["rl"]), "--shadow-seed", "5"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    tuned, blob = load_weights(out, "rl")
+    shipped, _ = load_weights(DEFAULT_WEIGHTS["rl"], "rl")
+    for (k, a), b in zip(tuned.state_dict().items(), shipped.state_dict().values(), strict=True):
+        assert torch.equal(a, b), k
+    assert blob["meta"]["train_config"]["shadow_seed"] == 5
+    small = tmp_path / "small.pt"
+    save_weights(small, PolicyNet(NetConfig(lstm_hidden=8, fc_hidden=8)), "rl")
+    cmd[cmd.index(str(DEFAULT_WEIGHTS["rl"]))] = str(small)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "net_config" in proc.stderr, proc.stderr[-2000:]
+
+
 @pytest.mark.parametrize("name", ["rl", "meta"])
 def test_shipped_weights_fly_one_episode(name):
     assert DEFAULT_WEIGHTS[name].is_file(), f"shipped weights {DEFAULT_WEIGHTS[name]} missing"
