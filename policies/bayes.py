@@ -79,6 +79,11 @@ class PlannerParams:
     """info: value (nats) of one step of expected distance to the person closed by a leg"""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
+    look_brake_fraction: float = 0.5
+    """a look is declared only from (nearly) standing still: after a command faster than this
+    fraction of the cruise speed the slot is spent braking (a hover, no look) and the look
+    comes next, where the vehicle has actually stopped (a multicopter overshoots by tens of
+    metres braking from 20 m/s, and a look is judged where it hovers)"""
     revert_mass: float = 0.3
     """go back to the whole-area grid when it holds less than this inside the refined one"""
     refine_ratio: float = 0.3
@@ -130,8 +135,14 @@ class BayesPolicy:
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.far_target: np.ndarray | None = None
         self.far_age = 0
+        self._last_speed = 0.0
 
     def act(self, history: list[SlotObservation]) -> Command:
+        cmd = self._act(history)
+        self._last_speed = math.hypot(*cmd.vel_en_m_s)
+        return cmd
+
+    def _act(self, history: list[SlotObservation]) -> Command:
         if self.ctx is None:
             raise RuntimeError("bayes policy: reset() before act()")
         ctx, pp = self.ctx, self.params
@@ -225,6 +236,8 @@ class BayesPolicy:
                               ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq)
 
     def _look(self, info, here: np.ndarray) -> Command:
+        if self._last_speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
+            return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True
         self._look_at = (float(here[0]), float(here[1]))
         self.target = None

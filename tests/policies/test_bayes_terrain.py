@@ -69,3 +69,20 @@ def test_the_information_score_separates_hypotheses_only_where_their_reports_dif
     assert abs(mu[0, 0] - mu[0, 1]) < 1e-6  # equidistant: nothing to learn there
     assert mu[1, 0] - mu[1, 1] > 10.0  # 300 m slant range against ~2 km: the reports differ by >10 dB
     assert np.all(var > 0)
+
+
+def test_a_look_is_declared_only_after_braking():
+    """From cruise speed the first hover only brakes (no look declared): a multicopter
+    overshoots braking from 20 m/s, and a look is judged where the vehicle stops."""
+    task = make_task("plain")
+    ctx = task.context(simulation=True)
+    pol = BayesPolicy(seed=0)
+    pol.reset(ctx)
+    here = np.array([100.0, 200.0])
+    pol._last_speed = ctx.speed_m_s
+    cmd = pol._look({}, here)
+    assert cmd.vel_en_m_s == (0.0, 0.0) and not cmd.found and cmd.info.get("brake")
+    assert not pol.looking
+    pol._last_speed = 0.0  # the braking slot commanded zero velocity
+    cmd = pol._look({}, here)
+    assert cmd.found and pol.looking and pol._look_at == (100.0, 200.0)
