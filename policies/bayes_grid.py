@@ -179,6 +179,10 @@ class LikelihoodGrid:
         excess = np.where(frac < 1.0, loss.sum(axis=1) / hidden, self.p.terrain_unseen_excess_db)
         return excess, frac
 
+    def _nlos_loss(self, a_los: np.ndarray, logd: np.ndarray, excess) -> np.ndarray:
+        """NLoS path loss from the LoS one (10 n log10 d): steeper, plus the diffraction excess."""
+        return a_los + (10.0 * self.p.nlos_extra_exponent) * logd + excess
+
     def _sigmas(self, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Shadowing spread of a report at every cell, LoS and NLoS (elevation profile), dB."""
         p = self.p
@@ -209,7 +213,7 @@ class LikelihoodGrid:
             pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
         else:
             excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
-        a_n = a_l + (10.0 * p.nlos_extra_exponent) * logd + excess  # NLoS: steeper, diffracted
+        a_n = self._nlos_loss(a_l, logd, excess)
         s_l, s_n = self._sigmas(d2)
         s_l = s_l * self.scales  # (S, 1, C)
         s_n = s_n * self.scales
@@ -323,7 +327,7 @@ class LikelihoodGrid:
             pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
         else:
             excess, pl = self.nlos_offset, np.full(d2.shape, self.pi_l)
-        a_n = a_l + (10.0 * p.nlos_extra_exponent) * logd + excess
+        a_n = self._nlos_loss(a_l, logd, excess)
         s_l, s_n = self._sigmas(d2)
         sc = self.scales[s_idx, 0, 0][None, :]
         m0 = self.m0[s_idx, k_idx, cells][None, :]
@@ -340,10 +344,7 @@ class LikelihoodGrid:
     def top_hypotheses(self, w_pos: np.ndarray, m: int, rng: np.random.Generator | None = None):
         """Up to ``m`` (scale, exponent, cell) hypotheses and their weights: the most probable
         ones, or drawn in proportion to the joint posterior when ``rng`` is given."""
-        lp = self.p.temper * self.score
-        lp = lp - lp.max(axis=(0, 1), keepdims=True)
-        w = np.exp(lp)
-        w /= w.sum(axis=(0, 1), keepdims=True)
+        w = self._radio_weights()
         joint = (w * w_pos[None, None]).ravel()
         joint = joint / joint.sum()
         nz = int(np.count_nonzero(joint > 0))
@@ -353,10 +354,16 @@ class LikelihoodGrid:
         else:
             idx = rng.choice(joint.size, size=m, replace=True, p=joint)
             wt = np.full(m, 1.0 / m)
-        s_idx, k_idx, cells = np.unravel_index(idx, lp.shape)
+        s_idx, k_idx, cells = np.unravel_index(idx, w.shape)
         return s_idx, k_idx, cells, wt / wt.sum()
 
     # -- posterior -------------------------------------------------------------------------------
+    def _radio_weights(self) -> np.ndarray:
+        """p(scale, exponent | cell), (S, K, C): each cell's tempered scores normalised over the radio grid."""
+        lp = self.p.temper * self.score
+        w = np.exp(lp - lp.max(axis=(0, 1), keepdims=True))
+        return w / w.sum(axis=(0, 1), keepdims=True)
+
     def position_posterior(self) -> np.ndarray:
         """p(cell) over this grid, normalised; zero outside the search area."""
         lp = self.p.temper * self.score  # (S, K, C)
@@ -369,11 +376,7 @@ class LikelihoodGrid:
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
         """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""
-        lp = self.p.temper * self.score
-        lp = lp - lp.max(axis=(0, 1), keepdims=True)
-        w = np.exp(lp)
-        w /= w.sum(axis=(0, 1), keepdims=True)
-        w = w * w_pos[None, None]
+        w = self._radio_weights() * w_pos[None, None]
         n = float((w * self.nk10 / 10.0).sum())
         sig = float((w * self.scales).sum())
         p0 = float((w * self.m0).sum())

@@ -267,12 +267,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     done_steps, episodes, wall_before = 0, 0, 0.0
     prog: dict[str, Any] = {}
     if cfg.resume:
-        blob = read_blob(cfg.resume)
+        blob = _load_into(net, cfg.resume, "resume")
         if blob.get("kind") != cfg.algo:
             raise WeightsError(f"resume {cfg.resume}: holds a {blob.get('kind')!r} run, this is {cfg.algo!r}")
-        if blob["net_config"] != dataclasses.asdict(net.cfg):
-            raise WeightsError(f"resume {cfg.resume}: net_config {blob['net_config']} differs from {net.cfg}")
-        net.load_state_dict(blob["state_dict"])
         if "optimizer" in blob:
             opt.load_state_dict(blob["optimizer"])
         prog = blob.get("progress", {})
@@ -283,10 +280,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             gen.set_state(blob["rng"]["torch"])
         log.info("resumed %s at %d steps", cfg.resume, done_steps)
     if cfg.init_from and not cfg.resume:
-        blob = read_blob(cfg.init_from)
-        if blob["net_config"] != dataclasses.asdict(net.cfg):
-            raise WeightsError(f"init_from {cfg.init_from}: net_config {blob['net_config']} differs from {net.cfg}")
-        net.load_state_dict(blob["state_dict"])
+        blob = _load_into(net, cfg.init_from, "init_from")
         log.info("network initialised from %s (a %r run)", cfg.init_from, blob.get("kind"))
     radios = _radio_pool(cfg, np.random.default_rng(cfg.seed + 7919))
 
@@ -337,6 +331,15 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     return {"steps": done_steps, "episodes": episodes, "wall_s": wall, "stats": stats, "frac_hi": frac_hi,
             "recent_return": float(np.mean([r for r, _, _ in recent])) if recent else math.nan,
             "recent_success": float(np.mean([f for _, f, _ in recent])) if recent else math.nan}
+
+
+def _load_into(net: PolicyNet, path: str, what: str) -> dict[str, Any]:
+    """Load a weights file's network into ``net`` (same shape required); returns the file's contents."""
+    blob = read_blob(path)
+    if blob["net_config"] != dataclasses.asdict(net.cfg):
+        raise WeightsError(f"{what} {path}: net_config {blob['net_config']} differs from {net.cfg}")
+    net.load_state_dict(blob["state_dict"])
+    return blob
 
 
 def _save(cfg: TrainConfig, net: PolicyNet, opt, rng, gen, progress: dict, recent: list) -> None:
