@@ -6,19 +6,32 @@ Reads top to bottom, CleanRL style: config -> tasks and env -> network -> loop.
   ``n_envs`` drones for ``chunk_len`` slots into the experience memory, then takes
   minibatch gradient steps (minibatches of drones, BPTT over the chunk) with a learned
   baseline (GAE advantages, normalised) and an entropy bonus, at rate ``lr`` (alpha_RL).
+  The memory is passed over ``epochs`` times; so that later passes do not push the policy
+  far from the one that flew the slots, the surrogate is PPO's clipped importance ratio
+  (``clip``; at the first pass it is REINFORCE's gradient exactly, ``clip = 0`` gives
+  plain REINFORCE).
 * ``meta`` (the paper's Algorithm 2, MAML-style): the same loop over tasks drawn from the
   meta-train scenarios with varied radio parameters, seeds, start bearings and distances;
   drones fly with heads adapted every ``adapt_every`` slots on their own recent data
   (rate ``alpha1``, observable power reward), and the meta step (rate ``lr`` = alpha_2)
   differentiates through that adaptation (second order in ``phi``).
 
-Warm start by imitation (ours, not the paper's): for the first ``bc_fraction`` of the
-training the loss also holds a cross-entropy term pulling the softmax toward a privileged
-teacher's move (the axis move straight at the person, read from the simulator), on the
-drone's own history (DAgger-style: drones fly a mixture of the teacher and the policy,
-the teacher's share decaying from ``teacher_prob`` to 0). The policy still sees only
-what a drone sees; the teacher only labels. REINFORCE's gradient uses only the slots the
-policy itself chose. Without this term REINFORCE did not learn within the CPU budget.
+What made it learn (2026-12-14): the value loss's weight. The value head shares the LSTM
+and its loss is in squared return units; at ``vf_coef = 0.5`` its gradient filled the
+clipped gradient norm and the policy stayed near uniform for millions of slots. At 0.05,
+with the clipped surrogate over 4 epochs, the same network learns one fixed geometry in
+a few hundred thousand slots and the canyon at random bearings in 3 M.
+
+Warm start by imitation (ours, not the paper's; off by default since the fix above): for
+the first ``bc_fraction`` of the training the loss also holds a cross-entropy term pulling
+the softmax toward a privileged teacher's move (the axis move straight at the person, read
+from the simulator), on the drone's own history (DAgger-style: drones fly a mixture of the
+teacher and the policy, the teacher's share decaying from ``teacher_prob`` to 0). The
+policy still sees only what a drone sees; the teacher only labels. The policy gradient
+uses only the slots the policy itself chose.
+
+Training tasks draw their shadowing fields from seeds that the evaluation never uses
+(``TRAIN_SHADOW_SEED0``).
 
 Curriculum: start distances are drawn from a range whose upper end starts at
 ``curriculum_start_frac`` of each scenario's start distance and grows by
@@ -49,6 +62,10 @@ from policies.tasks import Task, make_task
 
 log = logging.getLogger(__name__)
 
+#: training draws its 64 shadowing fields from seeds starting here, far from the seeds the
+#: evaluation uses (``seed * 7919 + episode``), so no policy is judged on a field it trained on
+TRAIN_SHADOW_SEED0 = 1_000_000_000
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -72,20 +89,24 @@ class TrainConfig:
     """slots per drone per iteration (the experience memory holds one chunk)"""
     minibatches: int = 4
     """minibatches of drones per iteration"""
-    epochs: int = 1
+    epochs: int = 4
     """passes over the memory per iteration"""
-    lr: float = 3e-4
+    lr: float = 1e-3
     """Adam rate: alpha_RL for rl, the meta rate alpha_2 for meta"""
     gamma: float = 0.98
     """discount"""
     gae_lambda: float = 0.95
     """GAE lambda of the baseline-corrected returns"""
-    ent_coef: float = 0.01
+    ent_coef: float = 0.003
     """entropy bonus"""
-    vf_coef: float = 0.5
-    """weight of the baseline (value) loss"""
+    vf_coef: float = 0.05
+    """weight of the baseline (value) loss. The value head shares the LSTM, and its loss is
+    in squared return units (returns reach ~40): at 0.5 its gradient filled the clipped
+    gradient norm and the policy barely moved (entropy stayed near uniform)"""
     max_grad_norm: float = 1.0
     """gradient clipping"""
+    clip: float = 0.2
+    """> 0: clipped importance-ratio surrogate (PPO) with this clip range, so ``epochs`` > 1 reuse the memory safely; 0: plain REINFORCE"""
     reward_mode: str = "shaped"
     """env reward: 'shaped' (progress + find bonus) or 'power' (the paper's)"""
     max_slots: int = 600
@@ -98,7 +119,7 @@ class TrainConfig:
     """start distance range begins at this fraction of a scenario's start distance"""
     max_distance_frac: float = 1.0
     """... and grows to this fraction"""
-    curriculum_success: float = 0.6
+    curriculum_success: float = 0.45
     """the range grows (x curriculum_growth) once the recent success rate reaches this"""
     curriculum_growth: float = 1.3
     """growth factor of the upper end of the start-distance range"""
@@ -110,7 +131,7 @@ class TrainConfig:
     """fixed shadowing field for every task (with a fixed bearing and distance: one radio geometry); None: drawn"""
     init_from: str | None = None
     """weights file whose network (not optimizer or progress) starts the run: fine-tuning, e.g. adapting to one geometry"""
-    bc_fraction: float = 0.5
+    bc_fraction: float = 0.0
     """share of the training with the imitation term (DAgger-style warm start, see module doc)"""
     bc_coef: float = 1.0
     """initial weight of the imitation (cross-entropy to the teacher's move) term; decays to 0"""
@@ -178,7 +199,8 @@ def sample_tasks(cfg: TrainConfig, rng: np.random.Generator, frac_hi: float,
         oracle = int(math.ceil(max(d - base.found_radius_m, 0.0) / base.step_m)) + 1
         budget = int(min(cfg.max_slots, max(60, cfg.slot_budget_factor * oracle)))
         tasks.append(make_task(sc, radio=radio, max_slots=budget, start_en_m=tuple(start),
-                               shadow_seed=int(rng.integers(0, 64)) if cfg.shadow_seed is None else cfg.shadow_seed))
+                               shadow_seed=TRAIN_SHADOW_SEED0 + int(rng.integers(0, 64)) if cfg.shadow_seed is None
+                               else cfg.shadow_seed))
     return tasks
 
 
@@ -190,20 +212,25 @@ def make_collector(net: PolicyNet, cfg: TrainConfig, tasks: list[Task], seed: in
 
 
 def evaluate_net(net: PolicyNet, cfg: TrainConfig, episodes: int, seed: int, frac: float | None = None) -> dict[str, float]:
-    """Mean training-reward return and success of ``net`` on tasks drawn as in training
-    (start range upper end ``frac``, default ``max_distance_frac``), over the first
-    ``episodes`` episodes that finish; seeded, so two networks see the same tasks."""
+    """Mean training-reward return, success and median slots to find of ``net`` over
+    ``episodes`` drones' first episodes, on tasks drawn as in training (start range upper
+    end ``frac``, default ``max_distance_frac``); seeded, so two networks see the same tasks.
+
+    Every drone's first episode counts, however long it lasts: taking the first episodes
+    to *finish* instead would over-count the short (successful) ones."""
     rng = np.random.default_rng(seed)
     tasks = sample_tasks(cfg, rng, cfg.max_distance_frac if frac is None else frac,
                          _radio_pool(cfg, np.random.default_rng(cfg.seed + 7919)))
-    col = make_collector(net, cfg, tasks, seed, torch.Generator().manual_seed(seed))
-    fin: list[tuple[float, bool, int]] = []
-    while len(fin) < episodes:
+    col = make_collector(net, dataclasses.replace(cfg, n_envs=episodes, minibatches=1), tasks, seed,
+                         torch.Generator().manual_seed(seed))
+    while any(e is None for e in col.first_episode):
         col.collect(cfg.chunk_len)
-        fin += col.pop_finished()
-    fin = fin[:episodes]
+    fin = [e for e in col.first_episode if e is not None]
+    budget = max(t.max_slots for t in tasks)
+    # slots to find, a search that did not find counting as one slot past the budget (censored median)
+    slots = [n if f else max(n, budget) + 1 for _, f, n in fin]
     return {"return": float(np.mean([r for r, _, _ in fin])), "success": float(np.mean([f for _, f, _ in fin])),
-            "episodes": len(fin)}
+            "episodes": len(fin), "slots_median": float(np.median(slots))}
 
 
 # -- one gradient iteration -------------------------------------------------------------------------
@@ -236,7 +263,8 @@ def update(net: PolicyNet, opt: torch.optim.Optimizer, chunk: Chunk, cfg: TrainC
             values = net.value(feat)
             loss, stats = reinforce_loss(logits.reshape(-1, logits.shape[-1]), chunk.actions[:, idx].reshape(-1),
                                          adv_t[:, idx].reshape(-1), values.reshape(-1), ret_t[:, idx].reshape(-1),
-                                         cfg.ent_coef, cfg.vf_coef, chunk.decision[:, idx].reshape(-1))
+                                         cfg.ent_coef, cfg.vf_coef, chunk.decision[:, idx].reshape(-1),
+                                         chunk.logp[:, idx].reshape(-1), cfg.clip)
             if bc_coef > 0.0:
                 lab = chunk.labels[:, idx].reshape(-1)
                 ok = lab >= 0

@@ -27,12 +27,20 @@ def add_parser(sub) -> None:
     p.add_argument("--bc-fraction", type=float, default=TrainConfig.bc_fraction,
                    help="share of the training with the imitation warm start (0: pure REINFORCE)")
     p.add_argument("--lr", type=float, default=TrainConfig.lr, help="alpha_RL (rl) or alpha_2 (meta)")
+    p.add_argument("--clip", type=float, default=TrainConfig.clip,
+                   help="clip range of the importance-ratio surrogate (PPO), e.g. 0.2, for --epochs > 1; 0: plain REINFORCE")
+    p.add_argument("--ent-coef", type=float, default=TrainConfig.ent_coef, help="entropy bonus")
+    p.add_argument("--vf-coef", type=float, default=TrainConfig.vf_coef,
+                   help="weight of the baseline (value) loss; the LSTM is shared, so a large value loss can drown the policy gradient under --max-grad-norm")
+    p.add_argument("--max-grad-norm", type=float, default=TrainConfig.max_grad_norm, help="gradient norm clip")
     p.add_argument("--alpha1", type=float, default=TrainConfig.alpha1, help="meta: adaptation rate alpha_1")
     p.add_argument("--radio-variants", type=int, default=None,
                    help="radio variants per scenario (default: rl 0, meta 6)")
     p.add_argument("--reward-mode", choices=("shaped", "power"), default=TrainConfig.reward_mode)
     p.add_argument("--curriculum-start-frac", type=float, default=TrainConfig.curriculum_start_frac,
                    help="start distances begin at this fraction of the scenario's")
+    p.add_argument("--curriculum-success", type=float, default=TrainConfig.curriculum_success,
+                   help="recent success rate at which the start range grows")
     p.add_argument("--max-distance-frac", type=float, default=TrainConfig.max_distance_frac,
                    help="largest start distance as a fraction of the scenario's")
     p.add_argument("--start-bearing-deg", type=float, default=None,
@@ -56,9 +64,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig(
         algo=args.algo, scenarios=scenarios, steps=args.steps, seed=args.seed, out=args.out, resume=args.resume,
         n_envs=args.n_envs, chunk_len=args.chunk_len, minibatches=args.minibatches, epochs=args.epochs,
-        bc_fraction=args.bc_fraction, lr=args.lr, alpha1=args.alpha1,
+        bc_fraction=args.bc_fraction, lr=args.lr, clip=args.clip, ent_coef=args.ent_coef,
+        vf_coef=args.vf_coef, max_grad_norm=args.max_grad_norm, alpha1=args.alpha1,
         radio_variants=radio_variants, reward_mode=args.reward_mode,
-        curriculum_start_frac=args.curriculum_start_frac, max_distance_frac=args.max_distance_frac,
+        curriculum_start_frac=args.curriculum_start_frac, curriculum_success=args.curriculum_success,
+        max_distance_frac=args.max_distance_frac,
         start_bearing_deg=args.start_bearing_deg, shadow_seed=args.shadow_seed, init_from=args.init_from,
         max_slots=args.max_slots,
         threads=args.threads, progress=not args.no_progress,

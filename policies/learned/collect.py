@@ -39,6 +39,8 @@ class Chunk:
     last_value: np.ndarray
     decision: torch.Tensor
     """(L, B) bool: the policy chose this slot's action (false: a held move)"""
+    logp: torch.Tensor
+    """(L, B) log-probability of the flown action under the head that flew it (clipped surrogate)"""
     labels: torch.Tensor
     """(L, B) long: the teacher's move (straight at the person; H inside the found radius) - training only"""
     seg_id: torch.Tensor
@@ -66,6 +68,8 @@ class Collector:
         self.ep_return = np.zeros(n)
         self.finished: list[tuple[float, bool, int]] = []
         """(return, found, slots) of every episode finished since the last ``pop_finished``"""
+        self.first_episode: list[tuple[float, bool, int] | None] = [None] * n
+        """(return, found, slots) of each drone's first episode, None until it ends (unbiased evaluation)"""
         hid = net.cfg.lstm_hidden
         self.buf_feat = torch.zeros(n, self.k, hid)
         self.buf_act = torch.zeros(n, self.k, dtype=torch.long)
@@ -119,6 +123,7 @@ class Collector:
             self.phi_b[:] = net.out_b.detach()
         state0 = (self.state[0].clone(), self.state[1].clone())
         rows_l, starts_l, act_l, rew_l, val_l, done_l, seg_l, dec_l, lab_l = [], [], [], [], [], [], [], [], []
+        logp_l = []
         rng = np.random.default_rng(int(torch.randint(0, 2**31, (1,), generator=self.gen)))
         floor = env.floor_dbm
         for _ in range(length):
@@ -137,6 +142,7 @@ class Collector:
             self.hold_left = np.where(held, self.hold_left - 1, np.where(act_np != 4, self.repeat - 1, 0))
             self.prev_action = act_np
             action = torch.from_numpy(act_np)
+            logp_l.append(torch.log_softmax(logits, -1).gather(1, action.unsqueeze(1)).squeeze(1))
             decided = torch.from_numpy(~held)
             lab_l.append(torch.from_numpy(np.where(held, -1, label)))
             on_policy = torch.from_numpy(~held & ~(by_teacher & (teacher_prob > 0.0)))
@@ -163,7 +169,10 @@ class Collector:
                 if ready.any():
                     self._adapt(np.flatnonzero(ready), seg_feat, seg_act, seg_adv, seg_w)
             for i in np.flatnonzero(done):
-                self.finished.append((float(self.ep_return[i]), bool(term[i]), int(info["episode_slots"][i])))
+                ep = (float(self.ep_return[i]), bool(term[i]), int(info["episode_slots"][i]))
+                self.finished.append(ep)
+                if self.first_episode[i] is None:
+                    self.first_episode[i] = ep
             self.ep_return[done] = 0.0
             if done.any():
                 self._reset_heads(done)
@@ -176,7 +185,7 @@ class Collector:
         return Chunk(
             rows=torch.stack(rows_l), starts=torch.stack(starts_l), state0=state0, actions=torch.stack(act_l),
             rewards=np.stack(rew_l), values=np.stack(val_l), dones=np.stack(done_l), last_value=last_value,
-            decision=torch.stack(dec_l), labels=torch.stack(lab_l).long(), seg_id=torch.stack(seg_l).long(),
+            decision=torch.stack(dec_l), logp=torch.stack(logp_l), labels=torch.stack(lab_l).long(), seg_id=torch.stack(seg_l).long(),
             sup_feat=torch.stack(seg_feat) if seg_feat else torch.zeros(0, self.k, hid),
             sup_actions=torch.stack(seg_act) if seg_act else torch.zeros(0, self.k, dtype=torch.long),
             sup_adv=torch.stack(seg_adv) if seg_adv else torch.zeros(0, self.k),

@@ -95,9 +95,17 @@ def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_value: 
 
 def reinforce_loss(logits: torch.Tensor, actions: torch.Tensor, adv: torch.Tensor, values: torch.Tensor,
                    returns: torch.Tensor, ent_coef: float, vf_coef: float,
-                   decision: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+                   decision: torch.Tensor, logp_old: torch.Tensor | None = None,
+                   clip: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
     """Policy-gradient loss over a minibatch of slots (flattened), with advantages normalised
-    over the slots where the policy decided (``decision``; held moves carry no gradient)."""
+    over the slots where the policy decided (``decision``; held moves carry no gradient).
+
+    ``clip`` > 0 (with ``logp_old``, the log-probability of each action when it was flown)
+    replaces the plain surrogate ``logp * adv`` by the clipped importance-ratio surrogate
+    ``min(r * adv, clip(r, 1 - clip, 1 + clip) * adv)``, ``r = exp(logp - logp_old)`` (PPO):
+    the memory can then be reused for several epochs without one minibatch pushing the
+    policy far from the one that collected it. At the first step of an iteration r = 1 and
+    the gradient is REINFORCE's."""
     d = decision.float()
     nd = d.sum().clamp(min=1.0)
     mu = (adv * d).sum() / nd
@@ -106,7 +114,14 @@ def reinforce_loss(logits: torch.Tensor, actions: torch.Tensor, adv: torch.Tenso
     logp_all = torch.log_softmax(logits, dim=-1)
     logp = logp_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
     entropy = (-(logp_all.exp() * logp_all).sum(-1) * d).sum() / nd
-    pg = -(logp * adv * d).sum() / nd
+    if clip > 0.0:
+        if logp_old is None:
+            raise ValueError("reinforce_loss: clip > 0 needs logp_old")
+        ratio = torch.exp(logp - logp_old)
+        surr = torch.minimum(ratio * adv, torch.clamp(ratio, 1.0 - clip, 1.0 + clip) * adv)
+        pg = -(surr * d).sum() / nd
+    else:
+        pg = -(logp * adv * d).sum() / nd
     vf = 0.5 * ((values - returns) ** 2).mean()
     loss = pg + vf_coef * vf - ent_coef * entropy
     return loss, {"pg_t": pg, "pg": float(pg.detach()), "vf": float(vf.detach()), "entropy": float(entropy.detach())}

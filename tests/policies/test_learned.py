@@ -31,7 +31,7 @@ TINY = ["--scenarios", "plain", "--start-bearing-deg", "180", "--curriculum-star
 
 def _train(algo: str, out: Path, steps: int) -> None:
     cmd = [sys.executable, "-m", "policies", "train", algo, "--steps", str(steps), "--out", str(out), *TINY,
-           "--radio-variants", "0" if algo == "rl" else "2", "--lr", "5e-3" if algo == "rl" else "2e-3"]
+           "--radio-variants", "0" if algo == "rl" else "2", "--lr", "2e-3"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert out.is_file()
@@ -48,9 +48,10 @@ def _tiny_cfg(algo: str) -> TrainConfig:
 @pytest.mark.parametrize("algo", ["rl", "meta"])
 def test_tiny_training_improves_mean_return(algo, tmp_path):
     out = tmp_path / f"{algo}.pt"
-    _train(algo, out, steps=24_576)
+    # the default learner (clipped surrogate, 4 epochs, no imitation) over ~800 tiny searches
+    _train(algo, out, steps=49_152)
     trained, blob = load_weights(out, kind=algo)
-    assert blob["progress"]["steps"] >= 24_576
+    assert blob["progress"]["steps"] >= 49_152
     torch.manual_seed(3)
     untrained = PolicyNet(trained.cfg)
     cfg = _tiny_cfg(algo)
@@ -232,3 +233,29 @@ def test_numpy_flight_matches_the_torch_network():
                          wgt, 0.5)
     np.testing.assert_allclose(w, phi["out_w"][0].numpy(), atol=1e-5)
     np.testing.assert_allclose(b, phi["out_b"][0].numpy(), atol=1e-5)
+
+
+def test_imitation_term_pulls_the_policy_towards_the_teacher():
+    """The optional warm start (``--bc-fraction``, off by default): gradient steps with the
+    imitation term lower the cross-entropy between the policy and the teacher's moves."""
+    from policies.train import make_collector, sample_tasks, update
+
+    cfg = _tiny_cfg("rl")
+    torch.manual_seed(0)
+    net = PolicyNet(NetConfig(window=cfg.window, action_repeat=cfg.action_repeat))
+    tasks = sample_tasks(cfg, np.random.default_rng(0), 0.1, {"plain": [None]})
+    gen = torch.Generator().manual_seed(0)
+    chunk = make_collector(net, cfg, tasks, 0, gen).collect(cfg.chunk_len, teacher_prob=0.5)
+
+    def ce() -> float:
+        with torch.no_grad():
+            feat = net.unroll(chunk.rows, chunk.state0, chunk.starts)
+            logits = net.logits(feat).reshape(-1, 5)
+            lab = chunk.labels.reshape(-1)
+            return float(torch.nn.functional.cross_entropy(logits[lab >= 0], lab[lab >= 0]))
+
+    before = ce()
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    for _ in range(5):
+        update(net, opt, chunk, cfg, gen, bc_coef=1.0)
+    assert ce() < before - 0.05, (before, ce())
