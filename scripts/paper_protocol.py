@@ -30,6 +30,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -155,9 +156,9 @@ def main(argv=None) -> int:
               for a in arms}
     for a, rr in finals.items():
         if rr:
-            med = sorted(r["slots_median"] for r in rr)[len(rr) // 2]
+            med = statistics.median(r["slots_median"] for r in rr)
             print(f"{a}: after {rr[0]['train_slots']} slots, median over geometries of the median slots to find: "
-                  f"{med:.0f}; success {sum(r['success'] for r in rr) / len(rr):.2f}")
+                  f"{med:g}; success {sum(r['success'] for r in rr) / len(rr):.2f}")
     print(f"wrote {'' if args.from_rows else str(Path(args.out) / 'rows.jsonl') + ' and '}"
           f"{Path(args.out) / 'learning_curves.png'}")
     return 0

@@ -40,3 +40,16 @@ def test_ablation_arm_without_its_weights_is_a_usage_error(tmp_path):
     proc = subprocess.run([sys.executable, str(SCRIPT), "--algos", "rl+init", "--out", str(tmp_path)], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "--rl-init" in proc.stderr
+
+
+def test_final_median_over_geometries_is_the_median_of_an_even_count(tmp_path):
+    # the fresh-rl finals of the fourth round: 601 (not found), 174, 162, 315 -> median 244.5
+    rows = [{"algo": "rl", "bearing_deg": float(b), "shadow_seed": 5, "train_slots": 600, "train_episodes": 9,
+             "train_wall_s": 1.0, "success": 0.5, "slots_median": float(m), "eval_episodes": 4}
+            for b, m in ((30, 601), (120, 174), (210, 162), (300, 315))]
+    f = tmp_path / "rows.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--from-rows", str(f), "--out", str(tmp_path / "o")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "median slots to find: 244.5;" in proc.stdout
