@@ -1,0 +1,195 @@
+"""How much a flown path can tell about the bearing to the person: the Cramér-Rao bound of
+the simulator's own line-of-sight channel.
+
+The person is ``d0`` away from the start at an unknown bearing. In dB a report is, to a
+good approximation, Gaussian: the mean ``P0 - 10 n log10 d`` (the channel's LoS path loss),
+plus the shadowing ``sigma(elevation) z(p)`` with z the channel's unit field, whose 2-D
+correlation is exactly ``exp(-|p_i - p_j| / d_c)`` (so a path that returns somewhere learns
+nothing new there), plus fading and the 1 dB RSSI rounding, independent per report. With a
+covariance that does not depend on the parameters, the Fisher information is
+``J = mu'^T Sigma^-1 mu'``; priors add their own information (the localiser's: P0 +- 3 dB
+around the nominal, n +- 0.25). The bound on the bearing's standard deviation is
+``sqrt((J^-1)[bearing, bearing])``:
+
+* ``bearing only``: a genie knows the range, P0 and n; only the bearing is unknown;
+* ``all unknown``: bearing, range, P0 and n, as the localiser has them.
+
+No policy, adaptive or not, beats the bound for the path it flies (a path is one choice
+among many, so the table's best row is a bound only for these path families, not for all
+paths). Paths, each ``k`` slots of ``speed x slot`` metres from the start, the person due
+north:
+
+* ``toward``: straight at the person (the oracle's path);
+* ``across``: straight east, across the line of sight;
+* ``diagonal``: 45 degrees off the line of sight;
+* ``circle``: a loop of radius ``--circle-m`` through the start.
+
+    python scripts/bearing_information.py                   # plain, 6 km
+    python scripts/bearing_information.py --scenario plain_08r --slots 25,50,100,200 --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+PATHS = ("toward", "across", "diagonal", "circle")
+
+
+def _trigamma(x: float) -> float:
+    """psi'(x) by recurrence to x >= 6 and the asymptotic series (enough digits here)."""
+    acc = 0.0
+    while x < 6.0:
+        acc += 1.0 / (x * x)
+        x += 1.0
+    x2 = x * x
+    return acc + 1.0 / x + 1.0 / (2 * x2) + 1.0 / (6 * x2 * x) - 1.0 / (30 * x2 * x2 * x)
+
+
+def channel_facts(task) -> dict[str, float]:
+    """The numbers of the channel model the bound needs, read from the task's own radio."""
+    r = task.channel.radio
+    k = 10.0 ** (r.rician_k_db / 10.0)
+    m = (k + 1.0) ** 2 / (2.0 * k + 1.0) * max(r.fading_samples_per_packet, 1.0)
+    fading_db = 10.0 / math.log(10.0) * math.sqrt(_trigamma(m))  # sd of 10 log10 Gamma(m, 1/m)
+    return {
+        "n": float(r.n_los),
+        "sigma0_db": float(r.sigma_los_db),
+        "sigma_floor_db": float(r.sigma_floor_los_db),
+        "sigma_elevation_deg": float(r.sigma_elevation_deg),
+        "decorrelation_m": float(r.decorrelation_m),
+        "fading_db": fading_db,
+        "rounding_db": 1.0 / math.sqrt(12.0),
+        "altitude_m": float(task.altitude_m),
+        "antenna_m": float(r.antenna_height_m),
+        "step_m": float(task.step_m),
+    }
+
+
+def flight_path(kind: str, slots: int, step_m: float, circle_m: float = 500.0) -> np.ndarray:
+    """(slots + 1, 2) report positions (east, north) of one path family, start at the origin."""
+    s = np.arange(slots + 1) * step_m
+    if kind == "toward":
+        return np.column_stack([np.zeros_like(s), s])
+    if kind == "across":
+        return np.column_stack([s, np.zeros_like(s)])
+    if kind == "diagonal":
+        return np.column_stack([s, s]) / math.sqrt(2.0)
+    if kind == "circle":  # centre east of the start, counter-clockwise from the start
+        a = s / circle_m
+        return np.column_stack([circle_m * (1.0 - np.cos(a)), circle_m * np.sin(a)])
+    raise ValueError(f"unknown path {kind!r}; choose from {', '.join(PATHS)}")
+
+
+def _mean_db(pts: np.ndarray, theta: np.ndarray, facts: dict[str, float]) -> np.ndarray:
+    """Mean report at ``pts`` for theta = (bearing rad, range m, P0 dBm, n)."""
+    phi, d0, p0, n = theta
+    person = np.array([d0 * math.sin(phi), d0 * math.cos(phi)])
+    h = facts["altitude_m"] - facts["antenna_m"]
+    d = np.sqrt(((pts - person) ** 2).sum(axis=1) + h * h)
+    return p0 - 10.0 * n * np.log10(d)
+
+
+def bearing_bound_deg(pts: np.ndarray, d0_m: float, facts: dict[str, float],
+                      p0_prior_sd_db: float = 3.0, n_prior_sd: float = 0.25) -> tuple[float, float]:
+    """(bearing only, all unknown) Cramér-Rao bounds on the bearing's sd, degrees, for reports
+    at ``pts`` with the person ``d0_m`` due north of the origin."""
+    theta = np.array([0.0, d0_m, 0.0, facts["n"]])
+    steps = np.array([1e-4, 1e-2, 1e-3, 1e-4])
+    grads = []
+    for i in range(4):
+        up, dn = theta.copy(), theta.copy()
+        up[i] += steps[i]
+        dn[i] -= steps[i]
+        grads.append((_mean_db(pts, up, facts) - _mean_db(pts, dn, facts)) / (2 * steps[i]))
+    g = np.column_stack(grads)  # (T, 4)
+    h = facts["altitude_m"] - facts["antenna_m"]
+    person = np.array([0.0, d0_m])
+    horiz = np.hypot(*(pts - person).T)
+    elev = np.degrees(np.arctan2(h, horiz))
+    sig = facts["sigma_floor_db"] + (facts["sigma0_db"] - facts["sigma_floor_db"]) * \
+        np.exp(-elev / facts["sigma_elevation_deg"])
+    dist = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+    cov = np.exp(-dist / facts["decorrelation_m"]) * sig[:, None] * sig[None, :]
+    cov[np.diag_indices_from(cov)] += facts["fading_db"] ** 2 + facts["rounding_db"] ** 2
+    chol = np.linalg.cholesky(cov)
+    w = np.linalg.solve(chol, g)
+    fim = w.T @ w
+    scale = float(np.abs(fim).max()) or 1.0
+    genie = math.inf if fim[0, 0] <= 1e-12 * scale else 1.0 / math.sqrt(fim[0, 0])
+    full = fim.copy()
+    full[2, 2] += 1.0 / p0_prior_sd_db ** 2
+    full[3, 3] += 1.0 / n_prior_sd ** 2
+    if math.isinf(genie):
+        return math.inf, math.inf  # the path tells nothing about the bearing (by symmetry)
+    try:
+        var = float(np.linalg.inv(full)[0, 0])
+    except np.linalg.LinAlgError:
+        var = math.inf
+    allu = math.sqrt(var) if var > 0 else math.inf
+    return math.degrees(genie), math.degrees(allu)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python scripts/bearing_information.py",
+                                 description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="plain", help="scenario name or TOML path (a line-of-sight plain)")
+    ap.add_argument("--slots", default="10,25,50,100,150", help="comma-separated path lengths, slots")
+    ap.add_argument("--paths", default=",".join(PATHS), help=f"comma-separated, from {', '.join(PATHS)}")
+    ap.add_argument("--circle-m", type=float, default=500.0, help="radius of the circle path, m")
+    ap.add_argument("--json", action="store_true", help="one JSON object per path and length")
+    args = ap.parse_args(argv)
+    try:
+        slots = [int(s) for s in args.slots.split(",") if s.strip()]
+        if not slots or min(slots) < 1:
+            raise ValueError("need positive slot counts")
+        paths = [p.strip() for p in args.paths.split(",") if p.strip()]
+        for p in paths:
+            if p not in PATHS:
+                raise ValueError(f"unknown path {p!r}; choose from {', '.join(PATHS)}")
+    except ValueError as exc:
+        print(f"bearing_information: {exc}", file=sys.stderr)
+        return 2
+    from policies.tasks import TaskError, make_task
+
+    try:
+        task = make_task(args.scenario)
+    except (TaskError, FileNotFoundError, KeyError, ValueError) as exc:
+        print(f"bearing_information: scenario {args.scenario!r}: {exc}", file=sys.stderr)
+        return 2
+    facts = channel_facts(task)
+    d0 = task.start_distance_m
+    rows = []
+    for p in paths:
+        for k in slots:
+            pts = flight_path(p, k, facts["step_m"], args.circle_m)
+            genie, allu = bearing_bound_deg(pts, d0, facts)
+            rows.append({"scenario": args.scenario, "path": p, "slots": k,
+                         "bearing_only_deg": None if math.isinf(genie) else round(genie, 2),
+                         "all_unknown_deg": None if math.isinf(allu) else round(allu, 2)})
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        return 0
+    print(f"bearing bound on {args.scenario}: person {d0:.0f} m away, oracle {task.oracle_slots} slots; "
+          f"shadowing {facts['sigma0_db']:g} -> {facts['sigma_floor_db']:g} dB over elevation, "
+          f"d_c {facts['decorrelation_m']:g} m, fading {facts['fading_db']:.2f} dB, n {facts['n']:g}")
+    print(f"a search within 1.3 x the oracle has {math.floor(0.3 * task.oracle_slots)} slots beyond the oracle's "
+          f"straight flight, which itself tells nothing about the bearing")
+    print("| path | slots | bearing sd, bearing only (deg) | bearing sd, all unknown (deg) |")
+    print("|---|---:|---:|---:|")
+
+    def fmt(v):
+        return "unbounded" if v is None else f"{v:.1f}"
+
+    for r in rows:
+        print(f"| {r['path']} | {r['slots']} | {fmt(r['bearing_only_deg'])} | {fmt(r['all_unknown_deg'])} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
