@@ -73,6 +73,9 @@ class PlannerParams:
     """info: automatic leg = 95 % radius / this"""
     info_leg_range: tuple[int, int] = (8, 30)
     """info: shortest and longest automatic leg, slots"""
+    info_points: int = 2
+    """info: points along a candidate leg where its reports are predicted (evenly spaced, the
+    last at its end); the score is their mean information x 2"""
     info_hypotheses: int = 160
     """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
     info_replan_slots: int = 6
@@ -386,21 +389,20 @@ class BayesPolicy:
                 lo, hi = leg_range or pp.info_leg_range
                 leg = float(np.clip(r95 / pp.info_leg_divisor, lo * step, hi * step))
             self._leg_m = leg
-            ends, mids = [], []
+            ends = []
             for t in cands:
                 rel = t - here
                 dist = max(float(np.hypot(*rel)), 1e-9)
-                end = here + rel / dist * (leg if through else min(dist, leg))
-                ends.append(end)
-                mids.append(0.5 * (here + end))
-            pts = np.array(mids + ends)
+                ends.append(here + rel / dist * (leg if through else min(dist, leg)))
+            fr = np.linspace(1.0 / pp.info_points, 1.0, pp.info_points)
+            pts = np.concatenate([here[None, :] + f * (np.array(ends) - here[None, :]) for f in fr])
             mu, var = g.predictive_at(pts, cells, k_i, s_i)
             mean = (wt * mu).sum(axis=1, keepdims=True)
             between = (wt * (mu - mean) ** 2).sum(axis=1)
             within = (wt * var).sum(axis=1)
             info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
             nc = len(cands)
-            info = info[:nc] + info[nc:]
+            info = info.reshape(pp.info_points, nc).mean(axis=0) * 2.0
             ce, cn = g.e[cells], g.n[cells]
             d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
             d_end = np.array([(wt * np.hypot(ce - e[0], cn - e[1])).sum() for e in ends])
