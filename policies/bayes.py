@@ -68,33 +68,15 @@ class PlannerParams:
     """info: candidate legs (each towards a posterior draw; plus the leg flown now)"""
     info_leg_slots: int = 0
     """info: length of a candidate leg, slots (reports are predicted at its middle and end);
-    0: the posterior's 95 % radius / ``info_leg_divisor``, within ``info_leg_range``"""
-    info_leg_divisor: float = 8.0
-    """info: automatic leg = 95 % radius / this"""
+    0: an eighth of the posterior's 95 % radius, within ``info_leg_range``"""
     info_leg_range: tuple[int, int] = (8, 30)
     """info: shortest and longest automatic leg, slots"""
-    info_points: int = 2
-    """info: points along a candidate leg where its reports are predicted (evenly spaced, the
-    last at its end); the score is their mean information x 2"""
     info_hypotheses: int = 160
     """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
     info_replan_slots: int = 6
-    """info: slots between two choices of leg (at least)"""
-    info_replan_fraction: float = 0.0
-    """info: ... or this fraction of the leg, if longer (a bearing is learnt from a straight
-    leg's power gradient, and what a leg tells grows with its length cubed)"""
+    """info: slots between two choices of leg"""
     info_progress: float = 0.02
     """info: value (nats) of one step of expected distance to the person closed by a leg"""
-    near_info_below: float = 0.0
-    """near field: while the best cell's ``P_look`` is below this, fly information legs (as
-    in the far field, ``near_info_leg_range`` long) instead of going to look: a look at a
-    place holding a few per cent of the mass mostly buys a miss (0: off)"""
-    near_info_leg_range: tuple[int, int] = (4, 10)
-    """near-field information legs: shortest and longest, slots; flown through their target"""
-    near_revisit_penalty: float = 0.0
-    """near-field information legs: score lost (nats) by a leg whose points all lie where
-    reports were already taken (the shadowing there is known: a revisit repeats it)"""
-    near_revisit_m: float = 30.0
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     look_brake_fraction: float = 0.5
@@ -102,9 +84,6 @@ class PlannerParams:
     fraction of the cruise speed the slot is spent braking (a hover, no look) and the look
     comes next, where the vehicle has actually stopped (a multicopter overshoots by tens of
     metres braking from 20 m/s, and a look is judged where it hovers)"""
-    refine_replay_max: int = 0
-    """a refined grid replays the history exactly when it holds at most this many reports
-    (else it interpolates the coarse state; 0: always interpolate)"""
     revert_mass: float = 0.3
     """go back to the whole-area grid when it holds less than this inside the refined one"""
     refine_ratio: float = 0.3
@@ -156,7 +135,6 @@ class BayesPolicy:
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.far_target: np.ndarray | None = None
         self.far_age = 0
-        self._leg_m = 0.0
         self._last_speed = 0.0
 
     def act(self, history: list[SlotObservation]) -> Command:
@@ -201,14 +179,6 @@ class BayesPolicy:
             vel = self._far_heading(post, here) * ctx.speed_m_s
             info["mode"] = "far"
             info["target_en_m"] = [float(self.far_target[0]), float(self.far_target[1])]
-            return Command((float(vel[0]), float(vel[1])), None, False, info)
-        if p_look[best] < pp.near_info_below:
-            if self.far_target is not None:
-                self.far_age += 1
-            vel = self._info_heading(post, here, pp.near_info_leg_range, through=True) * ctx.speed_m_s
-            info["mode"] = "near-info"
-            info["target_en_m"] = [float(self.far_target[0]), float(self.far_target[1])]
-            self.target = None
             return Command((float(vel[0]), float(vel[1])), None, False, info)
         dist_c = np.hypot(self.grid.e - here[0], self.grid.n - here[1])
         score = p_look / (np.ceil(dist_c / (ctx.speed_m_s * ctx.slot_s)) + 1.0)
@@ -320,10 +290,7 @@ class BayesPolicy:
         if cell >= 0.7 * self.grid.cell_m:
             return False
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
-        if len(self.hist_e) <= pp.refine_replay_max:
-            g.absorb(np.array(self.hist_e), np.array(self.hist_n), np.array(self.hist_prx), np.array(self.hist_rec))
-        else:
-            g.inherit(self.grid)
+        g.inherit(self.grid)
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
         self.grid = g
@@ -356,8 +323,7 @@ class BayesPolicy:
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)
 
-    def _info_heading(self, post: np.ndarray, here: np.ndarray,
-                      leg_range: tuple[int, int] | None = None, through: bool = False) -> np.ndarray:
+    def _info_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
         """Unit heading of the most informative of a few candidate legs.
 
         Every ``info_replan_slots`` slots (or on arrival) candidate targets are drawn from the
@@ -370,8 +336,7 @@ class BayesPolicy:
         hold the person; on a plain the legs across the posterior's long axis."""
         pp = self.params
         step = self.ctx.speed_m_s * self.ctx.slot_s
-        replan = max(pp.info_replan_slots, int(pp.info_replan_fraction * self._leg_m / step))
-        keep = (self.far_target is not None and self.far_age < replan
+        keep = (self.far_target is not None and self.far_age < pp.info_replan_slots
                 and math.dist(self.far_target, here) >= 2.0 * step)
         if not keep:
             g = self.grid
@@ -386,37 +351,28 @@ class BayesPolicy:
                 leg = pp.info_leg_slots * step
             else:
                 r95 = self._estimate_at(None, None).radius95_m
-                lo, hi = leg_range or pp.info_leg_range
-                leg = float(np.clip(r95 / pp.info_leg_divisor, lo * step, hi * step))
-            self._leg_m = leg
-            ends = []
+                leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
+            ends, mids = [], []
             for t in cands:
                 rel = t - here
                 dist = max(float(np.hypot(*rel)), 1e-9)
-                ends.append(here + rel / dist * (leg if through else min(dist, leg)))
-            fr = np.linspace(1.0 / pp.info_points, 1.0, pp.info_points)
-            pts = np.concatenate([here[None, :] + f * (np.array(ends) - here[None, :]) for f in fr])
+                end = here + rel / dist * min(dist, leg)
+                ends.append(end)
+                mids.append(0.5 * (here + end))
+            pts = np.array(mids + ends)
             mu, var = g.predictive_at(pts, cells, k_i, s_i)
             mean = (wt * mu).sum(axis=1, keepdims=True)
             between = (wt * (mu - mean) ** 2).sum(axis=1)
             within = (wt * var).sum(axis=1)
             info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
             nc = len(cands)
-            info = info.reshape(pp.info_points, nc).mean(axis=0) * 2.0
+            info = info[:nc] + info[nc:]
             ce, cn = g.e[cells], g.n[cells]
             d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
             d_end = np.array([(wt * np.hypot(ce - e[0], cn - e[1])).sum() for e in ends])
             score = info + pp.info_progress * (d_here - d_end) / step
-            if through and pp.near_revisit_penalty > 0.0 and self.hist_e:
-                # a report where one was already taken repeats its shadowing: little to learn
-                past = np.column_stack([self.hist_e, self.hist_n])
-                for j, e in enumerate(ends):
-                    q = here[None, :] + np.linspace(0.25, 1.0, 4)[:, None] * (e - here)[None, :]
-                    near = (np.hypot(q[:, None, 0] - past[None, :, 0], q[:, None, 1] - past[None, :, 1])
-                            < pp.near_revisit_m).any(axis=1)
-                    score[j] -= pp.near_revisit_penalty * float(near.mean())
             j = int(np.argmax(score))
-            self.far_target = ends[j] if through else cands[j]
+            self.far_target = cands[j]
             self.far_age = 0
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)

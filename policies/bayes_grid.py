@@ -100,14 +100,6 @@ class BayesParams:
     """cells per side of a refined grid"""
     min_cell_m: float = 20.0
     """finest cell"""
-    revisit_discount: bool = False
-    """weigh each report by the share of its shadowing that is new: the AR(1) along the path
-    forgets a place once the path has left it, but the shadowing is a field over the ground,
-    so a report taken where one was taken before (a loop, a ping-pong between two targets)
-    repeats that report's shadowing. Weight 1 - max_j (exp(-2 |p - p_j| / d_c) - exp(-2 s_j / d_c)),
-    s_j the path flown since report j: 1 on a straight path, 0 for a return to the same spot."""
-    revisit_min_weight: float = 0.1
-    """floor of that weight (the fading part of a report is always new)"""
 
 
 class LikelihoodGrid:
@@ -162,8 +154,6 @@ class LikelihoodGrid:
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
-        self.track: list[tuple[float, float, float]] = []
-        """(east, north, path length flown) of every report absorbed, for the revisit weight"""
 
     # -- updates ---------------------------------------------------------------------------------
     def absorb(self, pe: np.ndarray, pn: np.ndarray, prx: np.ndarray, received: np.ndarray) -> None:
@@ -212,24 +202,8 @@ class LikelihoodGrid:
             self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
         self.prev_pos = (pe, pn)
 
-    def _revisit_weight(self, pe: float, pn: float) -> float:
-        """Share of a report at (pe, pn) that is new information (see ``revisit_discount``)."""
-        s_prev = self.track[-1][2] if self.track else 0.0
-        s_new = s_prev + (math.hypot(pe - self.track[-1][0], pn - self.track[-1][1]) if self.track else 0.0)
-        if not self.p.revisit_discount or len(self.track) < 2:
-            self.track.append((pe, pn, s_new))
-            return 1.0
-        tr = np.asarray(self.track)
-        dp = np.hypot(tr[:, 0] - pe, tr[:, 1] - pn)
-        ds = s_new - tr[:, 2]
-        two_over = 2.0 / self.p.decorrelation_m
-        excess = float(np.max(np.exp(-two_over * dp) - np.exp(-two_over * ds)))
-        self.track.append((pe, pn, s_new))
-        return float(np.clip(1.0 - excess, self.p.revisit_min_weight, 1.0))
-
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
-        w_new = self._revisit_weight(pe, pn)
         d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
         logd = 0.5 * np.log10(d2)
         a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
@@ -256,7 +230,7 @@ class LikelihoodGrid:
         p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
         self.replayed += 1
         if not received:
-            self.score += w_new * np.log(p_lost)
+            self.score += np.log(p_lost)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -266,7 +240,7 @@ class LikelihoodGrid:
             lt.append(lpi - 0.5 * np.log(var[j]) - half * np.log1p(nu ** 2 / (p.t_dof * var[j])))
         hi = np.maximum(lt[0], lt[1])
         dd = lt[0] - lt[1]
-        self.score += w_new * (hi + np.log1p(np.exp(-np.abs(dd))) + np.log1p(-np.minimum(p_lost, 1.0 - 1e-9)))
+        self.score += hi + np.log1p(np.exp(-np.abs(dd))) + np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
         # Kalman update, per class, mixed by responsibility; the Student-t's heavy tail
         # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
@@ -275,7 +249,6 @@ class LikelihoodGrid:
             sg, v, nu = sig[j], var[j], nus[j]
             lim = 2.5 * np.sqrt(v)
             nu = np.clip(nu, -lim, lim)
-            v = v / w_new  # a repeated report moves the state as much as its new share
             k0 = (self.p00 + sg * self.p0z) / v
             k1 = (self.p0z + sg * self.pzz) / v
             parts = (self.m0 + k0 * nu, self.mz + k1 * nu, self.p00 - k0 * k0 * v,
@@ -307,7 +280,6 @@ class LikelihoodGrid:
             setattr(self, name, lerp(getattr(coarse, name)))
         self.replayed = coarse.replayed
         self.prev_pos = coarse.prev_pos
-        self.track = list(coarse.track)
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
