@@ -14,10 +14,10 @@ around the nominal, n +- 0.25). The bound on the bearing's standard deviation is
 * ``bearing only``: a genie knows the range, P0 and n; only the bearing is unknown;
 * ``all unknown``: bearing, range, P0 and n, as the localiser has them.
 
-No policy, adaptive or not, beats the bound for the path it flies (a path is one choice
-among many, so the table's best row is a bound only for these path families, not for all
-paths). Paths, each ``k`` slots of ``speed x slot`` metres from the start, the person due
-north:
+On a given path no unbiased estimate of the bearing is more precise than the bound (the
+priors enter as their own information, the Bayesian form). An adaptive policy picks its path
+as it goes, so the table bounds what each of these paths can tell, not every search. Paths,
+each ``k`` slots of ``speed x slot`` metres from the start, the person due north:
 
 * ``toward``: straight at the person (the oracle's path);
 * ``across``: straight east, across the line of sight;
@@ -161,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     except (TaskError, FileNotFoundError, KeyError, ValueError) as exc:
         print(f"bearing_information: scenario {args.scenario!r}: {exc}", file=sys.stderr)
         return 2
+    relief = float(np.ptp(task.channel.terrain.heights_m))
+    if relief > 20.0:
+        print(f"bearing_information: note: {args.scenario!r} has {relief:.0f} m of relief; this bound models "
+              f"line of sight only (no walls, no diffraction)", file=sys.stderr)
     facts = channel_facts(task)
     d0 = task.start_distance_m
     rows = []
