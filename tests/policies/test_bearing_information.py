@@ -67,3 +67,44 @@ def test_entry_point_json_and_a_clear_error():
     bad = subprocess.run([sys.executable, str(SCRIPT), "--paths", "spiral"], capture_output=True, text=True,
                          cwd=ROOT, timeout=120)
     assert bad.returncode == 2 and "spiral" in bad.stderr
+
+
+def near(kind, slots, size):
+    return bi.position_bound_m(bi.near_pattern(kind, slots, 40.0, size), FACTS)
+
+
+def test_near_patterns_start_on_their_shape_and_step_by_a_slot():
+    for kind in bi.NEAR_PATTERNS:
+        pts = bi.near_pattern(kind, 30, 40.0, 300.0)
+        assert pts.shape == (31, 2)
+        steps = np.hypot(*np.diff(pts, axis=0).T)
+        assert steps.max() <= 40.0 + 1e-6
+        assert np.abs(pts).max() <= 300.0 + 1e-6
+    circle = bi.near_pattern("circle", 10, 40.0, 300.0)
+    assert np.allclose(np.hypot(*circle.T), 300.0)
+
+
+def test_the_position_bound_shrinks_with_flight_then_saturates_over_the_same_ground():
+    # circling the same ground: after one lap the shadowing there is known and nothing new comes
+    lap = int(round(2 * math.pi * 300.0 / 40.0))
+    one_genie, one_all = near("circle", lap, 300.0)
+    two_genie, _ = near("circle", 2 * lap, 300.0)
+    short_genie, short_all = near("circle", 25, 300.0)
+    assert short_genie > one_genie and short_all > one_all
+    assert one_genie >= two_genie > 0.95 * one_genie
+    assert one_all >= one_genie * (1 - 1e-9)  # equal once P0 and n are pinned down too
+    # new ground (a wider star) keeps telling more than the same number of slots over a small one
+    assert near("star", 400, 800.0)[0] < near("star", 400, 150.0)[0]
+
+
+def test_entry_point_near_json():
+    out = subprocess.run([sys.executable, str(SCRIPT), "--near", "--paths", "star", "--near-size", "300",
+                          "--slots", "50,100", "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.splitlines()]
+    assert [(r["pattern"], r["size_m"], r["slots"]) for r in rows] == [("star", 300.0, 50), ("star", 300.0, 100)]
+    assert rows[1]["position_only_r95_m"] < rows[0]["position_only_r95_m"]
+    assert rows[1]["all_unknown_r95_m"] >= rows[1]["position_only_r95_m"] - 0.01
+    bad = subprocess.run([sys.executable, str(SCRIPT), "--near", "--paths", "across"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode == 2 and "across" in bad.stderr
