@@ -25,7 +25,7 @@ each ``k`` slots of ``speed x slot`` metres from the start, the person due north
 * ``circle``: a loop of radius ``--circle-m`` through the start.
 
 ``--near`` bounds the person's position instead, for patterns flown around the person and
-centred on it (the most favourable centring there is): a circle, a star of straight passes
+centred on it (as if the policy already knew where to fly): a circle, a star of straight passes
 through the person, a lawnmower. The table gives the semi-major axis of the bound's 95 %
 ellipse. The shadowing is a field over the ground, so flying the same ground again adds
 only the fading's information and the bound saturates. Only new ground tells more, and
@@ -158,7 +158,7 @@ def _along(waypoints: np.ndarray, slots: int, step_m: float) -> np.ndarray:
 
 def near_pattern(kind: str, slots: int, step_m: float, size_m: float = 300.0) -> np.ndarray:
     """(slots + 1, 2) report positions of a near-field pattern centred on the person (the
-    origin): the most favourable centring there is. ``size_m`` is the circle's radius, the
+    origin), as if the policy already knew where to fly. ``size_m`` is the circle's radius, the
     star's arm and the lawnmower's half-side (lines ``size_m / 2`` apart)."""
     a = size_m
     if kind == "circle":
