@@ -15,7 +15,9 @@ planner, every slot:
 3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
 4. While the 95 % radius is above ``near_field_m`` it flies legs chosen for what they will
-   tell (``far_mode="info"``): every few slots a dozen candidate legs towards targets drawn
+   tell (``far_mode="info"``). On flat ground the first of them is flown straight for
+   ``first_leg_fraction`` of the geofence radius (a bearing comes only from a straight leg's
+   slope there). After that, every few slots a dozen candidate legs towards targets drawn
    from the posterior are scored by the spread of the report predicted at their middle and
    end across the posterior's hypotheses (the map's LoS verdicts included), plus a little
    for the expected distance to the person they close; the best is flown. (``"thompson"``,
@@ -77,6 +79,14 @@ class PlannerParams:
     """info: slots between two choices of leg"""
     info_progress: float = 0.02
     """info: value (nats) of one step of expected distance to the person closed by a leg"""
+    first_leg_fraction: float = 0.27
+    """flat ground (a height map whose relief over the search area is under
+    ``grid.terrain_flat_m``): the first far-field leg is flown straight, this fraction of the
+    geofence radius long (0: off). On a line-of-sight plain the bearing comes only from the
+    power's slope along a leg, and what a straight leg tells grows with its length cubed
+    (``scripts/bearing_information.py``), so legs re-chosen every few slots tell far less. Over
+    relief the walls' LoS edges tell more than any slope, and there the rule is off; so it is
+    without a map, where the ground's shape is unknown. The leg ends early at the geofence."""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     look_brake_fraction: float = 0.5
@@ -136,6 +146,12 @@ class BayesPolicy:
         self.far_target: np.ndarray | None = None
         self.far_age = 0
         self._last_speed = 0.0
+        self._first_dir: np.ndarray | None = None
+        flat = ctx.terrain is not None and gp.use_terrain and \
+            float(np.ptp(ctx.terrain.height_at(self.grid.e, self.grid.n))) < gp.terrain_flat_m
+        step = ctx.speed_m_s * ctx.slot_s
+        self.first_leg_reports = int(math.ceil(self.params.first_leg_fraction * r / step)) if flat else 0
+        """reports (slots) of the straight first leg: 0 unless the ground is flat"""
 
     def act(self, history: list[SlotObservation]) -> Command:
         cmd = self._act(history)
@@ -306,6 +322,13 @@ class BayesPolicy:
         if self.far_target is not None:
             self.far_age += 1
         if pp.far_mode == "info":
+            if len(self.hist_e) <= self.first_leg_reports:
+                if self._first_dir is None:
+                    self._first_dir = self._info_heading(post, here)
+                nxt = here + self._first_dir * step - np.asarray(self.ctx.fence_center_en_m)
+                if float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
+                    return self._first_dir
+                self.first_leg_reports = 0  # the fence ends the leg
             return self._info_heading(post, here)
         if pp.far_mode not in ("mean", "thompson"):
             raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")

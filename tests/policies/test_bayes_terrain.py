@@ -86,3 +86,56 @@ def test_a_look_is_declared_only_after_braking():
     pol._last_speed = 0.0  # the braking slot commanded zero velocity
     cmd = pol._look({}, here)
     assert cmd.found and pol.looking and pol._look_at == (100.0, 200.0)
+
+
+def _headings(pol, task, slots, seed=3):
+    res = []
+    orig = pol.act
+
+    def act(history):
+        cmd = orig(history)
+        res.append(np.round(np.array(cmd.vel_en_m_s), 6))
+        return cmd
+
+    pol.act = act
+    run_episode(pol, task, seed=seed, start_mode="bearing", max_slots=slots)
+    return np.array(res)
+
+
+def test_on_flat_ground_the_first_far_field_leg_is_flown_straight():
+    """A bearing comes only from a straight leg's slope on a plain (scripts/bearing_information.py):
+    the first leg is one heading for first_leg_fraction of the geofence radius, at full speed."""
+    task = episode_task(make_task("plain"), 0, 3)
+    frac = 20 * task.step_m / task.fence_radius_m  # a 20-slot first leg
+    pol = BayesPolicy(seed=0, first_leg_fraction=frac)
+    vel = _headings(pol, task, 30)
+    assert pol.first_leg_reports == 20
+    assert np.allclose(vel[:20], vel[0])
+    assert np.isclose(np.hypot(*vel[0]), task.speed_m_s)
+    off = _headings(BayesPolicy(seed=0, first_leg_fraction=0.0), task, 30)
+    assert not np.allclose(off[:20], off[0])  # without the rule the legs are re-chosen every few slots
+
+
+def test_the_straight_first_leg_is_off_over_relief_and_without_a_map_and_ends_at_the_fence():
+    canyon = make_task("canyon")
+    pol = BayesPolicy(seed=0)
+    pol.reset(canyon.context(simulation=True))
+    assert pol.first_leg_reports == 0
+    plain = make_task("plain")
+    pol.reset(dataclasses.replace(plain.context(simulation=True), terrain=None))
+    assert pol.first_leg_reports == 0
+    pol.reset(plain.context(simulation=True))
+    assert pol.first_leg_reports > 50
+    # heading straight out of the area from near its edge: the fence ends the leg
+    from policies.api import SlotObservation
+
+    edge = plain.fence_radius_m - 60.0
+    def outward(post, here, *a, **k):
+        pol.far_target = here + np.array([1000.0, 0.0])
+        return np.array([1.0, 0.0])
+
+    pol._info_heading = outward
+    obs = [SlotObservation(slot=0, t_s=0.0, pos_enu_m=(edge, 0.0, 300.0), received=True, rssi_dbm=-110.0,
+                           snr_db=5.0, prx_dbm=-110.0)]
+    pol.act(obs)
+    assert pol.first_leg_reports == 0
