@@ -147,10 +147,9 @@ class BayesPolicy:
         self.far_age = 0
         self._last_speed = 0.0
         self._first_dir: np.ndarray | None = None
-        flat = ctx.terrain is not None and gp.use_terrain and \
-            float(np.ptp(ctx.terrain.height_at(self.grid.e, self.grid.n))) < gp.terrain_flat_m
         step = ctx.speed_m_s * ctx.slot_s
-        self.first_leg_reports = int(math.ceil(self.params.first_leg_fraction * r / step)) if flat else 0
+        self.first_leg_reports = (int(math.ceil(self.params.first_leg_fraction * r / step))
+                                  if self.grid.flat_terrain else 0)
         """reports (slots) of the straight first leg: 0 unless the ground is flat"""
 
     def act(self, history: list[SlotObservation]) -> Command:

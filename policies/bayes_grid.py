@@ -124,11 +124,14 @@ class LikelihoodGrid:
         self.floor_dbm = floor_dbm
         self.terrain = terrain if params.use_terrain else None
         self.wavelength_m = float(wavelength_m)
+        self.flat_terrain = self.terrain is not None and \
+            float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m
+        """a height map whose relief over these cells is under ``terrain_flat_m``"""
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
             # the floor hidden and the rim in view, not the verdict at its centre
             k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, 2))
-            if float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m:
+            if self.flat_terrain:
                 k = 1  # nothing in the area tall enough to hide part of a cell
             off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
             oe, on = np.meshgrid(off, off)

@@ -93,49 +93,57 @@ def flight_path(kind: str, slots: int, step_m: float, circle_m: float = 500.0) -
     raise ValueError(f"unknown path {kind!r}; choose from {', '.join(PATHS)}")
 
 
-def _mean_db(pts: np.ndarray, theta: np.ndarray, facts: dict[str, float]) -> np.ndarray:
-    """Mean report at ``pts`` for theta = (bearing rad, range m, P0 dBm, n)."""
-    phi, d0, p0, n = theta
-    person = np.array([d0 * math.sin(phi), d0 * math.cos(phi)])
+def _mean_db(pts: np.ndarray, person_en_m, p0_dbm: float, n: float, facts: dict[str, float]) -> np.ndarray:
+    """Mean report (dB) at ``pts`` from a person at ``person_en_m``: LoS log-distance path loss."""
     h = facts["altitude_m"] - facts["antenna_m"]
-    d = np.sqrt(((pts - person) ** 2).sum(axis=1) + h * h)
-    return p0 - 10.0 * n * np.log10(d)
+    d2 = (pts[:, 0] - person_en_m[0]) ** 2 + (pts[:, 1] - person_en_m[1]) ** 2 + h * h
+    return p0_dbm - 5.0 * n * np.log10(d2)
 
 
-def bearing_bound_deg(pts: np.ndarray, d0_m: float, facts: dict[str, float],
-                      p0_prior_sd_db: float = 3.0, n_prior_sd: float = 0.25) -> tuple[float, float]:
-    """(bearing only, all unknown) Cramér-Rao bounds on the bearing's sd, degrees, for reports
-    at ``pts`` with the person ``d0_m`` due north of the origin."""
-    theta = np.array([0.0, d0_m, 0.0, facts["n"]])
-    steps = np.array([1e-4, 1e-2, 1e-3, 1e-4])
-    grads = []
-    for i in range(4):
-        up, dn = theta.copy(), theta.copy()
-        up[i] += steps[i]
-        dn[i] -= steps[i]
-        grads.append((_mean_db(pts, up, facts) - _mean_db(pts, dn, facts)) / (2 * steps[i]))
-    g = np.column_stack(grads)  # (T, 4)
+def _fisher(pts: np.ndarray, mean_of, theta: np.ndarray, steps: np.ndarray, person_en_m,
+            facts: dict[str, float]) -> np.ndarray:
+    """Fisher information of the reports at ``pts`` about ``theta``: mu'^T Sigma^-1 mu', mu' by
+    central differences of ``mean_of(theta)``, Sigma the channel's shadowing (its elevation
+    profile seen from the person, its exact 2-D correlation) plus fading and rounding."""
+    grads = [(mean_of(theta + e * st) - mean_of(theta - e * st)) / (2.0 * st)
+             for e, st in zip(np.eye(theta.size), steps, strict=True)]
     h = facts["altitude_m"] - facts["antenna_m"]
-    person = np.array([0.0, d0_m])
-    horiz = np.hypot(*(pts - person).T)
-    elev = np.degrees(np.arctan2(h, horiz))
+    elev = np.degrees(np.arctan2(h, np.hypot(pts[:, 0] - person_en_m[0], pts[:, 1] - person_en_m[1])))
     sig = facts["sigma_floor_db"] + (facts["sigma0_db"] - facts["sigma_floor_db"]) * \
         np.exp(-elev / facts["sigma_elevation_deg"])
     dist = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
     cov = np.exp(-dist / facts["decorrelation_m"]) * sig[:, None] * sig[None, :]
     cov[np.diag_indices_from(cov)] += facts["fading_db"] ** 2 + facts["rounding_db"] ** 2
-    chol = np.linalg.cholesky(cov)
-    w = np.linalg.solve(chol, g)
-    fim = w.T @ w
-    scale = float(np.abs(fim).max()) or 1.0
-    genie = math.inf if fim[0, 0] <= 1e-12 * scale else 1.0 / math.sqrt(fim[0, 0])
+    w = np.linalg.solve(np.linalg.cholesky(cov), np.column_stack(grads))
+    return w.T @ w
+
+
+def _with_priors(fim: np.ndarray, p0_prior_sd_db: float, n_prior_sd: float) -> np.ndarray:
+    """The information of (..., P0, n) plus that of the localiser's priors on P0 and n (the last two)."""
     full = fim.copy()
-    full[2, 2] += 1.0 / p0_prior_sd_db ** 2
-    full[3, 3] += 1.0 / n_prior_sd ** 2
-    if math.isinf(genie):
+    full[-2, -2] += 1.0 / p0_prior_sd_db ** 2
+    full[-1, -1] += 1.0 / n_prior_sd ** 2
+    return full
+
+
+def bearing_bound_deg(pts: np.ndarray, d0_m: float, facts: dict[str, float],
+                      p0_prior_sd_db: float = 3.0, n_prior_sd: float = 0.25) -> tuple[float, float]:
+    """(bearing only, all unknown) Cramér-Rao bounds on the bearing's sd, degrees, for reports
+    at ``pts`` with the person ``d0_m`` due north of the origin. theta = (bearing rad, range m,
+    P0 dBm, n)."""
+
+    def mean_of(theta):
+        phi, d0, p0, n = theta
+        return _mean_db(pts, (d0 * math.sin(phi), d0 * math.cos(phi)), p0, n, facts)
+
+    fim = _fisher(pts, mean_of, np.array([0.0, d0_m, 0.0, facts["n"]]), np.array([1e-4, 1e-2, 1e-3, 1e-4]),
+                  (0.0, d0_m), facts)
+    scale = float(np.abs(fim).max()) or 1.0
+    if fim[0, 0] <= 1e-12 * scale:
         return math.inf, math.inf  # the path tells nothing about the bearing (by symmetry)
+    genie = 1.0 / math.sqrt(fim[0, 0])
     try:
-        var = float(np.linalg.inv(full)[0, 0])
+        var = float(np.linalg.inv(_with_priors(fim, p0_prior_sd_db, n_prior_sd))[0, 0])
     except np.linalg.LinAlgError:
         var = math.inf
     allu = math.sqrt(var) if var > 0 else math.inf
@@ -184,25 +192,14 @@ def near_pattern(kind: str, slots: int, step_m: float, size_m: float = 300.0) ->
 def position_bound_m(pts: np.ndarray, facts: dict[str, float], p0_prior_sd_db: float = 3.0,
                      n_prior_sd: float = 0.25) -> tuple[float, float]:
     """(position only, all unknown) Cramér-Rao bounds for reports at ``pts`` with the person at
-    the origin: the semi-major axis of the 95 % ellipse of the position's bound, metres."""
-    h = facts["altitude_m"] - facts["antenna_m"]
+    the origin: the semi-major axis of the 95 % ellipse of the position's bound, metres.
+    theta = (east m, north m, P0 dBm, n)."""
 
-    def mean(theta):
-        e, n_, p0, k = theta
-        return p0 - 10.0 * k * np.log10(np.sqrt((pts[:, 0] - e) ** 2 + (pts[:, 1] - n_) ** 2 + h * h))
+    def mean_of(theta):
+        return _mean_db(pts, theta[:2], theta[2], theta[3], facts)
 
-    theta = np.array([0.0, 0.0, 0.0, facts["n"]])
-    steps = np.array([0.1, 0.1, 1e-3, 1e-4])
-    g = np.column_stack([(mean(theta + np.eye(4)[i] * steps[i]) - mean(theta - np.eye(4)[i] * steps[i]))
-                         / (2 * steps[i]) for i in range(4)])
-    elev = np.degrees(np.arctan2(h, np.hypot(pts[:, 0], pts[:, 1])))
-    sig = facts["sigma_floor_db"] + (facts["sigma0_db"] - facts["sigma_floor_db"]) * \
-        np.exp(-elev / facts["sigma_elevation_deg"])
-    dist = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
-    cov = np.exp(-dist / facts["decorrelation_m"]) * sig[:, None] * sig[None, :]
-    cov[np.diag_indices_from(cov)] += facts["fading_db"] ** 2 + facts["rounding_db"] ** 2
-    w = np.linalg.solve(np.linalg.cholesky(cov), g)
-    fim = w.T @ w
+    fim = _fisher(pts, mean_of, np.array([0.0, 0.0, 0.0, facts["n"]]), np.array([0.1, 0.1, 1e-3, 1e-4]),
+                  (0.0, 0.0), facts)
     chi2_95 = 5.991  # two degrees of freedom
 
     def semi_major(c2: np.ndarray) -> float:
@@ -211,10 +208,7 @@ def position_bound_m(pts: np.ndarray, facts: dict[str, float], p0_prior_sd_db: f
 
     try:
         genie = semi_major(np.linalg.inv(fim[:2, :2]))
-        full = fim.copy()
-        full[2, 2] += 1.0 / p0_prior_sd_db ** 2
-        full[3, 3] += 1.0 / n_prior_sd ** 2
-        allu = semi_major(np.linalg.inv(full)[:2, :2])
+        allu = semi_major(np.linalg.inv(_with_priors(fim, p0_prior_sd_db, n_prior_sd))[:2, :2])
     except np.linalg.LinAlgError:
         return math.inf, math.inf
     return genie, allu
