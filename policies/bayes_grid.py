@@ -140,6 +140,11 @@ class LikelihoodGrid:
             ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
             self.tx_cells = np.column_stack([se, sn, ground + 1.0])
             self.sub_k2 = k * k
+            # the same question every slot from the same points: prepared once where the map
+            # offers it (a map with only height_at / fresnel_nu is asked the general way)
+            make_fan = getattr(self.terrain, "fresnel_fan", None)
+            self._fan = make_fan(self.tx_cells, self.altitude_m, self.wavelength_m,
+                                 samples=params.terrain_samples, geometric_from_m=5.0) if make_fan else None
         k, s, c = len(params.exponents), len(params.sigma_scales), self.e.size
         self.nk10 = 10.0 * np.asarray(params.exponents)[None, :, None]  # (1, K, 1)
         self.scales = np.asarray(params.sigma_scales, dtype=float)[:, None, None]  # (S, 1, 1)
@@ -169,9 +174,12 @@ class LikelihoodGrid:
         if self.terrain is None:
             return None
         # the map's heights share the flight altitude's datum (as in the simulator)
-        drone = np.array([[pe, pn, self.altitude_m]])
-        nu = self.terrain.fresnel_nu(self.tx_cells, drone, self.wavelength_m, max_samples=self.p.terrain_samples,
-                                     geometric_from_m=5.0)
+        if self._fan is not None:
+            nu = self._fan.nu(pe, pn)
+        else:
+            drone = np.array([[pe, pn, self.altitude_m]])
+            nu = self.terrain.fresnel_nu(self.tx_cells, drone, self.wavelength_m,
+                                         max_samples=self.p.terrain_samples, geometric_from_m=5.0)
         nu = nu.reshape(-1, self.sub_k2)
         los = nu <= 0.0
         frac = los.mean(axis=1)
@@ -317,16 +325,24 @@ class LikelihoodGrid:
         nk10 = self.nk10[0, k_idx, 0][None, :]
         a_l = nk10 * logd
         if self.terrain is not None:
-            tx = np.column_stack([ce, cn, np.asarray(self.terrain.height_at(ce, cn), dtype=float) + 1.0])
-            exc, frac = [], []
-            for q in pts:
-                nu = self.terrain.fresnel_nu(tx, np.array([[q[0], q[1], self.altitude_m]]), self.wavelength_m,
-                                             max_samples=p.terrain_samples, geometric_from_m=5.0)
-                los = nu <= 0.0
-                frac.append(los.astype(float))
-                exc.append(np.where(los, p.terrain_unseen_excess_db,
-                                    np.minimum(knife_edge_loss_db(nu), p.terrain_max_excess_db)))
-            excess, los_frac = np.array(exc), np.array(frac)
+            # hypotheses drawn from the posterior repeat cells: one ray per distinct cell
+            uniq, back = np.unique(cells, return_inverse=True)
+            ue, un = self.e[uniq], self.n[uniq]
+            tx = np.column_stack([ue, un, np.asarray(self.terrain.height_at(ue, un), dtype=float) + 1.0])
+            make_fan = getattr(self.terrain, "fresnel_fan", None)
+            if make_fan is not None:  # every (point, cell) path in one call
+                fan = make_fan(np.tile(tx, (len(pts), 1)), self.altitude_m, self.wavelength_m,
+                               samples=p.terrain_samples, geometric_from_m=5.0)
+                nu = fan.nu(np.repeat(pts[:, 0], len(ue)), np.repeat(pts[:, 1], len(ue))).reshape(len(pts), -1)
+            else:
+                nu = np.array([self.terrain.fresnel_nu(tx, np.array([[q[0], q[1], self.altitude_m]]),
+                                                       self.wavelength_m, max_samples=p.terrain_samples,
+                                                       geometric_from_m=5.0) for q in pts])
+            nu = nu[:, back.ravel()]
+            los = nu <= 0.0
+            los_frac = los.astype(float)
+            excess = np.where(los, p.terrain_unseen_excess_db,
+                              np.minimum(knife_edge_loss_db(nu), p.terrain_max_excess_db))
             pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
         else:
             excess, pl = self.nlos_offset, np.full(d2.shape, self.pi_l)

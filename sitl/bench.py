@@ -82,6 +82,7 @@ def bench_world(min_time_s: float = 1.0, **_) -> list[dict]:
         rate = _rate(lambda ch=ch, pts=pts: ch.sample(pts, rng), 4096, min_time_s)
         rows.append(row("world", f"channel packets/s, batch 4096, {name}", rate, "packets/s", 1e6,
                         f"map build {build_s:.2f} s"))
+    rows.extend(_bench_ray_fan(min_time_s))
     p = MulticopterParams()
     for n in (1, 4096):
         s = MulticopterState.at(np.zeros((n, 3)), p, alt_m=300.0)
@@ -94,6 +95,39 @@ def bench_world(min_time_s: float = 1.0, **_) -> list[dict]:
         rows.append(row("world", f"kinematics vehicle-steps/s, batch {n}", _rate(go, n, min_time_s), "steps/s",
                         note="dt 50 ms"))
     return rows
+
+
+def _bench_ray_fan(min_time_s: float) -> list[dict]:
+    """The bayes grid's terrain question, once a slot: the Fresnel nu from every sample point of
+    its whole-area canyon grid to the drone, by the general ``fresnel_nu`` and by the prepared
+    ``FresnelFan``, side by side (CPU ms per slot and their ratio)."""
+    from policies.bayes import BayesPolicy
+    from policies.tasks import make_task
+
+    pol = BayesPolicy(seed=0)
+    pol.reset(make_task("canyon").context(simulation=True))
+    g = pol.grid
+    terrain, tx, n = g.terrain, g.tx_cells, g.p.terrain_samples
+    fan = terrain.fresnel_fan(tx, g.altitude_m, g.wavelength_m, samples=n, geometric_from_m=5.0)
+    drones = np.random.default_rng(0).uniform(-3000.0, 3000.0, (64, 2))
+    state = {"i": 0}
+
+    def general():
+        e, nn = drones[state["i"] % 64]
+        state["i"] += 1
+        terrain.fresnel_nu(tx, np.array([[e, nn, g.altitude_m]]), g.wavelength_m, max_samples=n, geometric_from_m=5.0)
+
+    def prepared():
+        e, nn = drones[state["i"] % 64]
+        state["i"] += 1
+        fan.nu(e, nn)  # a new place every call: the hover cache never answers
+
+    ms_general = 1e3 / _rate(general, 1, min_time_s)
+    ms_fan = 1e3 / _rate(prepared, 1, min_time_s)
+    what = f"{len(tx):,} paths x {n} samples (bayes canyon grid)"
+    return [row("world", f"terrain rays per slot, fresnel_nu, {what}", ms_general, "CPU ms", higher_is_better=False),
+            row("world", f"terrain rays per slot, FresnelFan, {what}", ms_fan, "CPU ms",
+                note=f"{ms_general / ms_fan:.1f}x faster, same run", higher_is_better=False)]
 
 
 # -- environment -----------------------------------------------------------------------------

@@ -77,7 +77,11 @@ class Terrain:
 
     @property
     def max_height_m(self) -> float:
-        return float(self.heights_m.max())
+        top = self.__dict__.get("_max_height_m")  # asked for every path batch: computed once
+        if top is None:
+            top = float(self.heights_m.max())
+            object.__setattr__(self, "_max_height_m", top)
+        return top
 
     def height_at(self, east_m, north_m) -> np.ndarray:
         """Bilinear height at arbitrary points (clamped to the map edge)."""
@@ -136,12 +140,142 @@ class Terrain:
         nu = np.where(np.isfinite(nu), nu, -np.inf)
         return np.maximum(nu_max, nu.max(axis=1))
 
+    def fresnel_fan(self, tx_enu_m, rx_altitude_m: float, wavelength_m: float, samples: int = 24,
+                    geometric_from_m: float = 5.0) -> FresnelFan:
+        """``fresnel_nu`` from fixed ground points to a receiver at a fixed altitude, prepared
+        once: the bayes grid's question every slot (see :class:`FresnelFan`)."""
+        return FresnelFan(self, tx_enu_m, rx_altitude_m, wavelength_m, samples, geometric_from_m)
+
+    def _bilinear_tables(self) -> tuple[np.ndarray, ...]:
+        """Per map cell, float32 and flat, the coefficients of its bilinear patch
+        h = a + b fx + fy (c + d fx) (fx, fy in [0, 1) inside the cell), cached on the map
+        (never changed): a lookup is then one index and four gathers of the same index."""
+        tables = self.__dict__.get("_bilinear")
+        if tables is None:
+            h = np.pad(np.asarray(self.heights_m, dtype=float), ((0, 1), (0, 1)), mode="edge")
+            h00, h01, h10, h11 = h[:-1, :-1], h[:-1, 1:], h[1:, :-1], h[1:, 1:]
+            tables = tuple(np.ascontiguousarray(x, dtype=np.float32).ravel()
+                           for x in (h00, h01 - h00, h10 - h00, h00 - h01 - h10 + h11))
+            object.__setattr__(self, "_bilinear", tables)
+        return tables
+
     def line_of_sight(self, tx_enu_m, rx_enu_m) -> np.ndarray:
         """True where the straight path clears the terrain (geometric LoS)."""
         tx = np.asarray(tx_enu_m, dtype=float)
         rx = np.atleast_2d(np.asarray(rx_enu_m, dtype=float))
         # nu > 0 exactly when terrain is above the ray, whatever the wavelength
         return self.fresnel_nu(tx, rx, wavelength_m=1.0) <= 0.0
+
+
+class FresnelFan:
+    """``Terrain.fresnel_nu(tx, (e, n, altitude), wavelength, samples, geometric_from_m)`` for
+    a fixed set of transmitters ``tx`` (N, 3) and a receiver whose altitude never changes.
+
+    Everything that depends only on the transmitters is computed once (the share of each
+    path below the highest peak, the map coordinates of each transmitter), and the per-slot
+    work runs in float32 with the (samples, N) layout and the map's bilinear patches
+    precomputed (``Terrain._bilinear_tables``): about 4x faster than the general form for the
+    6,700 paths of the bayes grid over the canyon (``python -m sitl.bench`` has the figure).
+    It agrees with it to about 1e-3 in nu (float32 rounding): the same LoS verdicts but
+    where |nu| is below that.
+    """
+
+    def __init__(self, terrain: Terrain, tx_enu_m, rx_altitude_m: float, wavelength_m: float,
+                 samples: int = 24, geometric_from_m: float = 5.0):
+        tx = np.atleast_2d(np.asarray(tx_enu_m, dtype=float))
+        if tx.ndim != 2 or tx.shape[1] != 3:
+            raise ValueError(f"FresnelFan: transmitters must be (N, 3), got {tx.shape}")
+        if samples < 2:
+            raise ValueError(f"FresnelFan: need at least 2 samples per path, got {samples}")
+        self.terrain = terrain
+        self.te, self.tn, tz = tx[:, 0].copy(), tx[:, 1].copy(), tx[:, 2].copy()
+        self.rx_altitude_m = float(rx_altitude_m)
+        self.wavelength_m = float(wavelength_m)
+        self.geometric_from_m = float(geometric_from_m)
+        rise = self.rx_altitude_m - tz
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac_clear = np.where(rise > 0, (terrain.max_height_m - tz) / rise, 1.0)
+        self.frac_clear = np.clip(frac_clear, 0.0, 1.0)
+        self.rise2 = rise**2
+        f32 = np.float32
+        cell = float(terrain.cell_m)
+        self._cell = cell
+        self._ny, self._nx = terrain.shape
+        # the general form's sample fractions: q0^(1 - t) of the clear share, t in [0, 1]
+        self._one_minus_t = (1.0 - np.linspace(0.0, 1.0, int(samples)))[:, None].astype(f32)
+        self._scale = (self.frac_clear * 0.999).astype(f32)
+        self._fx0 = ((self.te - terrain.origin_en_m[0]) / cell).astype(f32)
+        self._fy0 = ((self.tn - terrain.origin_en_m[1]) / cell).astype(f32)
+        self._tz = tz.astype(f32)
+        self._rise = rise.astype(f32)
+        self._tables = terrain._bilinear_tables()
+        self._last: tuple[float, float, np.ndarray] | None = None
+        """the answer for the last single receiver (a hovering drone asks again from the same place)"""
+
+    def __len__(self) -> int:
+        return self.te.size
+
+    def nu(self, rx_east_m, rx_north_m) -> np.ndarray:
+        """Largest Fresnel nu along every path to the receiver at (east, north), (N,): one
+        receiver for all paths (scalars) or one per path ((N,) arrays)."""
+        single = np.ndim(rx_east_m) == 0 and np.ndim(rx_north_m) == 0
+        if single:
+            key = (float(rx_east_m), float(rx_north_m))
+            if self._last is not None and self._last[:2] == key:
+                return self._last[2].copy()
+        nu = self._nu(rx_east_m, rx_north_m)
+        if single:
+            self._last = (*key, nu.copy())
+        return nu
+
+    def _nu(self, rx_east_m, rx_north_m) -> np.ndarray:
+        f32 = np.float32
+        de = np.asarray(rx_east_m, dtype=float) - self.te
+        dn = np.asarray(rx_north_m, dtype=float) - self.tn
+        dh2 = de * de + dn * dn
+        reach = np.sqrt(dh2) * self.frac_clear
+        if reach.max(initial=0.0) <= 0.0:
+            return np.full(self.te.size, NU_CLEAR)
+        q0 = np.clip(self.geometric_from_m / np.maximum(reach, 1e-9), 1e-6, 1.0)
+        u = self._one_minus_t * np.log(q0).astype(f32)  # (samples, N)
+        np.exp(u, out=u)
+        u *= self._scale
+        fx = u * (de / self._cell).astype(f32)
+        fx += self._fx0
+        fy = u * (dn / self._cell).astype(f32)
+        fy += self._fy0
+        np.clip(fx, 0.0, self._nx - 1, out=fx)  # clamped to the map's edge, like height_at
+        np.clip(fy, 0.0, self._ny - 1, out=fy)
+        x0 = np.floor(fx)
+        y0 = np.floor(fy)
+        fx -= x0
+        fy -= y0
+        y0 *= f32(self._nx)  # the flat cell index, exact in float32 below 2**24 cells
+        y0 += x0
+        cell = y0.astype(np.intp)
+        h00, h01, h10, h11 = (t.take(cell) for t in self._tables)
+        h11 *= fx
+        h11 += h10
+        h11 *= fy
+        h01 *= fx
+        ground = h00
+        ground += h01
+        ground += h11
+        # clearance over the ray, divided by sqrt(u (1 - u)); the path's own factor
+        # sqrt(2 / (lambda d)) is positive and comes after the max
+        ground -= self._tz
+        ground -= u * self._rise
+        w = 1.0 - u
+        w *= u
+        np.sqrt(w, out=w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ground /= w  # u = 0 only on a path with no share below the peaks: not finite
+        best = ground.max(axis=0).astype(float)
+        d_total = np.sqrt(dh2 + self.rise2)
+        with np.errstate(invalid="ignore"):
+            nu = best * np.sqrt(2.0 / (self.wavelength_m * d_total))
+        # like fresnel_nu: a sample that is not finite counts as clear
+        return np.maximum(NU_CLEAR, np.where(np.isfinite(nu), nu, NU_CLEAR))
 
 
 def knife_edge_loss_db(nu) -> np.ndarray:

@@ -139,3 +139,43 @@ def test_the_straight_first_leg_is_off_over_relief_and_without_a_map_and_ends_at
                            snr_db=5.0, prx_dbm=-110.0)]
     pol.act(obs)
     assert pol.first_leg_reports == 0
+
+
+class _MapOnly:
+    """A height map offering only the documented SearchContext.terrain interface (a DEM
+    wrapper in the field): height_at and fresnel_nu, no prepared ray fan."""
+
+    def __init__(self, terrain):
+        self._t = terrain
+
+    def height_at(self, east_m, north_m):
+        return self._t.height_at(east_m, north_m)
+
+    def fresnel_nu(self, *args, **kwargs):
+        return self._t.fresnel_nu(*args, **kwargs)
+
+
+def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
+    task = make_task("canyon")
+    ctx = task.context(simulation=True)
+    fast, plain = BayesPolicy(seed=0), BayesPolicy(seed=0)
+    fast.reset(ctx)
+    plain.reset(dataclasses.replace(ctx, terrain=_MapOnly(ctx.terrain)))
+    assert fast.grid._fan is not None and plain.grid._fan is None
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-2500, 2500, (25, 2))
+    prx = rng.uniform(-125.0, -95.0, 25)
+    rec = rng.random(25) > 0.2
+    for pol in (fast, plain):
+        pol.grid.absorb(pts[:, 0], pts[:, 1], prx, rec)
+    np.testing.assert_allclose(fast.grid.score, plain.grid.score, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(fast.grid.position_posterior(), plain.grid.position_posterior(), atol=1e-6)
+    # the planner's predicted reports take the same path (hypotheses drawn from a posterior
+    # repeat cells: each gets its own column)
+    cells = np.arange(0, fast.grid.e.size, 37)
+    cells = np.concatenate([cells, cells[::-3]])
+    k = np.zeros(cells.size, dtype=int)
+    mu_f, var_f = fast.grid.predictive_at(pts[:6], cells, k, k)
+    mu_p, var_p = plain.grid.predictive_at(pts[:6], cells, k, k)
+    np.testing.assert_allclose(mu_f, mu_p, atol=1e-3)
+    np.testing.assert_allclose(var_f, var_p, rtol=1e-4)

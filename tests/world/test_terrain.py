@@ -68,3 +68,72 @@ def test_many_transmitters_to_one_receiver_match_the_single_path_form():
                         max_samples=24, geometric_from_m=5.0)[0] > 0
     assert t.fresnel_nu(floor, np.array([[sc.person_en_m[0], sc.person_en_m[1], 300.0]]), 0.692,
                         max_samples=24, geometric_from_m=5.0)[0] <= 0
+
+
+# -- FresnelFan: the bayes grid's fixed-transmitter, fixed-altitude form -----------------------
+def _canyon_cells(n: int, seed: int = 0):
+    sc = load_scenario("canyon")
+    t = sc.build_terrain()
+    rng = np.random.default_rng(seed)
+    cells = np.column_stack([rng.uniform(-3000, 3000, n), rng.uniform(-3000, 3000, n), np.zeros(n)])
+    cells[:, 2] = t.height_at(cells[:, 0], cells[:, 1]) + 1.0
+    return sc, t, cells, rng
+
+
+def test_fan_matches_the_general_geometric_form():
+    sc, t, cells, rng = _canyon_cells(800)
+    fan = t.fresnel_fan(cells, 300.0, 0.692, samples=24, geometric_from_m=5.0)
+    assert len(fan) == 800
+    hidden = 0
+    for pe, pn in rng.uniform(-3500, 3500, (12, 2)):
+        ref = t.fresnel_nu(cells, np.array([[pe, pn, 300.0]]), 0.692, max_samples=24, geometric_from_m=5.0)
+        got = fan.nu(pe, pn)
+        assert got.shape == ref.shape
+        np.testing.assert_allclose(got, ref, atol=2e-3)  # float32 rounding, nothing else
+        sure = np.abs(ref) > 2e-3
+        assert np.array_equal(got[sure] > 0, ref[sure] > 0)
+        hidden += int((ref > 0).sum())
+    assert hidden > 500  # the canyon hides many of these cells: the comparison is not all-clear
+
+
+def test_fan_takes_one_receiver_per_path_and_clamps_at_the_map_edge():
+    sc, t, cells, rng = _canyon_cells(50, seed=1)
+    fan = t.fresnel_fan(cells, 300.0, 0.692)
+    rx = rng.uniform(-3500, 3500, (50, 2))
+    rx[:5] = [[9000.0, 0.0], [-9000.0, 200.0], [0.0, 9000.0], [100.0, -9000.0], [9000.0, 9000.0]]  # off the map
+    per_path = fan.nu(rx[:, 0], rx[:, 1])
+    for i in range(50):
+        ref = t.fresnel_nu(cells[i], np.array([[rx[i, 0], rx[i, 1], 300.0]]), 0.692, max_samples=24,
+                           geometric_from_m=5.0)
+        assert per_path[i] == pytest.approx(float(ref[0]), abs=2e-3)
+        assert per_path[i] == pytest.approx(float(fan.nu(rx[i, 0], rx[i, 1])[i]), abs=1e-9)
+
+
+def test_fan_answers_a_hovering_drone_from_its_cache_without_sharing_the_array():
+    sc, t, cells, _ = _canyon_cells(40, seed=2)
+    fan = t.fresnel_fan(cells, 300.0, 0.692)
+    first = fan.nu(500.0, -200.0)
+    first[:] = 99.0  # the caller's copy, not the cache
+    again = fan.nu(500.0, -200.0)
+    assert not np.any(again == 99.0)
+    np.testing.assert_array_equal(again, fan.nu(500.0, -200.0))
+    assert not np.array_equal(again, fan.nu(1500.0, -200.0))  # a new place is computed anew
+
+
+def test_fan_on_flat_ground_and_above_every_peak():
+    flat = Terrain(np.zeros((101, 101)), 10.0, (-500.0, -500.0))
+    tx = np.array([[0.0, 0.0, 1.0], [100.0, 50.0, 1.0], [0.0, 0.0, 5.0]])
+    fan = flat.fresnel_fan(tx, 300.0, 0.692)
+    nu = fan.nu(400.0, 0.0)
+    assert np.all(nu <= 0.0)  # line of sight everywhere
+    ref = flat.fresnel_nu(tx, np.array([[400.0, 0.0, 300.0]]), 0.692, max_samples=24, geometric_from_m=5.0)
+    np.testing.assert_allclose(nu, ref, atol=2e-3)
+    assert np.all(nu == -5.0)  # transmitters above the highest ground: nothing to sample, far clear
+
+
+def test_fan_refuses_bad_shapes():
+    flat = Terrain(np.zeros((11, 11)), 10.0, (-50.0, -50.0))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        flat.fresnel_fan(np.zeros((4, 2)), 300.0, 0.692)
+    with pytest.raises(ValueError, match="2 samples"):
+        flat.fresnel_fan(np.zeros((4, 3)), 300.0, 0.692, samples=1)
