@@ -78,7 +78,9 @@ class SearchContext:
     """optional height map of the search area in the same (east, north) frame, home at
     (0, 0), heights above the datum ``altitude_m`` is measured from: ``height_at(east,
     north)`` and ``fresnel_nu(tx, rx, wavelength)`` like :class:`sitl.world.terrain.Terrain`
-    (a public DEM in the field). Not part of a flight record; a policy must work without it."""
+    (a public DEM in the field); ``fresnel_fan(tx, altitude, wavelength)``, where offered, is
+    used to ask the same rays every slot faster. Not part of a flight record; a policy must
+    work without it."""
 
 
 @dataclass(frozen=True)

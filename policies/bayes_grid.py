@@ -124,6 +124,8 @@ class LikelihoodGrid:
         self.floor_dbm = floor_dbm
         self.terrain = terrain if params.use_terrain else None
         self.wavelength_m = float(wavelength_m)
+        self._fan = None
+        """the map's prepared rays from this grid's sample points (``Terrain.fresnel_fan``), if it offers them"""
         self.flat_terrain = self.terrain is not None and \
             float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m
         """a height map whose relief over these cells is under ``terrain_flat_m``"""
@@ -174,12 +176,7 @@ class LikelihoodGrid:
         if self.terrain is None:
             return None
         # the map's heights share the flight altitude's datum (as in the simulator)
-        if self._fan is not None:
-            nu = self._fan.nu(pe, pn)
-        else:
-            drone = np.array([[pe, pn, self.altitude_m]])
-            nu = self.terrain.fresnel_nu(self.tx_cells, drone, self.wavelength_m,
-                                         max_samples=self.p.terrain_samples, geometric_from_m=5.0)
+        nu = self._fan.nu(pe, pn) if self._fan is not None else self._general_nu(self.tx_cells, pe, pn)
         nu = nu.reshape(-1, self.sub_k2)
         los = nu <= 0.0
         frac = los.mean(axis=1)
@@ -189,6 +186,12 @@ class LikelihoodGrid:
         # samples missed: its NLoS component then carries a typical wall's loss
         excess = np.where(frac < 1.0, loss.sum(axis=1) / hidden, self.p.terrain_unseen_excess_db)
         return excess, frac
+
+    def _general_nu(self, tx: np.ndarray, pe: float, pn: float) -> np.ndarray:
+        """Fresnel nu from ``tx`` (N, 3) to the drone at (pe, pn) through the documented map
+        interface (``fresnel_nu``), for a map without ``fresnel_fan``."""
+        return self.terrain.fresnel_nu(tx, np.array([[pe, pn, self.altitude_m]]), self.wavelength_m,
+                                       max_samples=self.p.terrain_samples, geometric_from_m=5.0)
 
     def _nlos_loss(self, a_los: np.ndarray, logd: np.ndarray, excess) -> np.ndarray:
         """NLoS path loss from the LoS one (10 n log10 d): steeper, plus the diffraction excess."""
@@ -335,9 +338,7 @@ class LikelihoodGrid:
                                samples=p.terrain_samples, geometric_from_m=5.0)
                 nu = fan.nu(np.repeat(pts[:, 0], len(ue)), np.repeat(pts[:, 1], len(ue))).reshape(len(pts), -1)
             else:
-                nu = np.array([self.terrain.fresnel_nu(tx, np.array([[q[0], q[1], self.altitude_m]]),
-                                                       self.wavelength_m, max_samples=p.terrain_samples,
-                                                       geometric_from_m=5.0) for q in pts])
+                nu = np.array([self._general_nu(tx, q[0], q[1]) for q in pts])
             nu = nu[:, back.ravel()]
             los = nu <= 0.0
             los_frac = los.astype(float)
