@@ -112,7 +112,7 @@ def _meta() -> dict:
 
 
 def _rows_from(files: list[Path]) -> list[dict]:
-    from sitl.bench import PAPER, POLICIES, SEARCH_SCENARIOS
+    from sitl.bench_search import PAPER, POLICIES, SEARCH_SCENARIOS
 
     got: dict[tuple[str, str], dict] = {}
     for f in files:

@@ -26,6 +26,14 @@ SPEED_OF_LIGHT_M_S = 299_792_458.0
 NU_CLEAR = -5.0
 
 
+def _share_below_peaks(top_m: float, tx_z_m: np.ndarray, rise_m: np.ndarray) -> np.ndarray:
+    """Fraction of each path's horizontal run (from its transmitter) before the straight ray
+    climbs above the highest terrain ``top_m``: beyond it nothing can block the path."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(rise_m > 0, (top_m - tx_z_m) / rise_m, 1.0)
+    return np.clip(share, 0.0, 1.0)
+
+
 class FrozenParams(dict):
     """A read-only, hashable dict (terrain knobs live inside frozen, cached dataclasses)."""
 
@@ -109,11 +117,7 @@ class Terrain:
             te, tn, tz = tx[0], tx[1], tx[2]
         d_h = np.hypot(rx[:, 0] - np.ravel(te), rx[:, 1] - np.ravel(tn))
         rise = rx[:, 2] - np.ravel(tz)
-        top = self.max_height_m
-        # fraction of the horizontal path after which the ray is above every peak
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac_clear = np.where(rise > 0, (top - np.ravel(tz)) / rise, 1.0)
-        frac_clear = np.clip(frac_clear, 0.0, 1.0)
+        frac_clear = _share_below_peaks(self.max_height_m, np.ravel(tz), rise)
         reach_m = d_h * frac_clear
         n_samp = int(np.clip(np.ceil(reach_m.max(initial=0.0) / self.cell_m), 1, max_samples))
         nu_max = np.full(rx.shape[0], NU_CLEAR)
@@ -187,15 +191,12 @@ class FresnelFan:
             raise ValueError(f"FresnelFan: transmitters must be (N, 3), got {tx.shape}")
         if samples < 2:
             raise ValueError(f"FresnelFan: need at least 2 samples per path, got {samples}")
-        self.terrain = terrain
         self.te, self.tn, tz = tx[:, 0].copy(), tx[:, 1].copy(), tx[:, 2].copy()
         self.rx_altitude_m = float(rx_altitude_m)
         self.wavelength_m = float(wavelength_m)
         self.geometric_from_m = float(geometric_from_m)
         rise = self.rx_altitude_m - tz
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac_clear = np.where(rise > 0, (terrain.max_height_m - tz) / rise, 1.0)
-        self.frac_clear = np.clip(frac_clear, 0.0, 1.0)
+        self.frac_clear = _share_below_peaks(terrain.max_height_m, tz, rise)
         self.rise2 = rise**2
         f32 = np.float32
         cell = float(terrain.cell_m)
