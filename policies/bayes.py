@@ -49,6 +49,20 @@ from policies.bayes_grid import BayesParams, LikelihoodGrid, box_sum, square_gri
 from policies.greedy import free_space_dbm
 
 
+def _cdf(p: np.ndarray) -> np.ndarray:
+    """Normalised cumulative sum of weights ``p``, for repeated draws with :func:`_draw`."""
+    cdf = np.cumsum(p)
+    cdf /= cdf[-1]
+    return cdf
+
+
+def _draw(cdf: np.ndarray, rng: np.random.Generator) -> int:
+    """One index drawn in proportion to the weights behind ``cdf``: the draw
+    ``rng.choice(len(cdf), p=p)`` makes (one uniform, the same stream), without checking and
+    summing ``p`` again on every draw."""
+    return int(cdf.searchsorted(rng.random(), side="right"))
+
+
 @dataclass(frozen=True)
 class PlannerParams:
     look_threshold: float = 0.25
@@ -364,8 +378,9 @@ class BayesPolicy:
             g = self.grid
             s_i, k_i, cells, wt = g.top_hypotheses(post, pp.info_hypotheses, self.rng)
             cands = []
+            cdf = _cdf(post)
             for _ in range(pp.info_candidates):
-                i = int(self.rng.choice(post.size, p=post))
+                i = _draw(cdf, self.rng)
                 cands.append(np.array([g.e[i], g.n[i]]) + self.rng.uniform(-0.5, 0.5, 2) * g.cell_m)
             if self.far_target is not None:
                 cands.append(self.far_target)
@@ -391,7 +406,8 @@ class BayesPolicy:
             info = info[:nc] + info[nc:]
             ce, cn = g.e[cells], g.n[cells]
             d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
-            d_end = np.array([(wt * np.hypot(ce - e[0], cn - e[1])).sum() for e in ends])
+            ends_a = np.array(ends)
+            d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
             score = info + pp.info_progress * (d_here - d_end) / step
             j = int(np.argmax(score))
             self.far_target = cands[j]

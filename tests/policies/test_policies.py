@@ -201,3 +201,21 @@ def test_bayes_estimate_is_the_look_point_while_it_declares_found():
         pos = pos + np.asarray(cmd.vel_en_m_s) * ctx.slot_s
         hist = hist + _noiseless_history(person, p0, 2.25, [tuple(pos)])
     pytest.fail("bayes never declared found in 400 slots of a noiseless world")
+
+
+def test_the_planners_cell_draws_follow_the_posterior_and_match_rng_choice():
+    from policies.bayes import _cdf, _draw
+
+    rng = np.random.default_rng(3)
+    p = rng.random(400) ** 6
+    p[::7] = 0.0  # cells outside the area carry no mass
+    p /= p.sum()
+    cdf = _cdf(p)
+    # the same stream as Generator.choice(n, p=p): one uniform per draw
+    a, b = np.random.default_rng(11), np.random.default_rng(11)
+    assert [_draw(cdf, a) for _ in range(50)] == [int(b.choice(p.size, p=p)) for _ in range(50)]
+    draws = np.array([_draw(cdf, rng) for _ in range(40000)])
+    assert not np.isin(draws, np.flatnonzero(p == 0.0)).any()
+    counts = np.bincount(draws, minlength=p.size)
+    top = np.argsort(p)[::-1][:20]  # the likeliest cells, drawn hundreds of times each
+    assert np.allclose(counts[top] / draws.size, p[top], rtol=0.15)
