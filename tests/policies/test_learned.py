@@ -259,3 +259,39 @@ def test_imitation_term_pulls_the_policy_towards_the_teacher():
     for _ in range(5):
         update(net, opt, chunk, cfg, gen, bc_coef=1.0)
     assert ce() < before - 0.05, (before, ce())
+
+
+def _card_commands(card: Path) -> list[list[str]]:
+    """The ``python -m policies train`` commands in a model card's fenced blocks, as argv lists."""
+    import re
+    import shlex
+
+    cmds = []
+    for block in re.findall(r"```\n(.*?)```", card.read_text(), flags=re.S):
+        for cmd in re.sub(r"\\\n\s*", " ", block).splitlines():
+            if cmd.strip().startswith("python -m policies train"):
+                cmds.append(shlex.split(cmd)[3:])
+    return cmds
+
+
+@pytest.mark.parametrize("name", ["rl", "meta"])
+def test_the_model_cards_commands_parse_and_are_the_ones_the_shipped_weights_record(name):
+    from policies.__main__ import build_parser
+    from policies.cli.train import config_from_args
+
+    card = ROOT / "policies" / "weights" / f"{name}.md"
+    cmds = _card_commands(card)
+    assert cmds, f"{card.name}: no training command"
+    configs = [config_from_args(build_parser().parse_args(argv)) for argv in cmds]
+    shipped = [c for c in configs if Path(c.out) == Path("policies/weights") / f"{name}.pt"]
+    assert len(shipped) == 1, f"{card.name}: one command must write policies/weights/{name}.pt"
+    _, blob = load_weights(DEFAULT_WEIGHTS[name], kind=name)
+    recorded = blob["meta"]["train_config"]
+    for key in ("algo", "steps", "seed", "n_envs", "chunk_len", "minibatches", "epochs", "lr", "ent_coef",
+                "vf_coef", "clip", "alpha1", "radio_variants", "curriculum_start_frac", "curriculum_success",
+                "max_distance_frac", "max_slots", "reward_mode"):
+        assert getattr(shipped[0], key) == recorded[key], f"{card.name}: {key} differs from the weights file's"
+    assert list(shipped[0].scenarios) == list(recorded["scenarios"])
+    # a stage that starts from another network names a file an earlier command of the card writes
+    if shipped[0].init_from:
+        assert any(Path(c.out) == Path(shipped[0].init_from) for c in configs if c is not shipped[0])
