@@ -126,8 +126,12 @@ class LikelihoodGrid:
         self.wavelength_m = float(wavelength_m)
         self._fan = None
         """the map's prepared rays from this grid's sample points (``Terrain.fresnel_fan``), if it offers them"""
-        self.flat_terrain = self.terrain is not None and \
-            float(np.ptp(self.terrain.height_at(self.e, self.n))) < params.terrain_flat_m
+        self._make_fan = getattr(self.terrain, "fresnel_fan", None)
+        """the map's ``fresnel_fan``, or None for a map with only ``height_at`` / ``fresnel_nu``"""
+        self.ground_c = None if self.terrain is None else \
+            np.asarray(self.terrain.height_at(self.e, self.n), dtype=float)
+        """the map's ground height at each cell's centre (the planner's rays start there)"""
+        self.flat_terrain = self.terrain is not None and float(np.ptp(self.ground_c)) < params.terrain_flat_m
         """a height map whose relief over these cells is under ``terrain_flat_m``"""
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
@@ -144,9 +148,9 @@ class LikelihoodGrid:
             self.sub_k2 = k * k
             # the same question every slot from the same points: prepared once where the map
             # offers it (a map with only height_at / fresnel_nu is asked the general way)
-            make_fan = getattr(self.terrain, "fresnel_fan", None)
-            self._fan = make_fan(self.tx_cells, self.altitude_m, self.wavelength_m,
-                                 samples=params.terrain_samples, geometric_from_m=5.0) if make_fan else None
+            if self._make_fan is not None:
+                self._fan = self._make_fan(self.tx_cells, self.altitude_m, self.wavelength_m,
+                                           samples=params.terrain_samples, geometric_from_m=5.0)
         k, s, c = len(params.exponents), len(params.sigma_scales), self.e.size
         self.nk10 = 10.0 * np.asarray(params.exponents)[None, :, None]  # (1, K, 1)
         self.scales = np.asarray(params.sigma_scales, dtype=float)[:, None, None]  # (S, 1, 1)
@@ -331,11 +335,10 @@ class LikelihoodGrid:
             # hypotheses drawn from the posterior repeat cells: one ray per distinct cell
             uniq, back = np.unique(cells, return_inverse=True)
             ue, un = self.e[uniq], self.n[uniq]
-            tx = np.column_stack([ue, un, np.asarray(self.terrain.height_at(ue, un), dtype=float) + 1.0])
-            make_fan = getattr(self.terrain, "fresnel_fan", None)
-            if make_fan is not None:  # every (point, cell) path in one call
-                fan = make_fan(np.tile(tx, (len(pts), 1)), self.altitude_m, self.wavelength_m,
-                               samples=p.terrain_samples, geometric_from_m=5.0)
+            tx = np.column_stack([ue, un, self.ground_c[uniq] + 1.0])
+            if self._make_fan is not None:  # every (point, cell) path in one call
+                fan = self._make_fan(np.tile(tx, (len(pts), 1)), self.altitude_m, self.wavelength_m,
+                                     samples=p.terrain_samples, geometric_from_m=5.0)
                 nu = fan.nu(np.repeat(pts[:, 0], len(ue)), np.repeat(pts[:, 1], len(ue))).reshape(len(pts), -1)
             else:
                 nu = np.array([self._general_nu(tx, q[0], q[1]) for q in pts])

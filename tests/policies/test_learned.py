@@ -4,6 +4,8 @@ the shipped weights, weights-file errors, determinism, and flying from SlotObser
 from __future__ import annotations
 
 import math
+import re
+import shlex
 import subprocess
 import sys
 import time
@@ -263,9 +265,6 @@ def test_imitation_term_pulls_the_policy_towards_the_teacher():
 
 def _card_commands(card: Path) -> list[list[str]]:
     """The ``python -m policies train`` commands in a model card's fenced blocks, as argv lists."""
-    import re
-    import shlex
-
     cmds = []
     for block in re.findall(r"```\n(.*?)```", card.read_text(), flags=re.S):
         for cmd in re.sub(r"\\\n\s*", " ", block).splitlines():
