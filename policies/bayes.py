@@ -141,12 +141,7 @@ class BayesPolicy:
         self.floor_dbm = float(ctx.radio.get("floor_dbm", -129.5))
         r = ctx.fence_radius_m
         cell = max(gp.min_cell_m, 2.0 * r / math.sqrt(gp.max_cells))
-        self._decorrelation_m = gp.decorrelation_m
         self.grid = self._make_grid(ctx.fence_center_en_m, r, cell)
-        if self.grid.flat_terrain and gp.decorrelation_flat_m is not None:
-            # decided once, on the whole area: a refined grid keeps it
-            self._decorrelation_m = gp.decorrelation_flat_m
-            self.grid.decorrelation_m = gp.decorrelation_flat_m
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid: the check that a
         refined grid has not lost the person"""
@@ -266,10 +261,8 @@ class BayesPolicy:
         ctx = self.ctx
         e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
         freq = float(ctx.radio.get("freq_mhz", 433.0))
-        g = LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
-                           ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq)
-        g.decorrelation_m = self._decorrelation_m
-        return g
+        return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
+                              ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq)
 
     def _look(self, info, here: np.ndarray) -> Command:
         if self._last_speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
@@ -326,8 +319,6 @@ class BayesPolicy:
         if cell >= 0.7 * self.grid.cell_m:
             return False
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
-        if gp.temper_refined is not None:
-            g.temper = gp.temper_refined
         g.inherit(self.grid)
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))

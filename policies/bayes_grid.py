@@ -92,17 +92,6 @@ class BayesParams:
     """global likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
     decorrelation_m: float = 80.0
     """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
-    decorrelation_flat_m: float | None = None
-    """the same over flat ground (a height map whose relief over the whole search area is
-    under ``terrain_flat_m``; the policy decides once per search); None: ``decorrelation_m``.
-    Off: measured and not kept (docs/RESULTS.md, ninth round). A plain's only information is
-    the power's slope, and the flight returns to ground it has flown, where the world's 2-D
-    shadowing tells nothing new while the AR(1) counts it as partly fresh. 160 m found more
-    of the plain's searches from 6 km (75 % -> 84 %, held-out seeds), but with 30 % of the
-    beacons lost it found 51.5 % against 80 %"""
-    temper_refined: float | None = None
-    """tempering of a refined grid's posterior; None: ``temper``. Off: 0.35 moved the plain by
-    no more than noise (ninth round)"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 1600
@@ -179,12 +168,6 @@ class LikelihoodGrid:
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
-        self.temper = float(params.temper)
-        """the tempering this grid's posterior applies to its scores (stored untempered, so a
-        refined grid may temper differently from the grid it inherits from)"""
-        self.decorrelation_m = float(params.decorrelation_m)
-        """the shadowing's decorrelation distance this grid's AR(1) uses (the policy sets
-        ``decorrelation_flat_m`` here for a search over flat ground)"""
 
     # -- updates ---------------------------------------------------------------------------------
     def absorb(self, pe: np.ndarray, pn: np.ndarray, prx: np.ndarray, received: np.ndarray) -> None:
@@ -231,7 +214,7 @@ class LikelihoodGrid:
         """Carry the shadowing state to the new position: AR(1) along the drone's path."""
         if self.prev_pos is not None:
             step = math.hypot(pe - self.prev_pos[0], pn - self.prev_pos[1])
-            rho = math.exp(-step / self.decorrelation_m)
+            rho = math.exp(-step / self.p.decorrelation_m)
             self.mz *= rho
             self.p0z *= rho
             self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
@@ -400,13 +383,13 @@ class LikelihoodGrid:
     # -- posterior -------------------------------------------------------------------------------
     def _radio_weights(self) -> np.ndarray:
         """p(scale, exponent | cell), (S, K, C): each cell's tempered scores normalised over the radio grid."""
-        lp = self.temper * self.score
+        lp = self.p.temper * self.score
         w = np.exp(lp - lp.max(axis=(0, 1), keepdims=True))
         return w / w.sum(axis=(0, 1), keepdims=True)
 
     def position_posterior(self) -> np.ndarray:
         """p(cell) over this grid, normalised; zero outside the search area."""
-        lp = self.temper * self.score  # (S, K, C)
+        lp = self.p.temper * self.score  # (S, K, C)
         m = lp.max(axis=(0, 1))
         lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss
         lc = np.where(self.inside, lc, -np.inf)

@@ -141,29 +141,6 @@ def test_the_straight_first_leg_is_off_over_relief_and_without_a_map_and_ends_at
     assert pol.first_leg_reports == 0
 
 
-def test_over_flat_ground_the_filter_assumes_a_longer_shadowing_decorrelation():
-    """decorrelation_flat_m (when set) on a plain, for the whole-area grid and every refined one;
-    over relief and without a map decorrelation_m, even for a refined grid that is itself flat."""
-    pol = BayesPolicy(seed=0, decorrelation_flat_m=160.0)
-    gp = pol.params.grid
-    plain, canyon = make_task("plain"), make_task("canyon")
-    pol.reset(plain.context(simulation=True))
-    assert pol.grid.decorrelation_m == gp.decorrelation_flat_m
-    assert pol._make_grid((0.0, 0.0), 500.0, 20.0).decorrelation_m == gp.decorrelation_flat_m
-    g = pol.grid  # the AR(1) between two reports 40 m apart uses it
-    g.prev_pos, g.mz[:], g.pzz[:] = (0.0, 0.0), 1.0, 0.0
-    g._predict(40.0, 0.0)
-    rho = np.exp(-40.0 / gp.decorrelation_flat_m)
-    assert np.allclose(g.mz, rho) and np.allclose(g.pzz, 1.0 - rho ** 2)
-    pol.reset(dataclasses.replace(plain.context(simulation=True), terrain=None))
-    assert pol.grid.decorrelation_m == gp.decorrelation_m
-    pol.reset(canyon.context(simulation=True))
-    assert pol.grid.decorrelation_m == gp.decorrelation_m
-    small = pol._make_grid((float(canyon.person_en_m[0]), float(canyon.person_en_m[1])), 20.0, 20.0)
-    assert small.flat_terrain  # a few cells of canyon floor are flat themselves ...
-    assert small.decorrelation_m == gp.decorrelation_m  # ... but the search is over relief
-
-
 class _MapOnly:
     """A height map offering only the documented SearchContext.terrain interface (a DEM
     wrapper in the field): height_at and fresnel_nu, no prepared ray fan."""
