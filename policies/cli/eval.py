@@ -21,8 +21,34 @@ def add_parser(sub) -> None:
                    help="bearing: the scenario's range at a seeded random bearing; scenario: its fixed start")
     p.add_argument("--out", type=Path, default=None, help="write the PNG figures into this folder")
     p.add_argument("--json", action="store_true", help="print one JSON object per policy and scenario")
+    p.add_argument("--set", dest="options", action="append", default=[], metavar="POLICY.KEY=VALUE",
+                   help="an option for one policy's constructor, repeatable; VALUE is JSON (a list "
+                        "becomes a tuple) or else a string, e.g. --set bayes.temper=0.35 "
+                        "--set bayes.exponents=[2.0,2.3]; the JSON rows then carry 'options'")
+    p.add_argument("--per-episode", action="store_true",
+                   help="with --json, add each search's slots (601: not found) as 'slots', in episode "
+                        "order, for paired comparisons of two runs on the same seeds")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
+
+
+def parse_options(items: list[str], names: list[str]) -> dict[str, dict]:
+    """``["bayes.temper=0.35", ...]`` -> ``{"bayes": {"temper": 0.35}}``; ValueError on a
+    malformed item or a policy that is not being evaluated."""
+    out: dict[str, dict] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        pol, dot, opt = key.strip().partition(".")
+        if not sep or not dot or not pol or not opt:
+            raise ValueError(f"--set {item!r}: expected POLICY.KEY=VALUE, e.g. bayes.temper=0.35")
+        if pol not in names:
+            raise ValueError(f"--set {item!r}: policy {pol!r} is not in --policy ({', '.join(names)})")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out.setdefault(pol, {})[opt] = tuple(value) if isinstance(value, list) else value
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,9 +64,10 @@ def run(args: argparse.Namespace) -> int:
         print("policies eval: --episodes must be >= 1", file=sys.stderr)
         return 2
     try:
-        for n in names:  # fail before any flying if a policy (or its weights) is missing
-            make(n)
-    except (PolicyUnavailable, FileNotFoundError) as exc:
+        options = parse_options(args.options, names)
+        for n in names:  # fail before any flying if a policy (or its weights, or an option) is wrong
+            make(n, **options.get(n, {}))
+    except (PolicyUnavailable, FileNotFoundError, ValueError, TypeError) as exc:
         print(f"policies eval: {exc}", file=sys.stderr)
         return 2
     total = len(scenarios) * args.episodes * len(set(names) | {"oracle"})
@@ -49,12 +76,17 @@ def run(args: argparse.Namespace) -> int:
         bar.set_description(sc)
         try:
             task, runs, oracle = evaluate_scenario(names, sc, args.episodes, args.seed, args.loss,
-                                                   args.start_mode, progress=bar.update)
+                                                   args.start_mode, policy_kwargs=options, progress=bar.update)
         except (TaskError, ValueError) as exc:
             bar.close()
             print(f"policies eval: scenario {sc!r}: {exc}", file=sys.stderr)
             return 2
         rows = [summarise(runs[n], oracle) for n in names]
+        for r in rows:
+            if r["policy"] in options:
+                r["options"] = options[r["policy"]]
+            if args.per_episode:
+                r["slots"] = [int(e.slots) for e in runs[r["policy"]].episodes]
         if args.json:
             for r in rows:
                 print(json.dumps(r), flush=True)
@@ -63,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             bar.write(f"\n{sc}: {args.episodes} episodes, seed {args.seed}, oracle "
                       f"{task.oracle_slots} slots from {task.start_distance_m:.0f} m{loss}")
             bar.write(format_table(rows))
+            for n, opts in options.items():
+                bar.write(f"{n} options: " + ", ".join(f"{k}={v!r}" for k, v in opts.items()))
         if args.out is not None:
             from policies.figures import write_figures
 

@@ -54,6 +54,34 @@ def test_eval_refuses_an_unknown_policy_with_a_clear_error(capsys):
     assert "frobnicate" in err and "policies eval:" in err
 
 
+def test_eval_set_passes_an_option_to_one_policy_and_says_so():
+    base = ("eval", "--policy", "oracle,greedy", "--scenario", "plain", "--episodes", "1", "--seed", "2", "--json",
+            "--no-progress")
+    plain = [json.loads(x) for x in _run(*base).stdout.splitlines() if x.strip()]
+    proc = _run(*base, "--set", "greedy.p_sense=1.0", "--set", "greedy.cooldown_slots=3", "--per-episode")
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(x) for x in proc.stdout.splitlines() if x.strip()]
+    assert rows[1]["options"] == {"p_sense": 1.0, "cooldown_slots": 3} and "options" not in rows[0]
+    assert rows[0]["slots"] == [150] and "slots" not in plain[0]  # per episode only when asked
+    assert rows[0]["trajectory_gap_m"] == plain[0]["trajectory_gap_m"] == 0.0  # the oracle is untouched
+    # always sensing, greedy no longer flies the default's path
+    assert rows[1]["trajectory_gap_m"] != plain[1]["trajectory_gap_m"]
+
+
+@pytest.mark.parametrize("item, message", [
+    ("greedy.nope=1", "nope"),
+    ("greedy.p_sense=2", "p_sense must be in [0, 1]"),
+    ("bayes.temper=0.3", "policy 'bayes' is not in --policy"),
+    ("greedy=1", "expected POLICY.KEY=VALUE"),
+])
+def test_eval_set_refuses_a_bad_option_before_flying(item, message, capsys):
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "oracle,greedy", "--episodes", "1", "--no-progress", "--set", item]) == 2
+    err = capsys.readouterr().err
+    assert "policies eval:" in err and message in err
+
+
 def test_a_learned_policy_without_its_module_is_a_clear_error(monkeypatch, capsys):
     from policies import registry
     from policies.__main__ import main
