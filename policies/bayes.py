@@ -101,12 +101,6 @@ class PlannerParams:
     (``scripts/bearing_information.py``), so legs re-chosen every few slots tell far less. Over
     relief the walls' LoS edges tell more than any slope, and there the rule is off; so it is
     without a map, where the ground's shape is unknown. The leg ends early at the geofence."""
-    first_leg_turn_deg: float = 0.0
-    """flat ground: halfway along the first leg, turn once by this much, to the side nearer the
-    informative heading then (an L: one of its halves is at least 45 deg off the bearing)"""
-    far_bearing_mean: float = 0.0
-    """flat ground, after the first leg: fly the posterior's mean bearing from the drone when its
-    resultant length is at least this (0: off)"""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     look_brake_fraction: float = 0.5
@@ -344,33 +338,10 @@ class BayesPolicy:
             if len(self.hist_e) <= self.first_leg_reports:
                 if self._first_dir is None:
                     self._first_dir = self._info_heading(post, here)
-                    self._turned = False
-                if pp.first_leg_turn_deg and not self._turned and \
-                        len(self.hist_e) >= self.first_leg_reports // 2:
-                    self._turned = True
-                    want = self._info_heading(post, here)
-                    a = math.radians(pp.first_leg_turn_deg)
-                    best = None
-                    for sgn in (1.0, -1.0):
-                        c, s_ = math.cos(sgn * a), math.sin(sgn * a)
-                        d = np.array([c * self._first_dir[0] - s_ * self._first_dir[1],
-                                      s_ * self._first_dir[0] + c * self._first_dir[1]])
-                        if best is None or float(d @ want) > float(best @ want):
-                            best = d
-                    self._first_dir = best
                 nxt = here + self._first_dir * step - np.asarray(self.ctx.fence_center_en_m)
                 if float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
                     return self._first_dir
                 self.first_leg_reports = 0  # the fence ends the leg
-            if pp.far_bearing_mean and self.grid.flat_terrain:
-                g = self.grid
-                de, dn = g.e - here[0], g.n - here[1]
-                r = np.maximum(np.hypot(de, dn), 1e-6)
-                v = np.array([(post * de / r).sum(), (post * dn / r).sum()])
-                if float(np.hypot(*v)) >= pp.far_bearing_mean:
-                    self.far_target = here + v / float(np.hypot(*v)) * 1000.0
-                    self.far_age = 0
-                    return v / float(np.hypot(*v))
             return self._info_heading(post, here)
         if pp.far_mode not in ("mean", "thompson"):
             raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")
