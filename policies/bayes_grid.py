@@ -92,11 +92,6 @@ class BayesParams:
     """global likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
     decorrelation_m: float = 80.0
     """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
-    shadow_memory: bool = False
-    """condition each report's shadowing on the last report and on the nearest earlier one the
-    path has left (the 2-D field's Gaussian conditional on the two), not on the last alone"""
-    memory_path_m: float = 240.0
-    """an earlier report counts as a return once this much path has been flown since it"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 1600
@@ -173,10 +168,6 @@ class LikelihoodGrid:
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
-        self.path_m = 0.0
-        self.mem_pos: list[tuple[float, float]] = []
-        self.mem_path: list[float] = []
-        self.mem: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     # -- updates ---------------------------------------------------------------------------------
     def absorb(self, pe: np.ndarray, pn: np.ndarray, prx: np.ndarray, received: np.ndarray) -> None:
@@ -222,57 +213,12 @@ class LikelihoodGrid:
     def _predict(self, pe: float, pn: float) -> None:
         """Carry the shadowing state to the new position: AR(1) along the drone's path."""
         if self.prev_pos is not None:
-            dc = self.p.decorrelation_m
             step = math.hypot(pe - self.prev_pos[0], pn - self.prev_pos[1])
-            rho = math.exp(-step / dc)
-            nb = self._memory_neighbour(pe, pn) if self.p.shadow_memory else None
-            if nb is None:
-                self.mz *= rho
-                self.p0z *= rho
-                self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
-            else:  # the 2-D field's conditional on the last report and an earlier one nearby
-                j, k_tb, k_ab = nb
-                det = 1.0 - k_ab * k_ab
-                wa = (rho - k_ab * k_tb) / det
-                wb = (k_tb - k_ab * rho) / det
-                resid = max(1.0 - wa * rho - wb * k_tb, 1e-6)
-                mz_b, pzz_b, p0z_b = self.mem[j]
-                self.mz = wa * self.mz + wb * mz_b
-                self.p0z = wa * self.p0z + wb * p0z_b
-                self.pzz = wa * wa * self.pzz + wb * wb * pzz_b + resid
-                # the earlier report's P0 cross term is stale: keep [P0, z]'s covariance valid
-                lim = 0.99 * np.sqrt(self.p00 * self.pzz)
-                np.clip(self.p0z, -lim, lim, out=self.p0z)
-            self.path_m += step
+            rho = math.exp(-step / self.p.decorrelation_m)
+            self.mz *= rho
+            self.p0z *= rho
+            self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
         self.prev_pos = (pe, pn)
-
-    def _memory_neighbour(self, pe: float, pn: float):
-        """(index, kernel to it, kernel between it and the last report) of the nearest earlier
-        report that the path left at least ``memory_path_m`` ago, if it is close enough to matter."""
-        n = len(self.mem_pos)
-        if n < 2:
-            return None
-        pos = np.asarray(self.mem_pos)
-        old = np.flatnonzero(self.path_m - np.asarray(self.mem_path) >= self.p.memory_path_m)
-        if not old.size:
-            return None
-        d = np.hypot(pos[old, 0] - pe, pos[old, 1] - pn)
-        i = int(np.argmin(d))
-        dc = self.p.decorrelation_m
-        k_tb = math.exp(-float(d[i]) / dc)
-        if k_tb < 0.1:
-            return None
-        j = int(old[i])
-        k_ab = math.exp(-math.hypot(pos[j, 0] - self.prev_pos[0], pos[j, 1] - self.prev_pos[1]) / dc)
-        if k_ab > 0.9:
-            return None
-        return j, k_tb, k_ab
-
-    def _remember(self, pe: float, pn: float) -> None:
-        if self.p.shadow_memory:
-            self.mem_pos.append((pe, pn))
-            self.mem_path.append(self.path_m)
-            self.mem.append((self.mz.astype(np.float32), self.pzz.astype(np.float32), self.p0z.astype(np.float32)))
 
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
@@ -303,7 +249,6 @@ class LikelihoodGrid:
         self.replayed += 1
         if not received:
             self.score += np.log(p_lost)
-            self._remember(pe, pn)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -329,7 +274,6 @@ class LikelihoodGrid:
             for acc, part in zip(new, parts, strict=True):
                 acc += r * part
         self.m0, self.mz, self.p00, self.p0z, self.pzz = new
-        self._remember(pe, pn)
 
     def inherit(self, coarse: LikelihoodGrid) -> None:
         """Start from a coarser grid's state, bilinearly interpolated at this grid's cells.
@@ -354,7 +298,6 @@ class LikelihoodGrid:
             setattr(self, name, lerp(getattr(coarse, name)))
         self.replayed = coarse.replayed
         self.prev_pos = coarse.prev_pos
-        self.path_m = coarse.path_m
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
