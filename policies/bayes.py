@@ -122,7 +122,12 @@ class BayesPolicy:
         self.params = params or PlannerParams()
         if overrides:
             grid_keys = set(BayesParams.__dataclass_fields__)
-            g = {k: v for k, v in overrides.items() if k in grid_keys}
+            nested = overrides.pop("grid", None) or {}  # grid={...}: the same keys, nested
+            if isinstance(nested, BayesParams):
+                nested = nested.__dict__
+            if not isinstance(nested, dict) or set(nested) - grid_keys:
+                raise TypeError(f"bayes: grid= takes BayesParams keys, got {nested!r}")
+            g = {**nested, **{k: v for k, v in overrides.items() if k in grid_keys}}
             pl = {k: v for k, v in overrides.items() if k not in grid_keys}
             unknown = set(pl) - set(PlannerParams.__dataclass_fields__)
             if unknown:

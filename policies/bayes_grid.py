@@ -92,6 +92,12 @@ class BayesParams:
     """global likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
     decorrelation_m: float = 80.0
     """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
+    exponent_prior: tuple[float, ...] | None = (0.25, 0.5, 0.25)
+    """prior weights of ``exponents`` (None: flat). Air-to-ground LoS measurements put the
+    exponent between 2.0 and 2.5, its middle likelier than its edges. A flat prior is not
+    neutral here: one power level fits a ring of cells per exponent, and the flattest
+    exponent's ring is the widest, so over a uniform position prior it collects the most mass
+    (docs/RESULTS.md, ninth and tenth rounds)"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 1600
@@ -100,6 +106,14 @@ class BayesParams:
     """cells per side of a refined grid"""
     min_cell_m: float = 20.0
     """finest cell"""
+
+    def __post_init__(self):
+        if self.exponent_prior is not None:
+            w = self.exponent_prior
+            if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):
+                raise ValueError(f"BayesParams.exponent_prior: {len(self.exponents)} positive weights expected, "
+                                 f"one per exponent in {self.exponents} (with other exponents set this too, or "
+                                 f"None for a flat prior), got {w!r}")
 
 
 class LikelihoodGrid:
@@ -164,6 +178,9 @@ class LikelihoodGrid:
         self.pzz = np.ones(shape3)
         self.pi_l = params.los_fraction
         self.score = np.zeros(shape3)
+        if params.exponent_prior is not None:  # the posterior tempers scores: undo it for the prior
+            w = np.asarray(params.exponent_prior, dtype=float)
+            self.score += (np.log(w / w.sum()) / params.temper)[None, :, None]
         self.log_miss = np.zeros(c)
         self.replayed = 0
         """how many history entries this grid has absorbed"""

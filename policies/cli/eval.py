@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
     p.add_argument("--set", dest="options", action="append", default=[], metavar="POLICY.KEY=VALUE",
                    help="an option for one policy's constructor, repeatable; VALUE is JSON (a list "
                         "becomes a tuple) or else a string, e.g. --set bayes.temper=0.35 "
-                        "--set bayes.exponents=[2.0,2.3]; the JSON rows then carry 'options'")
+                        "--set bayes.exponent_prior=null (flat); the JSON rows then carry 'options'")
     p.add_argument("--per-episode", action="store_true",
                    help="with --json, add each search's slots (601: not found) as 'slots', in episode "
                         "order, for paired comparisons of two runs on the same seeds")
