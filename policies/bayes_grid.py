@@ -98,12 +98,6 @@ class BayesParams:
     neutral here: one power level fits a ring of cells per exponent, and the flattest
     exponent's ring is the widest, so over a uniform position prior it collects the most mass
     (docs/RESULTS.md, ninth and tenth rounds)"""
-    doubt_tempers: tuple[float, ...] = ()
-    """failed looks judge the reports' weight: besides ``temper``, hypotheses that the reports
-    deserve only these lower tempers, each weighed by how likely it makes the failed looks
-    (empty: off)"""
-    doubt_prior: float = 0.02
-    """prior probability of the lower tempers together (split evenly)"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
     max_cells: int = 1600
@@ -120,11 +114,6 @@ class BayesParams:
                 raise ValueError(f"BayesParams.exponent_prior: {len(self.exponents)} positive weights expected, "
                                  f"one per exponent in {self.exponents} (with other exponents set this too, or "
                                  f"None for a flat prior), got {w!r}")
-        if any(not 0.0 < t < self.temper for t in self.doubt_tempers):
-            raise ValueError(f"BayesParams.doubt_tempers: each must lie in (0, temper = {self.temper}), "
-                             f"got {self.doubt_tempers!r}")
-        if not 0.0 < self.doubt_prior < 1.0:
-            raise ValueError(f"BayesParams.doubt_prior: a probability in (0, 1) expected, got {self.doubt_prior!r}")
 
 
 class LikelihoodGrid:
@@ -415,38 +404,15 @@ class LikelihoodGrid:
         w = np.exp(lp - lp.max(axis=(0, 1), keepdims=True))
         return w / w.sum(axis=(0, 1), keepdims=True)
 
-    def _cell_log_lik(self, temper: float) -> np.ndarray:
-        """log of each cell's tempered score summed over the radio grid, (C,), -inf outside."""
-        lp = temper * self.score  # (S, K, C)
-        m = lp.max(axis=(0, 1))
-        lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1)))
-        return np.where(self.inside, lc, -np.inf)
-
     def position_posterior(self) -> np.ndarray:
-        """p(cell) over this grid, normalised; zero outside the search area.
-
-        With ``doubt_tempers`` and failed looks on record it is a mixture over the tempers,
-        each weighed by its prior and by the probability it gave that every look so far
-        would fail (its posterior mass outside the looked-at discs)."""
-        p = self.p
-        lc = self._cell_log_lik(p.temper) + self.log_miss
+        """p(cell) over this grid, normalised; zero outside the search area."""
+        lp = self.p.temper * self.score  # (S, K, C)
+        m = lp.max(axis=(0, 1))
+        lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss
+        lc = np.where(self.inside, lc, -np.inf)
         lc -= lc.max()
         w = np.exp(lc)
-        if not p.doubt_tempers or not np.any(self.log_miss):
-            return w / w.sum()
-        tempers = (p.temper, *p.doubt_tempers)
-        priors = [1.0 - p.doubt_prior] + [p.doubt_prior / len(p.doubt_tempers)] * len(p.doubt_tempers)
-        posts, logw = [], []
-        for lam, w0 in zip(tempers, priors, strict=True):
-            a = self._cell_log_lik(lam)
-            a -= a.max()
-            free = np.exp(a)
-            kept = free * np.exp(self.log_miss)
-            posts.append(kept / kept.sum())
-            logw.append(math.log(w0) + math.log(kept.sum() / free.sum()))
-        lw = np.exp(np.array(logw) - max(logw))
-        lw /= lw.sum()
-        return sum(wi * pi for wi, pi in zip(lw, posts, strict=True))
+        return w / w.sum()
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
         """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""
