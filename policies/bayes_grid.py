@@ -196,8 +196,11 @@ class LikelihoodGrid:
         """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
         if self.terrain is None:
             return None
-        # the map's heights share the flight altitude's datum (as in the simulator)
-        nu = self._fan.nu(pe, pn) if self._fan is not None else self._general_nu(self.tx_cells, pe, pn)
+        # the map's heights share the flight altitude's datum (as in the simulator); with one
+        # sample per cell a clear path's nu is used only as "in view" (its cell's NLoS loss is
+        # then the unseen default), so the fan may skip the paths it proves clear
+        nu = self._fan.nu(pe, pn, exact_clear=self.sub_k2 > 1) if self._fan is not None else \
+            self._general_nu(self.tx_cells, pe, pn)
         nu = nu.reshape(-1, self.sub_k2)
         los = nu <= 0.0
         frac = los.mean(axis=1)
@@ -356,7 +359,9 @@ class LikelihoodGrid:
             if self._make_fan is not None:  # every (point, cell) path in one call
                 fan = self._make_fan(np.tile(tx, (len(pts), 1)), self.altitude_m, self.wavelength_m,
                                      samples=p.terrain_samples, geometric_from_m=5.0)
-                nu = fan.nu(np.repeat(pts[:, 0], len(ue)), np.repeat(pts[:, 1], len(ue))).reshape(len(pts), -1)
+                # a clear path's nu is used only as "in view" below: proved-clear paths are skipped
+                nu = fan.nu(np.repeat(pts[:, 0], len(ue)), np.repeat(pts[:, 1], len(ue)),
+                            exact_clear=False).reshape(len(pts), -1)
             else:
                 nu = np.array([self._general_nu(tx, q[0], q[1]) for q in pts])
             nu = nu[:, back.ravel()]

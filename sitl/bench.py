@@ -115,9 +115,21 @@ def _bench_ray_fan(min_time_s: float) -> list[dict]:
     ms_general = 1e3 / _rate(general, 1, min_time_s)
     ms_fan = 1e3 / _rate(prepared, 1, min_time_s)
     what = f"{len(tx):,} paths x {n} samples (bayes canyon grid)"
-    return [row("world", f"terrain rays per slot, fresnel_nu, {what}", ms_general, "CPU ms", higher_is_better=False),
+    rows = [row("world", f"terrain rays per slot, fresnel_nu, {what}", ms_general, "CPU ms", higher_is_better=False),
             row("world", f"terrain rays per slot, FresnelFan, {what}", ms_fan, "CPU ms",
                 note=f"{ms_general / ms_fan:.1f}x faster, same run", higher_is_better=False)]
+    # the plain's grid (one point per cell, low relief): the clear paths proved from the map's maxima
+    pol.reset(make_task("plain").context(simulation=True))
+    g = pol.grid
+    fan = g.terrain.fresnel_fan(g.tx_cells, g.altitude_m, g.wavelength_m, samples=n, geometric_from_m=5.0)
+    spots = itertools.cycle(np.random.default_rng(0).uniform(-9000.0, 9000.0, (64, 2)))
+    ms_exact = 1e3 / _rate(lambda: fan.nu(*next(spots)), 1, min_time_s)
+    ms_pruned = 1e3 / _rate(lambda: fan.nu(*next(spots), exact_clear=False), 1, min_time_s)
+    what = f"{len(g.tx_cells):,} paths x {n} samples (bayes plain grid)"
+    rows += [row("world", f"terrain rays per slot, FresnelFan, {what}", ms_exact, "CPU ms", higher_is_better=False),
+             row("world", f"terrain rays per slot, FresnelFan clear paths proved, {what}", ms_pruned, "CPU ms",
+                 note=f"{ms_exact / ms_pruned:.1f}x faster, same run", higher_is_better=False)]
+    return rows
 
 
 # -- environment -----------------------------------------------------------------------------

@@ -131,6 +131,53 @@ def test_fan_on_flat_ground_and_above_every_peak():
     assert np.all(nu == -5.0)  # transmitters above the highest ground: nothing to sample, far clear
 
 
+def _hummocks(seed: int = 0) -> Terrain:
+    """Low relief (hummocks up to 10 m on 20 m cells, 8 km across): the proof of clear paths
+    applies, yet paths from hollows to a drone low on the horizon are blocked."""
+    rng = np.random.default_rng(seed)
+    n = 401
+    h = rng.standard_normal((n, n))
+    k = np.exp(-0.5 * (np.arange(-9, 10) / 3.0) ** 2)
+    for axis in (0, 1):
+        h = np.apply_along_axis(lambda r: np.convolve(r, k / k.sum(), mode="same"), axis, h)
+    h = 10.0 * (h - h.min()) / np.ptp(h)
+    return Terrain(h, 20.0, (-4000.0, -4000.0))
+
+
+def test_fan_proves_clear_paths_over_low_relief_and_leaves_blocked_ones_exact():
+    t = _hummocks()
+    rng = np.random.default_rng(3)
+    cells = np.column_stack([rng.uniform(-1500, 1500, 3000), rng.uniform(-1500, 1500, 3000), np.zeros(3000)])
+    cells[:, 2] = t.height_at(cells[:, 0], cells[:, 1]) + 1.0
+    fan = t.fresnel_fan(cells, 300.0, 0.692)
+    skipped = blocked = 0
+    r, a = rng.uniform(6000, 14000, 9), rng.uniform(0, 2 * np.pi, 9)  # far off, low on the horizon
+    far = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    for pe, pn in list(rng.uniform(-3900, 3900, (8, 2))) + list(far) + [(0.0, 0.0)]:
+        fast = fan.nu(pe, pn, exact_clear=False)
+        exact = fan.nu(pe, pn)  # asked second: the cache holds the pruned answer, which is not exact
+        hidden = exact > 0
+        np.testing.assert_array_equal(fast[hidden], exact[hidden])  # a blocked path: to the bit
+        assert np.all(fast[~hidden] <= 0.0)  # a clear one stays clear
+        # what is not proved clear is computed exactly, whatever it is
+        proved = (fast == -5.0) & (exact != -5.0)
+        np.testing.assert_array_equal(fast[~proved], exact[~proved])
+        skipped += int(proved.sum())
+        blocked += int(hidden.sum())
+    assert blocked > 50  # the hollows hide cells from a far drone: not an all-clear comparison
+    assert skipped > 0.5 * 18 * 3000  # and most paths are proved clear
+    # an exact answer in the cache serves a pruned question too
+    np.testing.assert_array_equal(fan.nu(pe, pn, exact_clear=False), exact)
+
+
+def test_fan_does_not_try_the_proof_over_high_relief():
+    sc, t, cells, rng = _canyon_cells(300, seed=4)
+    fan = t.fresnel_fan(cells, 300.0, 0.692)
+    for pe, pn in rng.uniform(-3000, 3000, (4, 2)):
+        np.testing.assert_array_equal(fan.nu(pe, pn, exact_clear=False), fan.nu(pe, pn))
+    assert fan._ladder is False  # the canyon's walls: nothing to prove from maxima around a cell
+
+
 def test_fan_refuses_bad_shapes():
     flat = Terrain(np.zeros((11, 11)), 10.0, (-50.0, -50.0))
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
