@@ -320,11 +320,14 @@ class BayesPolicy:
         if est.radius95_m > pp.refine_ratio * half_span and est.radius95_m > pp.near_field_m:
             return False
         new_half = max(1.5 * est.radius95_m, 8.0 * self.ctx.found_radius_m)
-        cell = max(gp.min_cell_m, 2.0 * new_half / (gp.fine_cells_side - 1))
+        side = gp.fine_cells_side_flat if self.coarse.flat_terrain else gp.fine_cells_side
+        cell = max(gp.min_cell_m, 2.0 * new_half / (side - 1))
         if cell >= 0.7 * self.grid.cell_m:
             return False
         g = self._make_grid((est.east_m, est.north_m), new_half, cell)
         g.inherit(self.grid)
+        if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
+            g.start_field()
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
         self.grid = g

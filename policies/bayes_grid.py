@@ -100,10 +100,27 @@ class BayesParams:
     (docs/RESULTS.md, ninth and tenth rounds)"""
     loss_eps: float = 0.2
     """assumed probability that a beacon is dropped regardless of power"""
+    field_cell_m: float = 0.0
+    """0: off. Otherwise, on a refined grid over flat ground with cells no coarser than this,
+    received reports are scored under a Gaussian process over the flown ground (the world's
+    shadowing is a field over the ground, so a return to flown ground repeats it; the AR(1)
+    along the path counts it as new): one shadowing covariance for every hypothesis (its
+    spread taken at the posterior's mean), P0 integrated out per hypothesis, exact and
+    incremental (one new row of the inverse Cholesky factor a report)"""
+    field_max_reports: int = 640
+    """reports the field model holds (beyond it, reports go back to the AR(1) filter)"""
+    field_weight: float = 1.0
+    """the field model's log-likelihood is weighed by this before the global ``temper`` (1: tempered
+    like the rest; 1 / temper: not tempered, the field model being the better-specified one)"""
     max_cells: int = 1600
     """cells of the coarse grid over the search area"""
     fine_cells_side: int = 25
-    """cells per side of a refined grid"""
+    """cells per side of a refined grid over relief"""
+    fine_cells_side_flat: int = 41
+    """cells per side of a refined grid when the whole-area grid is flat ground (a plain):
+    there the power is the only evidence and each cell costs one ray, not four. The refined
+    grid spans 1.5 95 % radii each way either way, so this makes its cells 0.6 x as wide
+    (docs/RESULTS.md, eleventh round: 75-77 % -> 81.5-82.5 % found on the plain, paired)"""
     min_cell_m: float = 20.0
     """finest cell"""
 
@@ -182,6 +199,10 @@ class LikelihoodGrid:
             w = np.asarray(params.exponent_prior, dtype=float)
             self.score += (np.log(w / w.sum()) / params.temper)[None, :, None]
         self.log_miss = np.zeros(c)
+        self.field: dict | None = None
+        """the Gaussian-process state over the flown ground (``field_cell_m``), or None"""
+        self.center_en_m: tuple[float, float] | None = None
+        """the position posterior's mean, as of its last computation"""
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
@@ -267,8 +288,15 @@ class LikelihoodGrid:
                for pr, v in zip(pred, var, strict=True)]
         p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
         self.replayed += 1
+        fld = self.field
+        if fld is not None and fld["t"] >= p.field_max_reports:
+            self.field = fld = None  # full: the AR(1) filter goes on from the scores as they are
         if not received:
-            self.score += np.log(p_lost)
+            if fld is not None:
+                fld["score0"] += np.log(p_lost)
+                self.score = fld["score0"] + self._field_loglik()
+            else:
+                self.score += np.log(p_lost)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -294,6 +322,58 @@ class LikelihoodGrid:
             for acc, part in zip(new, parts, strict=True):
                 acc += r * part
         self.m0, self.mz, self.p00, self.p0z, self.pzz = new
+        if fld is not None:  # the density of this report comes from the field model instead
+            fld["score0"] += np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
+            self._field_absorb(pe, pn, prx, a_l)
+            self.score = fld["score0"] + self._field_loglik()
+
+    def start_field(self) -> None:
+        """Score the received reports from now on under the field model (``field_cell_m``): the
+        scores so far are kept, and P0's prior per hypothesis is the filter's state now."""
+        p = self.p
+        shape3 = self.score.shape
+        cap = int(p.field_max_reports)
+        self.field = {"t": 0, "cap": cap, "pos": np.zeros((cap, 2)), "sig": np.zeros(cap),
+                      "linv": np.zeros((cap, cap)), "v": np.zeros(cap), "V": 0.0,
+                      "W": np.zeros((cap,) + shape3), "Q": np.zeros(shape3), "S": np.zeros(shape3),
+                      "m0": self.m0.copy(), "p00": self.p00.copy(), "score0": self.score.copy()}
+
+    def _field_absorb(self, pe: float, pn: float, prx: float, a_los: np.ndarray) -> None:
+        """One received report into the field model: the shadowing covariance with the reports
+        before it (exp(-distance / decorrelation) between the drone's positions, scaled by the
+        LoS spread at the elevation of the posterior's mean), one new row of the inverse
+        Cholesky factor, and each hypothesis's whitened residual."""
+        p, f = self.p, self.field
+        t = f["t"]
+        ce, cn = self.center_en_m if self.center_en_m is not None else (float(self.e.mean()), float(self.n.mean()))
+        d2c = np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2])
+        sig = float(self._sigmas(d2c)[0][0])
+        pos, sg, linv = f["pos"], f["sig"], f["linv"]
+        dist = np.hypot(pos[:t, 0] - pe, pos[:t, 1] - pn)
+        k = sig * sg[:t] * np.exp(-dist / p.decorrelation_m)
+        l_row = linv[:t, :t] @ k  # the new row of the Cholesky factor, L[t, :t]
+        l_tt = math.sqrt(max(sig * sig + p.fading_db ** 2 - float(l_row @ l_row), 1e-6))
+        linv[t, :t] = -(l_row @ linv[:t, :t]) / l_tt
+        linv[t, t] = 1.0 / l_tt
+        v_t = (1.0 - float(l_row @ f["v"][:t])) / l_tt
+        r = prx + a_los - f["m0"]  # the residual with P0 at its prior mean, per hypothesis
+        w = (r - np.tensordot(l_row, f["W"][:t], axes=1)) / l_tt
+        f["W"][t] = w
+        f["v"][t] = v_t
+        f["Q"] += w * w
+        f["S"] += v_t * w
+        f["V"] += v_t * v_t
+        pos[t] = (pe, pn)
+        sg[t] = sig
+        f["t"] = t + 1
+
+    def _field_loglik(self) -> np.ndarray:
+        """Log-likelihood of the field model's reports per hypothesis, up to a constant shared
+        by all: the Gaussian quadratic form with P0 ~ N(m0, p00) integrated out (rank one)."""
+        f = self.field
+        p00 = f["p00"]
+        ll = -0.5 * (f["Q"] - f["S"] ** 2 / (1.0 / p00 + f["V"])) - 0.5 * np.log1p(p00 * f["V"])
+        return ll if self.p.field_weight == 1.0 else self.p.field_weight * ll
 
     def inherit(self, coarse: LikelihoodGrid) -> None:
         """Start from a coarser grid's state, bilinearly interpolated at this grid's cells.
@@ -318,6 +398,18 @@ class LikelihoodGrid:
             setattr(self, name, lerp(getattr(coarse, name)))
         self.replayed = coarse.replayed
         self.prev_pos = coarse.prev_pos
+        self.center_en_m = coarse.center_en_m
+        if coarse.field is not None:  # the shared part copied, the per-hypothesis part interpolated
+            f = dict(coarse.field)
+            for name in ("pos", "sig", "linv", "v"):
+                f[name] = f[name].copy()
+            t = f["t"]
+            w = np.zeros((f["cap"],) + self.score.shape)
+            w[:t] = lerp(f["W"][:t])
+            f["W"] = w
+            for name in ("Q", "S", "m0", "p00", "score0"):
+                f[name] = lerp(f[name])
+            self.field = f
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
@@ -417,7 +509,9 @@ class LikelihoodGrid:
         lc = np.where(self.inside, lc, -np.inf)
         lc -= lc.max()
         w = np.exp(lc)
-        return w / w.sum()
+        w /= w.sum()
+        self.center_en_m = (float(w @ self.e), float(w @ self.n))
+        return w
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
         """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""

@@ -44,3 +44,95 @@ def test_before_any_report_the_exponent_posterior_is_the_prior(prior):
     np.testing.assert_allclose(w.sum(axis=0), np.broadcast_to(want[:, None], w.shape[1:]), rtol=1e-9)
     _, n_mean, _ = pol.grid.radio_posterior(pol.grid.position_posterior())
     assert n_mean == pytest.approx(float(np.dot(want, pol.params.grid.exponents)))
+
+
+# -- the field model over the flown ground (field_cell_m) --------------------------------------
+def _plain_grid(**opts):
+    pol = BayesPolicy(seed=0, **opts)
+    pol.reset(make_task("plain").context(simulation=True))
+    return pol._make_grid((0.0, 0.0), 400.0, 40.0)
+
+
+def _wander(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.normal(0.0, 35.0, (n, 2)), axis=0)
+    return path, -72.0 + rng.normal(0.0, 2.5, n)
+
+
+def test_the_field_model_scores_like_the_direct_gaussian_marginal():
+    """Built one row of the inverse Cholesky factor a report, the field model's log-likelihood
+    must be the Gaussian marginal of all its reports with P0 integrated out, computed at once."""
+    g = _plain_grid()
+    g.start_field()
+    g.center_en_m = (15.0, -25.0)
+    path, prx = _wander(45)
+    for (pe, pn), y in zip(path, prx, strict=True):
+        g.absorb_one(pe, pn, y, True)
+    f = g.field
+    ll = g._field_loglik()
+    sig = f["sig"][: f["t"]]
+    dist = np.hypot(path[:, None, 0] - path[None, :, 0], path[:, None, 1] - path[None, :, 1])
+    cov = sig[:, None] * sig[None, :] * np.exp(-dist / g.p.decorrelation_m) + g.p.fading_db ** 2 * np.eye(len(prx))
+    direct = []
+    hyps = [(0, 0, 3), (0, 1, 150), (0, 2, 333), (0, 1, 400)]
+    for s, k, c in hyps:
+        d = np.sqrt((g.e[c] - path[:, 0]) ** 2 + (g.n[c] - path[:, 1]) ** 2 + g.alt2)
+        r = prx + 10.0 * g.p.exponents[k] * np.log10(d) - f["m0"][s, k, c]
+        full = cov + f["p00"][s, k, c]
+        direct.append(-0.5 * r @ np.linalg.solve(full, r) - 0.5 * np.linalg.slogdet(full)[1])
+    got = np.array([ll[h] for h in hyps])
+    # equal up to the constant all hypotheses share (the shadowing covariance's determinant)
+    np.testing.assert_allclose(got - got[0], np.array(direct) - direct[0], atol=1e-8)
+
+
+def test_the_field_model_learns_little_from_flying_the_same_ground_again():
+    """The shadowing is a field over the ground: a second pass over the same places, with the
+    same reports, repeats it (only the fading is new). The AR(1) along the path counts it again."""
+    path, prx = _wander(40, seed=1)
+    spread = {}
+    for field in (False, True):
+        g = _plain_grid()
+        if field:
+            g.start_field()
+            g.center_en_m = (0.0, 0.0)
+        s0 = g.score.copy()
+        for (pe, pn), y in zip(path, prx, strict=True):
+            g.absorb_one(pe, pn, y, True)
+        first = g.score - s0
+        for (pe, pn), y in zip(path[::-1], prx[::-1], strict=True):
+            g.absorb_one(pe, pn, y, True)
+        second = g.score - s0 - first
+        spread[field] = float(np.ptp(second)) / float(np.ptp(first))
+    assert spread[True] < 0.35 * spread[False]
+    assert spread[False] > 0.2  # the filter along the path takes the return as new evidence
+
+
+def test_the_field_model_starts_only_on_fine_grids_over_flat_ground():
+    task = make_task("plain")
+    pol = BayesPolicy(seed=0, field_cell_m=100.0)
+    pol.reset(task.context(simulation=True))
+    assert pol.grid.field is None  # the whole-area grid keeps the filter along the path
+    pol._estimate_at = lambda *_: type("E", (), {"east_m": 0.0, "north_m": 0.0, "radius95_m": 300.0})()
+    assert pol._maybe_refine()
+    assert pol.grid.cell_m <= 100.0 and pol.grid.field is not None
+    canyon = BayesPolicy(seed=0, field_cell_m=1000.0)
+    canyon.reset(make_task("canyon").context(simulation=True))
+    canyon._estimate_at = pol._estimate_at
+    canyon._maybe_refine()
+    assert canyon.grid.field is None  # over relief the map's LoS edges tell more; off there
+
+
+def test_a_refined_grid_is_finer_over_flat_ground_than_over_relief():
+    """Over flat ground each cell costs one ray and the power is the only evidence: the refined
+    grid has fine_cells_side_flat cells a side there, fine_cells_side over relief."""
+    fake = type("E", (), {"east_m": 0.0, "north_m": 0.0, "radius95_m": 300.0})()
+    sides = {}
+    for scenario in ("plain", "canyon"):
+        pol = BayesPolicy(seed=0)
+        pol.reset(make_task(scenario).context(simulation=True))
+        pol._estimate_at = lambda *_: fake
+        assert pol._maybe_refine()
+        sides[scenario] = pol.grid.shape[0]
+    gp = BayesParams()
+    assert sides == {"plain": gp.fine_cells_side_flat, "canyon": gp.fine_cells_side}
+    assert gp.fine_cells_side_flat > gp.fine_cells_side
