@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from policies.bayes_field import FlownGroundField
 from sitl.world.terrain import knife_edge_loss_db
 
 LN10 = math.log(10.0)
@@ -199,8 +200,8 @@ class LikelihoodGrid:
             w = np.asarray(params.exponent_prior, dtype=float)
             self.score += (np.log(w / w.sum()) / params.temper)[None, :, None]
         self.log_miss = np.zeros(c)
-        self.field: dict | None = None
-        """the Gaussian-process state over the flown ground (``field_cell_m``), or None"""
+        self.field: FlownGroundField | None = None
+        """the Gaussian process over the flown ground (``field_cell_m``), or None"""
         self.center_en_m: tuple[float, float] | None = None
         """the position posterior's mean, as of its last computation"""
         self.replayed = 0
@@ -289,12 +290,12 @@ class LikelihoodGrid:
         p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
         self.replayed += 1
         fld = self.field
-        if fld is not None and fld["t"] >= p.field_max_reports:
+        if fld is not None and fld.full:
             self.field = fld = None  # full: the AR(1) filter goes on from the scores as they are
         if not received:
             if fld is not None:
-                fld["score0"] += np.log(p_lost)
-                self.score = fld["score0"] + self._field_loglik()
+                fld.score0 += np.log(p_lost)
+                self.score = self._field_score()
             else:
                 self.score += np.log(p_lost)
             return
@@ -323,57 +324,25 @@ class LikelihoodGrid:
                 acc += r * part
         self.m0, self.mz, self.p00, self.p0z, self.pzz = new
         if fld is not None:  # the density of this report comes from the field model instead
-            fld["score0"] += np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
-            self._field_absorb(pe, pn, prx, a_l)
-            self.score = fld["score0"] + self._field_loglik()
+            fld.score0 += np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
+            # the shared covariance's spread: LoS, at the elevation of the posterior's mean
+            ce, cn = self.center_en_m if self.center_en_m is not None else (float(self.e.mean()), float(self.n.mean()))
+            sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]))[0][0])
+            fld.absorb(pe, pn, prx, a_l, sig)
+            self.score = self._field_score()
 
     def start_field(self) -> None:
-        """Score the received reports from now on under the field model (``field_cell_m``): the
-        scores so far are kept, and P0's prior per hypothesis is the filter's state now."""
+        """Score the received reports from now on under the field model (``field_cell_m``,
+        :mod:`policies.bayes_field`): the scores so far are kept, and P0's prior per hypothesis
+        is the filter's state now."""
         p = self.p
-        shape3 = self.score.shape
-        cap = int(p.field_max_reports)
-        self.field = {"t": 0, "cap": cap, "pos": np.zeros((cap, 2)), "sig": np.zeros(cap),
-                      "linv": np.zeros((cap, cap)), "v": np.zeros(cap), "V": 0.0,
-                      "W": np.zeros((cap,) + shape3), "Q": np.zeros(shape3), "S": np.zeros(shape3),
-                      "m0": self.m0.copy(), "p00": self.p00.copy(), "score0": self.score.copy()}
+        self.field = FlownGroundField(self.m0, self.p00, self.score, p.field_max_reports, p.decorrelation_m,
+                                      p.fading_db)
 
-    def _field_absorb(self, pe: float, pn: float, prx: float, a_los: np.ndarray) -> None:
-        """One received report into the field model: the shadowing covariance with the reports
-        before it (exp(-distance / decorrelation) between the drone's positions, scaled by the
-        LoS spread at the elevation of the posterior's mean), one new row of the inverse
-        Cholesky factor, and each hypothesis's whitened residual."""
-        p, f = self.p, self.field
-        t = f["t"]
-        ce, cn = self.center_en_m if self.center_en_m is not None else (float(self.e.mean()), float(self.n.mean()))
-        d2c = np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2])
-        sig = float(self._sigmas(d2c)[0][0])
-        pos, sg, linv = f["pos"], f["sig"], f["linv"]
-        dist = np.hypot(pos[:t, 0] - pe, pos[:t, 1] - pn)
-        k = sig * sg[:t] * np.exp(-dist / p.decorrelation_m)
-        l_row = linv[:t, :t] @ k  # the new row of the Cholesky factor, L[t, :t]
-        l_tt = math.sqrt(max(sig * sig + p.fading_db ** 2 - float(l_row @ l_row), 1e-6))
-        linv[t, :t] = -(l_row @ linv[:t, :t]) / l_tt
-        linv[t, t] = 1.0 / l_tt
-        v_t = (1.0 - float(l_row @ f["v"][:t])) / l_tt
-        r = prx + a_los - f["m0"]  # the residual with P0 at its prior mean, per hypothesis
-        w = (r - np.tensordot(l_row, f["W"][:t], axes=1)) / l_tt
-        f["W"][t] = w
-        f["v"][t] = v_t
-        f["Q"] += w * w
-        f["S"] += v_t * w
-        f["V"] += v_t * v_t
-        pos[t] = (pe, pn)
-        sg[t] = sig
-        f["t"] = t + 1
-
-    def _field_loglik(self) -> np.ndarray:
-        """Log-likelihood of the field model's reports per hypothesis, up to a constant shared
-        by all: the Gaussian quadratic form with P0 ~ N(m0, p00) integrated out (rank one)."""
+    def _field_score(self) -> np.ndarray:
         f = self.field
-        p00 = f["p00"]
-        ll = -0.5 * (f["Q"] - f["S"] ** 2 / (1.0 / p00 + f["V"])) - 0.5 * np.log1p(p00 * f["V"])
-        return ll if self.p.field_weight == 1.0 else self.p.field_weight * ll
+        ll = f.loglik()
+        return f.score0 + (ll if self.p.field_weight == 1.0 else self.p.field_weight * ll)
 
     def inherit(self, coarse: LikelihoodGrid) -> None:
         """Start from a coarser grid's state, bilinearly interpolated at this grid's cells.
@@ -399,17 +368,8 @@ class LikelihoodGrid:
         self.replayed = coarse.replayed
         self.prev_pos = coarse.prev_pos
         self.center_en_m = coarse.center_en_m
-        if coarse.field is not None:  # the shared part copied, the per-hypothesis part interpolated
-            f = dict(coarse.field)
-            for name in ("pos", "sig", "linv", "v"):
-                f[name] = f[name].copy()
-            t = f["t"]
-            w = np.zeros((f["cap"],) + self.score.shape)
-            w[:t] = lerp(f["W"][:t])
-            f["W"] = w
-            for name in ("Q", "S", "m0", "p00", "score0"):
-                f[name] = lerp(f[name])
-            self.field = f
+        if coarse.field is not None:
+            self.field = coarse.field.interpolated(lerp)
 
     def miss(self, east_m: float, north_m: float, radius_m: float, log_factor: float) -> None:
         """A look at (east, north) found nobody within ``radius_m``: each cell keeps its mass
@@ -510,7 +470,8 @@ class LikelihoodGrid:
         lc -= lc.max()
         w = np.exp(lc)
         w /= w.sum()
-        self.center_en_m = (float(w @ self.e), float(w @ self.n))
+        if self.p.field_cell_m > 0.0:  # the field model's shared spread is taken there
+            self.center_en_m = (float(w @ self.e), float(w @ self.n))
         return w
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:

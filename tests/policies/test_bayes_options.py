@@ -69,16 +69,16 @@ def test_the_field_model_scores_like_the_direct_gaussian_marginal():
     for (pe, pn), y in zip(path, prx, strict=True):
         g.absorb_one(pe, pn, y, True)
     f = g.field
-    ll = g._field_loglik()
-    sig = f["sig"][: f["t"]]
+    ll = f.loglik()
+    sig = f.sig[: f.t]
     dist = np.hypot(path[:, None, 0] - path[None, :, 0], path[:, None, 1] - path[None, :, 1])
     cov = sig[:, None] * sig[None, :] * np.exp(-dist / g.p.decorrelation_m) + g.p.fading_db ** 2 * np.eye(len(prx))
     direct = []
     hyps = [(0, 0, 3), (0, 1, 150), (0, 2, 333), (0, 1, 400)]
     for s, k, c in hyps:
         d = np.sqrt((g.e[c] - path[:, 0]) ** 2 + (g.n[c] - path[:, 1]) ** 2 + g.alt2)
-        r = prx + 10.0 * g.p.exponents[k] * np.log10(d) - f["m0"][s, k, c]
-        full = cov + f["p00"][s, k, c]
+        r = prx + 10.0 * g.p.exponents[k] * np.log10(d) - f.m0[s, k, c]
+        full = cov + f.p00[s, k, c]
         direct.append(-0.5 * r @ np.linalg.solve(full, r) - 0.5 * np.linalg.slogdet(full)[1])
     got = np.array([ll[h] for h in hyps])
     # equal up to the constant all hypotheses share (the shadowing covariance's determinant)
