@@ -17,7 +17,9 @@ planner, every slot:
 4. While the 95 % radius is above ``near_field_m`` it flies legs chosen for what they will
    tell (``far_mode="info"``). On flat ground the first of them is flown straight for
    ``first_leg_fraction`` of the geofence radius (a bearing comes only from a straight leg's
-   slope there). After that, every few slots a dozen candidate legs towards targets drawn
+   slope there), and the second at right angles to it for ``second_leg_fraction`` (a
+   straight leg cannot tell the person from their mirror image across its line). After that,
+   every few slots a dozen candidate legs towards targets drawn
    from the posterior are scored by the spread of the report predicted at their middle and
    end across the posterior's hypotheses (the map's LoS verdicts included), plus a little
    for the expected distance to the person they close; the best is flown. (``"thompson"``,
@@ -101,6 +103,14 @@ class PlannerParams:
     (``scripts/bearing_information.py``), so legs re-chosen every few slots tell far less. Over
     relief the walls' LoS edges tell more than any slope, and there the rule is off; so it is
     without a map, where the ground's shape is unknown. The leg ends early at the geofence."""
+    second_leg_fraction: float = 0.1
+    """flat ground: after the first leg, a second straight leg at right angles to it, this
+    fraction of the geofence radius long (0: off; 38 slots on the plain), to the side holding
+    more of the posterior. A straight leg leaves the person's mirror image across its line
+    as likely as the person, and tells little when it happens to point at or away from the
+    person; a short leg across it breaks the mirror and gives the slope a second direction.
+    Paired on three plain sets of 200 from 6 km: 78 -> 90.5 %, 81 -> 88.5 % and 84.5 -> 88 %
+    found (75 gained, 28 lost; docs/RESULTS.md, twelfth round). It also ends at the geofence."""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     look_brake_fraction: float = 0.5
@@ -170,6 +180,10 @@ class BayesPolicy:
         self.first_leg_reports = (int(math.ceil(self.params.first_leg_fraction * r / step))
                                   if self.grid.flat_terrain else 0)
         """reports (slots) of the straight first leg: 0 unless the ground is flat"""
+        self.second_leg_reports = (int(math.ceil(self.params.second_leg_fraction * r / step))
+                                   if self.grid.flat_terrain else 0)
+        self._second_dir: np.ndarray | None = None
+        self._second_end = 0
 
     def act(self, history: list[SlotObservation]) -> Command:
         cmd = self._act(history)
@@ -350,6 +364,17 @@ class BayesPolicy:
                 if float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
                     return self._first_dir
                 self.first_leg_reports = 0  # the fence ends the leg
+            if self.second_leg_reports > 0 and self._first_dir is not None:
+                if self._second_dir is None:
+                    d1 = self._first_dir
+                    left, right = np.array([-d1[1], d1[0]]), np.array([d1[1], -d1[0]])
+                    self._second_dir = left if self._mass_ahead(post, here, left) >= \
+                        self._mass_ahead(post, here, right) else right
+                    self._second_end = len(self.hist_e) + self.second_leg_reports
+                nxt = here + self._second_dir * step - np.asarray(self.ctx.fence_center_en_m)
+                if len(self.hist_e) <= self._second_end and float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
+                    return self._second_dir
+                self.second_leg_reports = 0
             return self._info_heading(post, here)
         if pp.far_mode not in ("mean", "thompson"):
             raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")
@@ -366,6 +391,12 @@ class BayesPolicy:
             self.far_age = 0
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)
+
+    def _mass_ahead(self, post: np.ndarray, here: np.ndarray, heading: np.ndarray) -> float:
+        """Posterior mass in the half-plane ahead of ``here`` along the unit ``heading``."""
+        g = self.grid
+        ahead = (g.e - here[0]) * heading[0] + (g.n - here[1]) * heading[1] > 0.0
+        return float(post[ahead].sum())
 
     def _info_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
         """Unit heading of the most informative of a few candidate legs.

@@ -116,6 +116,41 @@ def test_on_flat_ground_the_first_far_field_leg_is_flown_straight():
     assert not np.allclose(off[:20], off[0])  # without the rule the legs are re-chosen every few slots
 
 
+def test_on_flat_ground_a_second_straight_leg_crosses_the_first_towards_the_heavier_side():
+    """A straight leg leaves the person's mirror image across its line as likely as the person;
+    the second leg flies at right angles to the first, to the side the posterior favours, for
+    second_leg_fraction of the geofence radius, then the legs are chosen as before."""
+    task = episode_task(make_task("plain"), 0, 3)
+    first = 20 * task.step_m / task.fence_radius_m
+    second = 15 * task.step_m / task.fence_radius_m
+    pol = BayesPolicy(seed=0, first_leg_fraction=first, second_leg_fraction=second)
+    sides = []
+    mass_ahead = pol._mass_ahead
+
+    def spy(post, here, heading):
+        m = mass_ahead(post, here, heading)
+        sides.append((np.array(heading), m))
+        return m
+
+    pol._mass_ahead = spy
+    vel = _headings(pol, task, 50)
+    d1 = vel[0] / np.hypot(*vel[0])
+    assert np.allclose(vel[:20], vel[0])
+    assert np.allclose(vel[20:35], vel[20])  # one heading for the 15 slots of the second leg
+    d2 = vel[20] / np.hypot(*vel[20])
+    assert abs(float(d1 @ d2)) < 1e-9 and np.isclose(np.hypot(*vel[20]), task.speed_m_s)
+    (h_a, m_a), (h_b, m_b) = sides[:2]  # the two sides weighed once, when the first leg ended
+    heavier = h_a if m_a >= m_b else h_b
+    assert np.allclose(d2, heavier) and not np.isclose(m_a, m_b)
+    assert not np.allclose(vel[35:50], vel[35])  # then the legs are re-chosen every few slots
+    off = _headings(BayesPolicy(seed=0, first_leg_fraction=first, second_leg_fraction=0.0), task, 50)
+    assert np.allclose(off[:20], vel[:20]) and not np.allclose(off[20:35], off[20])
+    canyon = make_task("canyon")
+    pol = BayesPolicy(seed=0, second_leg_fraction=second)
+    pol.reset(canyon.context(simulation=True))
+    assert pol.second_leg_reports == 0  # over relief, the walls tell the bearing: no second leg
+
+
 def test_the_straight_first_leg_is_off_over_relief_and_without_a_map_and_ends_at_the_fence():
     canyon = make_task("canyon")
     pol = BayesPolicy(seed=0)

@@ -184,7 +184,7 @@ def test_gps_loss_in_flight_lands_and_blocks_arming():
     assert ap.arm() == DENIED
 
 
-def test_battery_drains_in_about_20_minutes_and_critical_level_returns():
+def test_hover_drains_the_battery_in_about_25_minutes_and_critical_level_returns():
     ap = airborne(30.0)
     sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (0.0, 0.0, 0.0))
     run(ap, 1.2, sp)
