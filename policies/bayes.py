@@ -360,8 +360,7 @@ class BayesPolicy:
             if len(self.hist_e) <= self.first_leg_reports:
                 if self._first_dir is None:
                     self._first_dir = self._info_heading(post, here)
-                nxt = here + self._first_dir * step - np.asarray(self.ctx.fence_center_en_m)
-                if float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
+                if self._step_stays_inside(here, self._first_dir, step):
                     return self._first_dir
                 self.first_leg_reports = 0  # the fence ends the leg
             if self.second_leg_reports > 0 and self._first_dir is not None:
@@ -371,8 +370,7 @@ class BayesPolicy:
                     self._second_dir = left if self._mass_ahead(post, here, left) >= \
                         self._mass_ahead(post, here, right) else right
                     self._second_end = len(self.hist_e) + self.second_leg_reports
-                nxt = here + self._second_dir * step - np.asarray(self.ctx.fence_center_en_m)
-                if len(self.hist_e) <= self._second_end and float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step:
+                if len(self.hist_e) <= self._second_end and self._step_stays_inside(here, self._second_dir, step):
                     return self._second_dir
                 self.second_leg_reports = 0
             return self._info_heading(post, here)
@@ -391,6 +389,12 @@ class BayesPolicy:
             self.far_age = 0
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)
+
+    def _step_stays_inside(self, here: np.ndarray, heading: np.ndarray, step: float) -> bool:
+        """Whether one more step along ``heading`` keeps a step's margin inside the geofence
+        (what ends a straight leg there)."""
+        nxt = here + heading * step - np.asarray(self.ctx.fence_center_en_m)
+        return float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step
 
     def _mass_ahead(self, post: np.ndarray, here: np.ndarray, heading: np.ndarray) -> float:
         """Posterior mass in the half-plane ahead of ``here`` along the unit ``heading``."""
