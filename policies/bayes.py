@@ -3,8 +3,10 @@
 The localiser (:mod:`policies.bayes_grid`) keeps the posterior over the person's cell
 jointly with the path-loss exponent, with P0 and the correlated shadowing integrated out
 by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
-cell's own LoS / NLoS verdict and knife-edge loss for every report. The
-planner, every slot:
+cell's own LoS / NLoS verdict and knife-edge loss for every report. The reports are
+tempered: weighed by ``temper`` over relief, and over flat ground by ``temper_flat`` while
+every beacon is heard, rising towards ``temper`` as beacons are lost
+(``temper_flat_loss_exponent``). The planner, every slot:
 
 1. If the previous slot was a look (hover + declared found) and the search goes on, and
    looks are judged (``SearchContext.look_feedback``: the environment's found rule, a
@@ -160,6 +162,9 @@ class BayesPolicy:
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid: the check that a
         refined grid has not lost the person"""
+        self._flat_temper = self.coarse.flat_terrain and gp.temper_flat is not None
+        """the tempering follows the share of beacons heard (``temper_flat_loss_exponent``)"""
+        self.heard = 0
         self.reverts = 0
         self.seen = 0
         self.hist_e: list[float] = []
@@ -276,12 +281,13 @@ class BayesPolicy:
         return Estimate(e, n, r95)
 
     # -- internals -------------------------------------------------------------------------------
-    def _make_grid(self, center, half_span, cell) -> LikelihoodGrid:
+    def _make_grid(self, center, half_span, cell, temper: float | None = None) -> LikelihoodGrid:
         ctx = self.ctx
         e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
         freq = float(ctx.radio.get("freq_mhz", 433.0))
         return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
-                              ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq)
+                              ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq,
+                              temper=temper)
 
     def _look(self, info, here: np.ndarray) -> Command:
         if self._last_speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
@@ -303,9 +309,22 @@ class BayesPolicy:
         k = len(new)
         arrays = (np.array(self.hist_e[-k:]), np.array(self.hist_n[-k:]), np.array(self.hist_prx[-k:]),
                   np.array(self.hist_rec[-k:]))
+        self.heard += int(arrays[3].sum())
         self.grid.absorb(*arrays)
         if self.coarse is not self.grid:
             self.coarse.absorb(*arrays)
+        if self._flat_temper:
+            self.grid.temper = self.coarse.temper = self._flat_tempering()
+
+    def _flat_tempering(self) -> float:
+        """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are
+        (``temper_flat / f ** temper_flat_loss_exponent``, up to ``max(temper, temper_flat)``)."""
+        gp = self.params.grid
+        top = max(gp.temper, gp.temper_flat)
+        if self.heard == 0:
+            return top
+        f = self.heard / len(self.hist_rec)
+        return min(top, gp.temper_flat * f ** -gp.temper_flat_loss_exponent)
 
     def _maybe_revert(self) -> None:
         """Drop a refined grid when the whole-area grid no longer agrees that the person is
@@ -338,7 +357,7 @@ class BayesPolicy:
         cell = max(gp.min_cell_m, 2.0 * new_half / (side - 1))
         if cell >= 0.7 * self.grid.cell_m:
             return False
-        g = self._make_grid((est.east_m, est.north_m), new_half, cell)
+        g = self._make_grid((est.east_m, est.north_m), new_half, cell, temper=self.coarse.temper)
         g.inherit(self.grid)
         if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
             g.start_field()

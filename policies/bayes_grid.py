@@ -27,7 +27,8 @@ twice. The predictive density is a Student-t (nu = 4) for NLoS outliers and fadi
 and the update clips the innovation at 2.5 sigma. A lost beacon scores log(eps + (1 -
 eps) Phi((floor - mu) / s)) and a received one adds log(1 - that): a cell that predicts
 power under the demodulation floor is unlikely to be heard at all. The posterior is
-tempered (x lambda) because the model is still approximate (cells, sub-cell LoS).
+tempered (x lambda) because the model is still approximate (cells, sub-cell LoS); over flat
+ground with its own lambda (``temper_flat``).
 
 The grid is rebuilt finer around the posterior (coarse-to-fine) by interpolating the
 coarse state at the fine cells (no replay of the history, so no decision pays for it).
@@ -90,7 +91,21 @@ class BayesParams:
     los_fraction: float = 0.5
     """prior probability that a report came over line of sight"""
     temper: float = 0.5
-    """global likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
+    """likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
+    temper_flat: float | None = 0.25
+    """the tempering when the whole search area is flat ground (a height map whose relief is
+    under ``terrain_flat_m``) and every beacon so far was heard; None: ``temper`` there too.
+    On a plain a straight leg's slope is the only evidence of the bearing, and weighing it
+    less keeps the bearings one leg has not yet ruled out alive until the next leg: at 0.25,
+    88 -> 93-95 % found from 6 km on three paired sets of 200 searches. Over relief 0.25
+    slowed the canyon (median 61.5 -> 75), so ``temper`` stays there (docs/RESULTS.md,
+    thirteenth round)"""
+    temper_flat_loss_exponent: float = 2.0
+    """over flat ground, with a fraction f of the beacons heard so far, the tempering is
+    ``temper_flat / f ** this``, up to ``max(temper, temper_flat)``: fewer reports a slot
+    need more weight each for the search to end within the battery. 2 puts the measured
+    best tempering at both measured loss rates (0.25 with none lost, 0.5 with 30 % lost,
+    where 0.25 fell to 79.5 % found and 0.357 to 91 %); 0 turns the rule off"""
     decorrelation_m: float = 80.0
     """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
     exponent_prior: tuple[float, ...] | None = (0.25, 0.5, 0.25)
@@ -111,8 +126,8 @@ class BayesParams:
     field_max_reports: int = 640
     """reports the field model holds (beyond it, reports go back to the AR(1) filter)"""
     field_weight: float = 1.0
-    """the field model's log-likelihood is weighed by this before the global ``temper`` (1: tempered
-    like the rest; 1 / temper: not tempered, the field model being the better-specified one)"""
+    """the field model's log-likelihood is weighed by this before the grid's tempering (1: tempered
+    like the rest; 1 / tempering: not tempered, the field model being the better-specified one)"""
     max_cells: int = 1600
     """cells of the coarse grid over the search area"""
     fine_cells_side: int = 25
@@ -126,6 +141,16 @@ class BayesParams:
     """finest cell"""
 
     def __post_init__(self):
+        for key in ("temper", "temper_flat"):
+            t = getattr(self, key)
+            if t is None and key == "temper_flat":
+                continue
+            if isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and 0.0 < t <= 1.0):
+                raise ValueError(f"BayesParams.{key}: a likelihood tempering in (0, 1] expected"
+                                 f"{' (or None: temper there too)' if key == 'temper_flat' else ''}, got {t!r}")
+        x = self.temper_flat_loss_exponent
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x >= 0.0):
+            raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")
         if self.exponent_prior is not None:
             w = self.exponent_prior
             if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):
@@ -144,7 +169,8 @@ class LikelihoodGrid:
 
     def __init__(self, east_m: np.ndarray, north_m: np.ndarray, inside: np.ndarray, cell_m: float,
                  shape: tuple[int, int], params: BayesParams, p0_nominal_dbm: float, floor_dbm: float,
-                 altitude_m: float, terrain=None, wavelength_m: float = 0.692):
+                 altitude_m: float, terrain=None, wavelength_m: float = 0.692,
+                 temper: float | None = None):
         self.e = east_m.ravel()
         self.n = north_m.ravel()
         self.inside = inside.ravel()
@@ -165,6 +191,12 @@ class LikelihoodGrid:
         """the map's ground height at each cell's centre (the planner's rays start there)"""
         self.flat_terrain = self.terrain is not None and float(np.ptp(self.ground_c)) < params.terrain_flat_m
         """a height map whose relief over these cells is under ``terrain_flat_m``"""
+        if temper is None:
+            temper = params.temper_flat if self.flat_terrain and params.temper_flat is not None else params.temper
+        self.temper = float(temper)
+        """the weight of each report's log-likelihood in this grid's posterior: ``params.temper``,
+        or ``params.temper_flat`` over flat ground. A refined grid is given its whole-area
+        grid's, so that one search weighs its evidence one way throughout"""
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
             # the floor hidden and the rim in view, not the verdict at its centre
@@ -196,9 +228,10 @@ class LikelihoodGrid:
         self.pzz = np.ones(shape3)
         self.pi_l = params.los_fraction
         self.score = np.zeros(shape3)
-        if params.exponent_prior is not None:  # the posterior tempers scores: undo it for the prior
-            w = np.asarray(params.exponent_prior, dtype=float)
-            self.score += (np.log(w / w.sum()) / params.temper)[None, :, None]
+        """each hypothesis's log-likelihood of the reports so far (untempered)"""
+        w = np.ones(k) if params.exponent_prior is None else np.asarray(params.exponent_prior, dtype=float)
+        self.log_prior = np.log(w / w.sum())[None, :, None]
+        """(1, K, 1): the exponent prior, added to the tempered scores (a prior is not tempered)"""
         self.log_miss = np.zeros(c)
         self.field: FlownGroundField | None = None
         """the Gaussian process over the flown ground (``field_cell_m``), or None"""
@@ -457,13 +490,13 @@ class LikelihoodGrid:
     # -- posterior -------------------------------------------------------------------------------
     def _radio_weights(self) -> np.ndarray:
         """p(scale, exponent | cell), (S, K, C): each cell's tempered scores normalised over the radio grid."""
-        lp = self.p.temper * self.score
+        lp = self.temper * self.score + self.log_prior
         w = np.exp(lp - lp.max(axis=(0, 1), keepdims=True))
         return w / w.sum(axis=(0, 1), keepdims=True)
 
     def position_posterior(self) -> np.ndarray:
         """p(cell) over this grid, normalised; zero outside the search area."""
-        lp = self.p.temper * self.score  # (S, K, C)
+        lp = self.temper * self.score + self.log_prior  # (S, K, C)
         m = lp.max(axis=(0, 1))
         lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss
         lc = np.where(self.inside, lc, -np.inf)

@@ -25,7 +25,11 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
 
 @pytest.mark.parametrize("bad, key", [({"exponent_prior": (1.0, 2.0)}, "exponent_prior"),
                                       ({"exponent_prior": (1.0, 0.0, 1.0)}, "exponent_prior"),
-                                      ({"exponents": (2.0, 2.5)}, "exponent_prior")])
+                                      ({"exponents": (2.0, 2.5)}, "exponent_prior"),
+                                      ({"temper": 0.0}, "temper"), ({"temper": 1.5}, "temper"),
+                                      ({"temper_flat": -0.25}, "temper_flat"),
+                                      ({"temper_flat": "0.25"}, "temper_flat"),
+                                      ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent")])
 def test_a_bad_grid_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         BayesParams(**bad)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from policies.bayes import BayesPolicy
 from policies.evaluation import episode_task
@@ -149,6 +150,83 @@ def test_on_flat_ground_a_second_straight_leg_crosses_the_first_towards_the_heav
     pol = BayesPolicy(seed=0, second_leg_fraction=second)
     pol.reset(canyon.context(simulation=True))
     assert pol.second_leg_reports == 0  # over relief, the walls tell the bearing: no second leg
+
+
+def _grids_made(pol, task, slots, seed=3):
+    made = []
+    orig = pol._make_grid
+
+    def spy(*args, **kwargs):
+        g = orig(*args, **kwargs)
+        made.append(g)
+        return g
+
+    pol._make_grid = spy
+    run_episode(pol, task, seed=seed, start_mode="bearing", max_slots=slots)
+    return made
+
+
+def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_temper():
+    """The whole-area grid's ground decides one tempering for the whole search: every grid of a
+    plain search, the refined ones included, uses temper_flat; every grid of a canyon search uses
+    temper, whatever temper_flat says."""
+    plain = episode_task(make_task("plain"), 0, 1)
+    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3), plain, 600, seed=1)
+    assert len(made) >= 3 and made[-1].cell_m < made[0].cell_m  # refined at least twice
+    assert all(g.flat_terrain and g.temper == 0.3 for g in made)
+    canyon = episode_task(make_task("canyon"), 0, 1)
+    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3), canyon, 150, seed=1)
+    assert len(made) >= 2 and all(g.temper == 0.5 for g in made)
+    same = [BayesPolicy(seed=0, temper_flat=t) for t in (0.3, None)]
+    for pol in same:
+        run_episode(pol, canyon, seed=1, start_mode="bearing", max_slots=20)
+    np.testing.assert_array_equal(same[0].grid.position_posterior(), same[1].grid.position_posterior())
+    # on the plain the same reports weighed less leave the posterior wider
+    flown = BayesPolicy(seed=0)
+    seen = []
+    orig = flown.act
+    flown.act = lambda history: (seen.append(list(history)), orig(history))[1]
+    run_episode(flown, plain, seed=1, start_mode="bearing", max_slots=40)
+    pols = [BayesPolicy(seed=0, temper=0.5, temper_flat=t) for t in (0.25, None)]
+    for pol in pols:
+        pol.reset(flown.ctx)
+        pol._absorb(seen[-1])  # the same 40 reports into the whole-area grid
+        pol._post = pol.grid.position_posterior()
+    assert pols[0].grid.temper == 0.25 and pols[1].grid.temper == 0.5
+    post = [pol._post[pol._post > 0] for pol in pols]
+    low, high = (float(-(w * np.log(w)).sum()) for w in post)  # entropy, nats
+    assert low > high + 0.1
+    assert post[0].max() < post[1].max()
+
+
+def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
+    """temper_flat while every beacon is heard; with a share f heard, temper_flat / f ** the
+    loss exponent, up to max(temper, temper_flat); both grids of a search carry the same one."""
+    from policies.api import SlotObservation
+
+    plain = make_task("plain")
+
+    def obs(i, heard):
+        return SlotObservation(slot=i, t_s=2.0 * i, pos_enu_m=(40.0 * i, 0.0, 300.0), received=heard,
+                               rssi_dbm=-110.0 if heard else float("nan"), snr_db=5.0 if heard else float("nan"),
+                               prx_dbm=-110.0 if heard else float("nan"))
+
+    def tempering(lost_every, **opts):
+        pol = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25, **opts)
+        pol.reset(plain.context(simulation=True))
+        pol._absorb([obs(i, i % lost_every != 0) if lost_every else obs(i, True) for i in range(1, 41)])
+        assert pol.grid.temper == pol.coarse.temper
+        return pol.grid.temper
+
+    assert tempering(0) == 0.25
+    assert tempering(10) == pytest.approx(0.25 / 0.9 ** 2)  # 36 of 40 heard
+    assert tempering(2) == 0.5  # half heard: 0.25 / 0.25 = 1, held at temper
+    assert tempering(2, temper_flat_loss_exponent=0.0) == 0.25
+    assert tempering(10, temper_flat_loss_exponent=1.0) == pytest.approx(0.25 / 0.9)
+    canyon = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25)
+    canyon.reset(make_task("canyon").context(simulation=True))
+    canyon._absorb([obs(i, i % 2 != 0) for i in range(1, 41)])
+    assert canyon.grid.temper == 0.5
 
 
 def test_the_straight_first_leg_is_off_over_relief_and_without_a_map_and_ends_at_the_fence():
