@@ -113,9 +113,6 @@ class PlannerParams:
     person; a short leg across it breaks the mirror and gives the slope a second direction.
     Paired on three plain sets of 200 from 6 km: 78 -> 90.5 %, 81 -> 88.5 % and 84.5 -> 88 %
     found (75 gained, 28 lost; docs/RESULTS.md, twelfth round). It also ends at the geofence."""
-    third_leg_fraction: float = 0.0
-    """flat ground: after the second leg, a third straight leg towards the posterior's mean as
-    it stands then, this fraction of the geofence radius long (0: off)"""
     resample_slots: int = 20
     """far field: slots between two draws of the Thompson target"""
     look_brake_fraction: float = 0.5
@@ -192,10 +189,6 @@ class BayesPolicy:
                                    if self.grid.flat_terrain else 0)
         self._second_dir: np.ndarray | None = None
         self._second_end = 0
-        self.third_leg_reports = (int(math.ceil(self.params.third_leg_fraction * r / step))
-                                  if self.grid.flat_terrain else 0)
-        self._third_dir: np.ndarray | None = None
-        self._third_end = 0
 
     def act(self, history: list[SlotObservation]) -> Command:
         cmd = self._act(history)
@@ -399,14 +392,6 @@ class BayesPolicy:
                 if len(self.hist_e) <= self._second_end and self._step_stays_inside(here, self._second_dir, step):
                     return self._second_dir
                 self.second_leg_reports = 0
-            if self.third_leg_reports > 0 and self._second_dir is not None:
-                if self._third_dir is None:
-                    rel = np.array([(post * self.grid.e).sum(), (post * self.grid.n).sum()]) - here
-                    self._third_dir = rel / max(float(np.hypot(*rel)), 1e-9)
-                    self._third_end = len(self.hist_e) + self.third_leg_reports
-                if len(self.hist_e) <= self._third_end and self._step_stays_inside(here, self._third_dir, step):
-                    return self._third_dir
-                self.third_leg_reports = 0
             return self._info_heading(post, here)
         if pp.far_mode not in ("mean", "thompson"):
             raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")
