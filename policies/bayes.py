@@ -162,9 +162,11 @@ class BayesPolicy:
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid: the check that a
         refined grid has not lost the person"""
-        self._flat_temper = self.coarse.flat_terrain and gp.temper_flat is not None
-        """the tempering follows the share of beacons heard (``temper_flat_loss_exponent``)"""
+        self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
+        """flat ground: the grids' tempering follows the share of beacons heard
+        (``temper_flat_loss_exponent``)"""
         self.heard = 0
+        """reports received so far (the rest were lost beacons)"""
         self.reverts = 0
         self.seen = 0
         self.hist_e: list[float] = []
@@ -313,7 +315,7 @@ class BayesPolicy:
         self.grid.absorb(*arrays)
         if self.coarse is not self.grid:
             self.coarse.absorb(*arrays)
-        if self._flat_temper:
+        if self._temper_follows_losses:
             self.grid.temper = self.coarse.temper = self._flat_tempering()
 
     def _flat_tempering(self) -> float:
