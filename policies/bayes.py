@@ -49,7 +49,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
-from policies.bayes_grid import BayesParams, LikelihoodGrid, box_sum, square_grid
+from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
+from policies.bayes_params import BayesParams
 from policies.greedy import free_space_dbm
 
 
@@ -163,8 +164,10 @@ class BayesPolicy:
         """the whole search area, kept up to date under any finer grid: the check that a
         refined grid has not lost the person"""
         self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
-        """flat ground: the grids' tempering follows the share of beacons heard
-        (``temper_flat_loss_exponent``)"""
+        """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
+        heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
+        if self._temper_follows_losses:
+            self.coarse.temper = gp.temper_flat
         self.heard = 0
         """reports received so far (the rest were lost beacons)"""
         self.reverts = 0

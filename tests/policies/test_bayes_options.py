@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from policies.bayes import BayesPolicy
-from policies.bayes_grid import BayesParams
+from policies.bayes_params import BayesParams
 from policies.registry import make
 from policies.tasks import make_task
 

@@ -1,0 +1,124 @@
+"""The localiser's knobs (:class:`BayesParams`): the radio model's grids and priors, the
+tempering, the map's sampling and the grids' sizes, each with what it does and, where it was
+measured, the round of ``docs/RESULTS.md`` that chose it. Checked when built: a bad value
+names its key."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def _real(x) -> bool:
+    """A finite int or float (not a bool, not a string)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class BayesParams:
+    """Knobs of the localiser (tuned on canyon and plain only)."""
+
+    exponents: tuple[float, ...] = (2.0, 2.25, 2.6)
+    """path-loss exponent grid"""
+    sigma_scales: tuple[float, ...] = (1.0,)
+    """error scale grid: multipliers of the elevation profile below"""
+    sigma_los_db: tuple[float, float] = (5.0, 1.5)
+    """LoS error profile: (at grazing elevation, straight overhead), dB"""
+    sigma_nlos_db: tuple[float, float] = (7.0, 3.0)
+    """NLoS error profile"""
+    sigma_elevation_deg: float = 20.0
+    """the error falls from grazing to overhead as exp(-elevation / this)"""
+    fading_db: float = 1.0
+    """small-scale fading and RSSI rounding left in a report, added in quadrature"""
+    use_terrain: bool = True
+    """use SearchContext.terrain (when there is one) for per-cell LoS and knife-edge loss"""
+    terrain_los_prior: float = 0.9
+    """with a height map: probability that a report is LoS where the map says LoS (and
+    1 - this where it says NLoS): the map is right most of the time, not always"""
+    terrain_max_excess_db: float = 25.0
+    """cap on the knife-edge loss the filter predicts"""
+    terrain_unseen_excess_db: float = 20.0
+    """NLoS loss assumed for a cell whose sample points are all in view"""
+    terrain_samples: int = 24
+    """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
+    terrain_flat_m: float = 20.0
+    """terrain whose relief over the grid is below this gets one LoS sample per cell"""
+    terrain_subcell_m: float = 75.0
+    """LoS is sampled at points about this far apart inside a cell (up to 2 x 2: the decision
+    must stay well inside a slot even at the SITL's speed factor)"""
+    t_dof: float = 4.0
+    """Student-t degrees of freedom of the error"""
+    los_prior_sd_db: float = 3.0
+    """spread of the prior on the LoS reference power around the nominal free-space value"""
+    nlos_offset_db: float = 15.0
+    """prior mean of the NLoS reference power: this far below the nominal"""
+    nlos_prior_sd_db: float = 10.0
+    nlos_extra_exponent: float = 0.6
+    """the NLoS path-loss exponent is the LoS one plus this"""
+    los_fraction: float = 0.5
+    """prior probability that a report came over line of sight"""
+    temper: float = 0.5
+    """likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
+    temper_flat: float | None = 0.25
+    """the tempering when the whole search area is flat ground (a height map whose relief is
+    under ``terrain_flat_m``) and every beacon so far was heard; None: ``temper`` there too.
+    On a plain a straight leg's slope is the only evidence of the bearing, and weighing it
+    less keeps the bearings one leg has not yet ruled out alive until the next leg: at 0.25,
+    88 -> 93-95 % found from 6 km on three paired sets of 200 searches. Over relief 0.25
+    slowed the canyon (median 61.5 -> 75), so ``temper`` stays there (docs/RESULTS.md,
+    thirteenth round)"""
+    temper_flat_loss_exponent: float = 2.0
+    """over flat ground, with a fraction f of the beacons heard so far, the tempering is
+    ``temper_flat / f ** this``, up to ``max(temper, temper_flat)``: fewer reports a slot
+    need more weight each for the search to end within the battery. 2 puts the measured
+    best tempering at both measured loss rates (0.25 with none lost, 0.5 with 30 % lost,
+    where 0.25 fell to 79.5 % found and 0.357 to 91 %); 0 turns the rule off"""
+    decorrelation_m: float = 80.0
+    """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
+    exponent_prior: tuple[float, ...] | None = (0.25, 0.5, 0.25)
+    """prior weights of ``exponents`` (None: flat). Air-to-ground LoS measurements put the
+    exponent between 2.0 and 2.5, its middle likelier than its edges. A flat prior is not
+    neutral here: one power level fits a ring of cells per exponent, and the flattest
+    exponent's ring is the widest, so over a uniform position prior it collects the most mass
+    (docs/RESULTS.md, ninth and tenth rounds)"""
+    loss_eps: float = 0.2
+    """assumed probability that a beacon is dropped regardless of power"""
+    field_cell_m: float = 0.0
+    """0: off. Otherwise, on a refined grid over flat ground with cells no coarser than this,
+    received reports are scored under a Gaussian process over the flown ground (the world's
+    shadowing is a field over the ground, so a return to flown ground repeats it; the AR(1)
+    along the path counts it as new): one shadowing covariance for every hypothesis (its
+    spread taken at the posterior's mean), P0 integrated out per hypothesis, exact and
+    incremental (one new row of the inverse Cholesky factor a report)"""
+    field_max_reports: int = 640
+    """reports the field model holds (beyond it, reports go back to the AR(1) filter)"""
+    field_weight: float = 1.0
+    """the field model's log-likelihood is weighed by this before the grid's tempering (1: tempered
+    like the rest; 1 / tempering: not tempered, the field model being the better-specified one)"""
+    max_cells: int = 1600
+    """cells of the coarse grid over the search area"""
+    fine_cells_side: int = 25
+    """cells per side of a refined grid over relief"""
+    fine_cells_side_flat: int = 41
+    """cells per side of a refined grid when the whole-area grid is flat ground (a plain):
+    there the power is the only evidence and each cell costs one ray, not four. The refined
+    grid spans 1.5 95 % radii each way either way, so this makes its cells 0.6 x as wide
+    (docs/RESULTS.md, eleventh round: 75-77 % -> 81.5-82.5 % found on the plain, paired)"""
+    min_cell_m: float = 20.0
+    """finest cell"""
+
+    def __post_init__(self):
+        if not (_real(self.temper) and 0.0 < self.temper <= 1.0):
+            raise ValueError(f"BayesParams.temper: a likelihood tempering in (0, 1] expected, got {self.temper!r}")
+        if self.temper_flat is not None and not (_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
+            raise ValueError("BayesParams.temper_flat: a likelihood tempering in (0, 1] expected (or None: "
+                             f"temper there too), got {self.temper_flat!r}")
+        x = self.temper_flat_loss_exponent
+        if not (_real(x) and x >= 0.0):
+            raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")
+        if self.exponent_prior is not None:
+            w = self.exponent_prior
+            if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):
+                raise ValueError(f"BayesParams.exponent_prior: {len(self.exponents)} positive weights expected, "
+                                 f"one per exponent in {self.exponents} (with other exponents set this too, or "
+                                 f"None for a flat prior), got {w!r}")
