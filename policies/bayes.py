@@ -50,7 +50,7 @@ import numpy as np
 
 from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
 from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
-from policies.bayes_params import BayesParams
+from policies.bayes_params import BayesParams, _real
 from policies.greedy import free_space_dbm
 
 
@@ -98,6 +98,15 @@ class PlannerParams:
     """info: slots between two choices of leg"""
     info_progress: float = 0.02
     """info: value (nats) of one step of expected distance to the person closed by a leg"""
+    info_progress_flat: float | None = 0.01
+    """info: the same over flat ground (the test of ``first_leg_fraction``); None:
+    ``info_progress`` there too. On a plain the bearing comes only from the power's slope
+    along legs, so the legs across the posterior are worth more against those straight at
+    it: paired on four plain sets of 200 from 6 km (three without losses, one with 30 %
+    lost) it took 3-9 slots off the mean in each (about 7 in all, 2.6 standard errors) and
+    changed as many finds each way (34 gained, 30 lost); 0.05 and 0.1 were slower and found
+    fewer, 0 wandered (65.5 % found). In the canyon 0.01 was no better (median 61 -> 63), so
+    it keeps ``info_progress`` (docs/RESULTS.md, fourteenth round)"""
     first_leg_fraction: float = 0.27
     """flat ground (a height map whose relief over the search area is under
     ``grid.terrain_flat_m``): the first far-field leg is flown straight, this fraction of the
@@ -126,6 +135,14 @@ class PlannerParams:
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     grid: BayesParams = field(default_factory=BayesParams)
+
+    def __post_init__(self):
+        if not (_real(self.info_progress) and self.info_progress >= 0.0):
+            raise ValueError(f"bayes: info_progress: a value >= 0 (nats a step) expected, got {self.info_progress!r}")
+        x = self.info_progress_flat
+        if x is not None and not (_real(x) and x >= 0.0):
+            raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "
+                             f"info_progress there too), got {x!r}")
 
 
 class BayesPolicy:
@@ -194,6 +211,10 @@ class BayesPolicy:
                                    if self.grid.flat_terrain else 0)
         self._second_dir: np.ndarray | None = None
         self._second_end = 0
+        flat_progress = self.params.info_progress_flat
+        self.progress_weight = flat_progress if self.grid.flat_terrain and flat_progress is not None \
+            else self.params.info_progress
+        """info: the value of a step closed (``info_progress``, ``info_progress_flat`` on flat ground)"""
 
     def act(self, history: list[SlotObservation]) -> Command:
         cmd = self._act(history)
@@ -434,9 +455,10 @@ class BayesPolicy:
         by what its reports should tell: at its middle and end, the predicted report's spread
         across the posterior hypotheses against its spread under one hypothesis,
         0.5 log(1 + Var_h[mu] / E_h[var]) nats (a Gaussian stand-in for the mutual
-        information), plus ``info_progress`` per step of expected distance to the person
-        closed. In a canyon this picks the legs that look along a branch the map says could
-        hold the person; on a plain the legs across the posterior's long axis."""
+        information), plus ``info_progress`` (``info_progress_flat`` on flat ground) per step
+        of expected distance to the person closed. In a canyon this picks the legs that look
+        along a branch the map says could hold the person; on a plain the legs across the
+        posterior's long axis."""
         pp = self.params
         step = self.ctx.speed_m_s * self.ctx.slot_s
         keep = (self.far_target is not None and self.far_age < pp.info_replan_slots
@@ -475,7 +497,7 @@ class BayesPolicy:
             d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
             ends_a = np.array(ends)
             d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
-            score = info + pp.info_progress * (d_here - d_end) / step
+            score = info + self.progress_weight * (d_here - d_end) / step
             j = int(np.argmax(score))
             self.far_target = cands[j]
             self.far_age = 0

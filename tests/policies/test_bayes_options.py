@@ -35,6 +35,49 @@ def test_a_bad_grid_option_names_its_key(bad, key):
         BayesParams(**bad)
 
 
+@pytest.mark.parametrize("bad, key", [({"info_progress": -0.01}, "info_progress"),
+                                      ({"info_progress_flat": float("nan")}, "info_progress_flat"),
+                                      ({"info_progress_flat": "0.01"}, "info_progress_flat")])
+def test_a_bad_planner_option_names_its_key(bad, key):
+    with pytest.raises(ValueError, match=key):
+        make("bayes", **bad)
+
+
+def test_over_flat_ground_a_step_closed_is_worth_info_progress_flat_and_over_relief_info_progress():
+    """The far field's legs weigh what they tell against the distance they close: on a plain
+    (where the bearing comes only from the slope along legs) a step closed is worth
+    ``info_progress_flat``, in the canyon ``info_progress``; None takes ``info_progress`` on
+    both, and the weight decides which leg is flown."""
+    weights = {}
+    for scenario in ("plain", "canyon"):
+        for flat in (0.01, None):
+            pol = BayesPolicy(seed=0, info_progress=0.02, info_progress_flat=flat)
+            pol.reset(make_task(scenario).context(simulation=True))
+            weights[scenario, flat] = pol.progress_weight
+    assert weights == {("plain", 0.01): 0.01, ("plain", None): 0.02,
+                       ("canyon", 0.01): 0.02, ("canyon", None): 0.02}
+    # the weight moves the choice: after the same straight leg of reports, from the same
+    # posterior and the same candidate draws, a large weight flies the leg that closes the
+    # most expected distance, no weight a leg chosen for what it tells
+    task = make_task("plain")
+    person = np.array([-3000.0, -5000.0])
+    leg = np.array([[4000.0, -2000.0 + 40.0 * k] for k in range(60)])
+    closing = {}
+    for w in (0.0, 10.0):
+        pol = BayesPolicy(seed=3, info_progress_flat=w)
+        pol.reset(task.context(simulation=True))
+        prx = pol.p0_nominal - 22.0 * np.log10(np.hypot(np.hypot(*(leg - person).T), 300.0))
+        pol.grid.absorb(leg[:, 0], leg[:, 1], prx, np.ones(len(leg), dtype=bool))
+        post = pol._post = pol.grid.position_posterior()
+        here = leg[-1]
+        heading = pol._info_heading(post, here)
+        g = pol.grid
+        mean = np.array([(post * g.e).sum(), (post * g.n).sum()])
+        closing[w] = float(heading @ (mean - here) / np.hypot(*(mean - here)))
+    assert closing[10.0] > 0.95  # nearly straight at the posterior's mean
+    assert closing[10.0] > closing[0.0] + 0.05
+
+
 @pytest.mark.parametrize("prior", [None, (1.0, 2.0, 1.0), (3.0, 1.0, 1.0)])
 def test_before_any_report_the_exponent_posterior_is_the_prior(prior):
     """The grid tempers its scores; the prior enters them untempered-back, so that before the
