@@ -50,7 +50,7 @@ import numpy as np
 
 from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
 from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
-from policies.bayes_params import BayesParams, _real
+from policies.bayes_params import BayesParams, is_real
 from policies.greedy import free_space_dbm
 
 
@@ -137,10 +137,10 @@ class PlannerParams:
     grid: BayesParams = field(default_factory=BayesParams)
 
     def __post_init__(self):
-        if not (_real(self.info_progress) and self.info_progress >= 0.0):
+        if not (is_real(self.info_progress) and self.info_progress >= 0.0):
             raise ValueError(f"bayes: info_progress: a value >= 0 (nats a step) expected, got {self.info_progress!r}")
         x = self.info_progress_flat
-        if x is not None and not (_real(x) and x >= 0.0):
+        if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "
                              f"info_progress there too), got {x!r}")
 

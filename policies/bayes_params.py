@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 
-def _real(x) -> bool:
+def is_real(x) -> bool:
     """A finite int or float (not a bool, not a string)."""
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -108,13 +108,13 @@ class BayesParams:
     """finest cell"""
 
     def __post_init__(self):
-        if not (_real(self.temper) and 0.0 < self.temper <= 1.0):
+        if not (is_real(self.temper) and 0.0 < self.temper <= 1.0):
             raise ValueError(f"BayesParams.temper: a likelihood tempering in (0, 1] expected, got {self.temper!r}")
-        if self.temper_flat is not None and not (_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
+        if self.temper_flat is not None and not (is_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
             raise ValueError("BayesParams.temper_flat: a likelihood tempering in (0, 1] expected (or None: "
                              f"temper there too), got {self.temper_flat!r}")
         x = self.temper_flat_loss_exponent
-        if not (_real(x) and x >= 0.0):
+        if not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")
         if self.exponent_prior is not None:
             w = self.exponent_prior
