@@ -98,15 +98,16 @@ class PlannerParams:
     """info: slots between two choices of leg"""
     info_progress: float = 0.02
     """info: value (nats) of one step of expected distance to the person closed by a leg"""
-    info_progress_flat: float | None = 0.01
+    info_progress_flat: float | None = 0.005
     """info: the same over flat ground (the test of ``first_leg_fraction``); None:
     ``info_progress`` there too. On a plain the bearing comes only from the power's slope
     along legs, so the legs across the posterior are worth more against those straight at
-    it: paired on four plain sets of 200 from 6 km (three without losses, one with 30 %
-    lost) it took 3-9 slots off the mean in each (about 7 in all, 2.6 standard errors) and
-    changed as many finds each way (34 gained, 30 lost); 0.05 and 0.1 were slower and found
-    fewer, 0 wandered (65.5 % found). In the canyon 0.01 was no better (median 61 -> 63), so
-    it keeps ``info_progress`` (docs/RESULTS.md, fourteenth round)"""
+    it. Paired against 0.02 on five plain sets of 200 from 6 km (three without losses, two
+    with 30 % lost): 1-4 points more found in each (47 gained, 22 lost) and 2-16 slots off
+    the mean (about 8 in all, 3 standard errors); 0.01 was as fast and found fewer, 0.05 and
+    0.1 were slower and found fewer, and 0 wandered (65.5 % found): the weight must stay
+    above 0. In the canyon 0.01 was no better (median 61 -> 63), so over relief it stays
+    ``info_progress`` (docs/RESULTS.md, fourteenth round)"""
     first_leg_fraction: float = 0.27
     """flat ground (a height map whose relief over the search area is under
     ``grid.terrain_flat_m``): the first far-field leg is flown straight, this fraction of the
