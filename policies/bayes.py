@@ -102,9 +102,9 @@ class PlannerParams:
     """info: the same over flat ground (the test of ``first_leg_fraction``); None:
     ``info_progress`` there too. On a plain the bearing comes only from the power's slope
     along legs, so the legs across the posterior are worth more against those straight at
-    it. Paired against 0.02 on five plain sets of 200 from 6 km (three without losses, two
-    with 30 % lost): 1-4 points more found in each (47 gained, 22 lost) and 2-16 slots off
-    the mean (about 8 in all, 3 standard errors); 0.01 was as fast and found fewer, 0.05 and
+    it. Paired against 0.02 on six plain sets of 200 from 6 km (three without losses, three
+    with 30 % lost): 1-4 points more found in each (60 gained, 29 lost) and 2-16 slots off
+    the mean (about 9 in all, 3.5 standard errors); 0.01 was as fast and found fewer, 0.05 and
     0.1 were slower and found fewer, and 0 wandered (65.5 % found): the weight must stay
     above 0. In the canyon 0.01 was no better (median 61 -> 63), so over relief it stays
     ``info_progress`` (docs/RESULTS.md, fourteenth round)"""
