@@ -1,12 +1,13 @@
-"""The localiser's knobs (:class:`BayesParams`): the radio model's grids and priors, the
-tempering, the map's sampling and the grids' sizes, each with what it does and, where it was
-measured, the round of ``docs/RESULTS.md`` that chose it. Checked when built: a bad value
-names its key."""
+"""bayes's knobs: the localiser's (:class:`BayesParams`: the radio model's grids and priors,
+the tempering, the map's sampling and the grids' sizes) and the planner's
+(:class:`PlannerParams`: looks, far-field legs, refinement), each with what it does and,
+where it was measured, the round of ``docs/RESULTS.md`` that chose it. Checked when built:
+a bad value names its key."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 def is_real(x) -> bool:
@@ -122,3 +123,81 @@ class BayesParams:
                 raise ValueError(f"BayesParams.exponent_prior: {len(self.exponents)} positive weights expected, "
                                  f"one per exponent in {self.exponents} (with other exponents set this too, or "
                                  f"None for a flat prior), got {w!r}")
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    look_threshold: float = 0.25
+    """posterior mass within the found radius that justifies a look here"""
+    look_ratio: float = 0.7
+    """... provided it is at least this fraction of the best cell's"""
+    miss_factor: float = 1e-3
+    """posterior weight left near a failed look"""
+    hysteresis: float = 0.6
+    """keep the current target while its score is at least this fraction of the best"""
+    near_field_m: float = 800.0
+    """below this 95 % radius the planner targets cells and looks; above it, it flies headings"""
+    far_mode: str = "info"
+    """far field: "info" (of a few legs towards posterior draws, the one whose reports are
+    expected to tell the hypotheses apart best, see ``_info_heading``), "thompson" (towards
+    a posterior draw) or "mean" (towards the posterior mean, Thompson draws when it sits
+    under the drone)"""
+    info_candidates: int = 12
+    """info: candidate legs (each towards a posterior draw; plus the leg flown now)"""
+    info_leg_slots: int = 0
+    """info: length of a candidate leg, slots (reports are predicted at its middle and end);
+    0: an eighth of the posterior's 95 % radius, within ``info_leg_range``"""
+    info_leg_range: tuple[int, int] = (8, 30)
+    """info: shortest and longest automatic leg, slots"""
+    info_hypotheses: int = 160
+    """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
+    info_replan_slots: int = 6
+    """info: slots between two choices of leg"""
+    info_progress: float = 0.02
+    """info: value (nats) of one step of expected distance to the person closed by a leg"""
+    info_progress_flat: float | None = 0.005
+    """info: the same over flat ground (the test of ``first_leg_fraction``); None:
+    ``info_progress`` there too. On a plain the bearing comes only from the power's slope
+    along legs, so the legs across the posterior are worth more against those straight at
+    it. Paired against 0.02 on six plain sets of 200 from 6 km (three without losses, three
+    with 30 % lost): 1-4 points more found in each (60 gained, 29 lost) and 2-16 slots off
+    the mean (about 9 in all, 3.5 standard errors); 0.01 was as fast and found fewer, 0.05 and
+    0.1 were slower and found fewer, and 0 wandered (65.5 % found): the weight must stay
+    above 0. In the canyon 0.01 was no better (median 61 -> 63), so over relief it stays
+    ``info_progress`` (docs/RESULTS.md, fourteenth round)"""
+    first_leg_fraction: float = 0.27
+    """flat ground (a height map whose relief over the search area is under
+    ``grid.terrain_flat_m``): the first far-field leg is flown straight, this fraction of the
+    geofence radius long (0: off). On a line-of-sight plain the bearing comes only from the
+    power's slope along a leg, and what a straight leg tells grows with its length cubed
+    (``scripts/bearing_information.py``), so legs re-chosen every few slots tell far less. Over
+    relief the walls' LoS edges tell more than any slope, and there the rule is off; so it is
+    without a map, where the ground's shape is unknown. The leg ends early at the geofence."""
+    second_leg_fraction: float = 0.1
+    """flat ground: after the first leg, a second straight leg at right angles to it, this
+    fraction of the geofence radius long (0: off; 38 slots on the plain), to the side holding
+    more of the posterior. A straight leg leaves the person's mirror image across its line
+    as likely as the person, and tells little when it happens to point at or away from the
+    person; a short leg across it breaks the mirror and gives the slope a second direction.
+    Paired on three plain sets of 200 from 6 km: 78 -> 90.5 %, 81 -> 88.5 % and 84.5 -> 88 %
+    found (75 gained, 28 lost; docs/RESULTS.md, twelfth round). It also ends at the geofence."""
+    resample_slots: int = 20
+    """far field: slots between two draws of the Thompson target"""
+    look_brake_fraction: float = 0.5
+    """a look is declared only from (nearly) standing still: after a command faster than this
+    fraction of the cruise speed the slot is spent braking (a hover, no look) and the look
+    comes next, where the vehicle has actually stopped (a multicopter overshoots by tens of
+    metres braking from 20 m/s, and a look is judged where it hovers)"""
+    revert_mass: float = 0.3
+    """go back to the whole-area grid when it holds less than this inside the refined one"""
+    refine_ratio: float = 0.3
+    """refine when the 95 % radius is below this fraction of the grid's half-span"""
+    grid: BayesParams = field(default_factory=BayesParams)
+
+    def __post_init__(self):
+        if not (is_real(self.info_progress) and self.info_progress >= 0.0):
+            raise ValueError(f"bayes: info_progress: a value >= 0 (nats a step) expected, got {self.info_progress!r}")
+        x = self.info_progress_flat
+        if x is not None and not (is_real(x) and x >= 0.0):
+            raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "
+                             f"info_progress there too), got {x!r}")
