@@ -35,7 +35,9 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    posterior from the coarse one (interpolated, no replay). Looks happen only on a grid
    finer than the found radius, and never twice at the same place. The whole-area grid
    keeps absorbing every report underneath: when it holds less than ``revert_mass``
-   inside the refined grid, the refined grid was a wrong early lock and is dropped.
+   inside the refined grid, or (looks judged) the refined grid holds more than
+   ``looked_revert_mass`` where looks found nobody, the refined grid was a wrong lock and
+   is dropped.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
 while a look is declared it is the look point. No ground truth is used.
@@ -277,7 +279,8 @@ class BayesPolicy:
     def _maybe_revert(self) -> None:
         """Drop a refined grid when the whole-area grid no longer agrees that the person is
         inside it (a wrong early lock would otherwise be final: a grid cannot put mass
-        outside itself)."""
+        outside itself), or when, with looks judged, it holds more than
+        ``looked_revert_mass`` where looks were made."""
         if self.coarse is self.grid:
             return
         post = self.coarse.position_posterior()
@@ -286,10 +289,25 @@ class BayesPolicy:
         cx, cy = 0.5 * (g.e.min() + g.e.max()), 0.5 * (g.n.min() + g.n.max())
         inside = (np.abs(self.coarse.e - cx) <= half + 0.5 * self.coarse.cell_m) & \
             (np.abs(self.coarse.n - cy) <= half + 0.5 * self.coarse.cell_m)
-        if float(post[inside].sum()) < self.params.revert_mass:
+        lost = float(post[inside].sum()) < self.params.revert_mass
+        x = self.params.looked_revert_mass
+        if not lost and x > 0.0 and self.looks and self.ctx.look_feedback:
+            # most of its mass where looks found nobody: the refined grid is sure of a place
+            # that is not the person's (one cell of 100 %, never looked at again: the search
+            # stalls); the whole-area grid, whose evidence is coarser, often is not
+            lost = float(self.grid.position_posterior()[self._looked(g)].sum()) > x
+        if lost:
             self.grid = self.coarse
             self.target = None
             self.reverts += 1
+
+    def _looked(self, g: LikelihoodGrid) -> np.ndarray:
+        """Cells of ``g`` where a look has been made (within 0.8 found radii of one)."""
+        m = np.zeros(g.e.size, dtype=bool)
+        r = 0.8 * self.ctx.found_radius_m
+        for le, ln in self.looks:
+            m |= np.hypot(g.e - le, g.n - ln) < r
+        return m
 
     def _maybe_refine(self) -> bool:
         """Swap in a finer grid around the posterior once it fits well inside this one."""

@@ -85,7 +85,7 @@ class LikelihoodGrid:
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
             # the floor hidden and the rim in view, not the verdict at its centre
-            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, 2))
+            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, params.terrain_subcells_max))
             if self.flat_terrain:
                 k = 1  # nothing in the area tall enough to hide part of a cell
             off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m

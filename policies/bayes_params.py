@@ -44,9 +44,19 @@ class BayesParams:
     """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
     terrain_flat_m: float = 20.0
     """terrain whose relief over the grid is below this gets one LoS sample per cell"""
-    terrain_subcell_m: float = 75.0
-    """LoS is sampled at points about this far apart inside a cell (up to 2 x 2: the decision
-    must stay well inside a slot even at the SITL's speed factor)"""
+    terrain_subcell_m: float = 37.5
+    """LoS is sampled at points about this far apart inside a cell, up to
+    ``terrain_subcells_max`` a side: a 150 m cell of the canyon's whole-area grid 4 x 4 times,
+    a 70 m refined cell 2 x 2, a 33 m one once"""
+    terrain_subcells_max: int = 4
+    """most LoS sample points a cell side (the rays grow with its square; the decision must
+    stay well inside a slot at the SITL's speed factor: canyon p99 about 30 ms at 2 x 2, 110
+    ms at 4 x 4, two searches sharing a core). A 150 m cell holds floor, walls and rim: with
+    2 x 2 points (75 m) the whole-area grid saw the floor in 52 of its cells, with 4 x 4 in 70,
+    and a person in a stretch it missed looked like one on the rim. Paired on the canyon's 200
+    searches from seed 0 (with ``looked_revert_mass``): median 61 -> 56, p90 134 -> 105, mean
+    -11.5 +- 4.1 slots; from seed 6000 median 56 -> 58, mean -3.0 +- 4.5, 2 finds gained
+    (docs/RESULTS.md, fifteenth round)"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
     los_prior_sd_db: float = 3.0
@@ -117,6 +127,11 @@ class BayesParams:
         x = self.temper_flat_loss_exponent
         if not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")
+        x = self.terrain_subcells_max
+        if isinstance(x, bool) or not isinstance(x, int) or x < 1:
+            raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")
+        if not (is_real(self.terrain_subcell_m) and self.terrain_subcell_m > 0.0):
+            raise ValueError(f"BayesParams.terrain_subcell_m: a distance > 0 (m) expected, got {self.terrain_subcell_m!r}")
         if self.exponent_prior is not None:
             w = self.exponent_prior
             if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):
@@ -190,6 +205,15 @@ class PlannerParams:
     metres braking from 20 m/s, and a look is judged where it hovers)"""
     revert_mass: float = 0.3
     """go back to the whole-area grid when it holds less than this inside the refined one"""
+    looked_revert_mass: float = 0.5
+    """with looks judged (``SearchContext.look_feedback``), also go back when a refined grid
+    holds more than this where looks were made (0: off). A failed look dents only the part of
+    a cell it covered, and a place looked at is not a target again; a refined grid sure of
+    such a place (one cell holding all its mass, 120-160 m from the person, while the
+    whole-area grid held 76 % within 30 m of them) kept the drone circling it until the
+    battery ran out. On the canyon's 200 searches from seed 0 with 4 x 4 LoS samples this
+    took the misses from 4 (2 with a harder ``miss_factor``) to none; on the plain it changed
+    no search (docs/RESULTS.md, fifteenth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     grid: BayesParams = field(default_factory=BayesParams)
@@ -197,6 +221,9 @@ class PlannerParams:
     def __post_init__(self):
         if not (is_real(self.info_progress) and self.info_progress >= 0.0):
             raise ValueError(f"bayes: info_progress: a value >= 0 (nats a step) expected, got {self.info_progress!r}")
+        x = self.looked_revert_mass
+        if not (is_real(x) and 0.0 <= x <= 1.0):
+            raise ValueError(f"bayes: looked_revert_mass: a posterior mass in [0, 1] expected (0: off), got {x!r}")
         x = self.info_progress_flat
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "

@@ -29,7 +29,10 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"temper": 0.0}, "temper"), ({"temper": 1.5}, "temper"),
                                       ({"temper_flat": -0.25}, "temper_flat"),
                                       ({"temper_flat": "0.25"}, "temper_flat"),
-                                      ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent")])
+                                      ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent"),
+                                      ({"terrain_subcells_max": 0}, "terrain_subcells_max"),
+                                      ({"terrain_subcells_max": 2.5}, "terrain_subcells_max"),
+                                      ({"terrain_subcell_m": 0.0}, "terrain_subcell_m")])
 def test_a_bad_grid_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         BayesParams(**bad)
@@ -37,7 +40,9 @@ def test_a_bad_grid_option_names_its_key(bad, key):
 
 @pytest.mark.parametrize("bad, key", [({"info_progress": -0.01}, "info_progress"),
                                       ({"info_progress_flat": float("nan")}, "info_progress_flat"),
-                                      ({"info_progress_flat": "0.01"}, "info_progress_flat")])
+                                      ({"info_progress_flat": "0.01"}, "info_progress_flat"),
+                                      ({"looked_revert_mass": 1.5}, "looked_revert_mass"),
+                                      ({"looked_revert_mass": -0.1}, "looked_revert_mass")])
 def test_a_bad_planner_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         make("bayes", **bad)

@@ -279,10 +279,21 @@ def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
     pts = rng.uniform(-2500, 2500, (25, 2))
     prx = rng.uniform(-125.0, -95.0, 25)
     rec = rng.random(25) > 0.2
+    # the two paths compute nu in different orders: a sample within rounding of the LoS edge
+    # (|nu| ~ 1e-6) may get either verdict, and with 4 x 4 samples a cell a few of them; every
+    # nu agrees, and the scores agree but for the cells holding such a sample
+    g = fast.grid
+    edge = np.zeros(g.e.size, dtype=bool)
+    for pe, pn in pts:
+        a, b = g._fan.nu(pe, pn, exact_clear=True), g._general_nu(g.tx_cells, pe, pn)
+        np.testing.assert_allclose(np.minimum(a, 5.0), np.minimum(b, 5.0), atol=1e-3)
+        edge |= (np.abs(b) < 1e-4).reshape(-1, g.sub_k2).any(axis=1)
+    assert edge.sum() <= 0.05 * g.e.size, edge.sum()  # 51 of 1681 cells here
     for pol in (fast, plain):
         pol.grid.absorb(pts[:, 0], pts[:, 1], prx, rec)
-    np.testing.assert_allclose(fast.grid.score, plain.grid.score, rtol=1e-4, atol=1e-3)
-    np.testing.assert_allclose(fast.grid.position_posterior(), plain.grid.position_posterior(), atol=1e-6)
+    np.testing.assert_allclose(fast.grid.score[..., ~edge], plain.grid.score[..., ~edge], rtol=1e-4, atol=1e-3)
+    pf, pp = fast.grid.position_posterior()[~edge], plain.grid.position_posterior()[~edge]
+    np.testing.assert_allclose(pf / pf.sum(), pp / pp.sum(), atol=1e-6)
     # the planner's predicted reports take the same path (hypotheses drawn from a posterior
     # repeat cells: each gets its own column)
     cells = np.arange(0, fast.grid.e.size, 37)
@@ -292,3 +303,49 @@ def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
     mu_p, var_p = plain.grid.predictive_at(pts[:6], cells, k, k)
     np.testing.assert_allclose(mu_f, mu_p, atol=1e-3)
     np.testing.assert_allclose(var_f, var_p, rtol=1e-4)
+
+
+def test_over_relief_a_coarse_cell_is_sampled_at_more_points_than_a_fine_one():
+    """A 150 m cell of the canyon's whole-area grid holds floor, walls and rim: its LoS is
+    sampled terrain_subcells_max x terrain_subcells_max times, so more of the cells the canyon
+    floor runs through have a sample on the floor than with 2 x 2; a plain's cell once."""
+    task = make_task("canyon")
+    floor_cells = {}
+    for kmax, sub in ((2, 75.0), (4, 37.5)):
+        pol = BayesPolicy(seed=0, terrain_subcells_max=kmax, terrain_subcell_m=sub)
+        pol.reset(task.context(simulation=True))
+        g = pol.coarse
+        assert g.sub_k2 == kmax * kmax
+        ground = g.tx_cells[:, 2].reshape(g.e.size, g.sub_k2)  # ground + 1 m at each sample
+        floor_cells[kmax] = int((ground.min(axis=1) < 20.0).sum())
+    assert floor_cells[4] > floor_cells[2] > 0, floor_cells
+    plain = BayesPolicy(seed=0)
+    plain.reset(make_task("plain").context(simulation=True))
+    assert plain.coarse.sub_k2 == 1
+
+
+def test_a_refined_grid_sure_of_a_place_where_looks_failed_is_dropped():
+    """With looks judged, a refined grid holding more than looked_revert_mass where looks found
+    nobody is a wrong lock (the place is never looked at again, and the search stalls): the
+    whole-area grid takes over. Without look feedback a look teaches nothing, and nothing is
+    dropped."""
+    task = make_task("canyon")
+    fake = type("E", (), {"east_m": 900.0, "north_m": 600.0, "radius95_m": 200.0})()
+    outcome = {}
+    for feedback, x in ((True, 0.5), (True, 0.0), (False, 0.5)):
+        pol = BayesPolicy(seed=0, looked_revert_mass=x)
+        pol.reset(dataclasses.replace(task.context(simulation=True), look_feedback=feedback))
+        real_estimate = pol._estimate_at
+        pol._estimate_at = lambda *_: fake
+        assert pol._maybe_refine()
+        pol._estimate_at = real_estimate
+        fine, coarse = pol.grid, pol.coarse
+        # the whole-area grid puts nearly all its mass inside the refined one ...
+        coarse.log_miss[np.hypot(coarse.e - 900.0, coarse.n - 600.0) < 300.0] += 30.0
+        # ... and the refined grid nearly all of it on one cell, where a look was made
+        c = int(np.argmin(np.hypot(fine.e - 950.0, fine.n - 620.0)))
+        fine.log_miss[c] += 60.0
+        pol.looks.append((float(fine.e[c]), float(fine.n[c])))
+        pol._maybe_revert()
+        outcome[feedback, x] = (pol.grid is coarse, pol.reverts)
+    assert outcome == {(True, 0.5): (True, 1), (True, 0.0): (False, 0), (False, 0.5): (False, 0)}
