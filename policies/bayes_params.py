@@ -44,19 +44,18 @@ class BayesParams:
     """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
     terrain_flat_m: float = 20.0
     """terrain whose relief over the grid is below this gets one LoS sample per cell"""
-    terrain_subcell_m: float = 37.5
+    terrain_subcell_m: float = 75.0
     """LoS is sampled at points about this far apart inside a cell, up to
-    ``terrain_subcells_max`` a side: a 150 m cell of the canyon's whole-area grid 4 x 4 times,
-    a 70 m refined cell 2 x 2, a 33 m one once"""
-    terrain_subcells_max: int = 4
-    """most LoS sample points a cell side (the rays grow with its square; the decision must
-    stay well inside a slot at the SITL's speed factor: canyon p99 about 30 ms at 2 x 2, 110
-    ms at 4 x 4, two searches sharing a core). A 150 m cell holds floor, walls and rim: with
-    2 x 2 points (75 m) the whole-area grid saw the floor in 52 of its cells, with 4 x 4 in 70,
-    and a person in a stretch it missed looked like one on the rim. Paired on the canyon's 200
-    searches from seed 0 (with ``looked_revert_mass``): median 61 -> 56, p90 134 -> 105, mean
-    -11.5 +- 4.1 slots; from seed 6000 median 56 -> 58, mean -3.0 +- 4.5, 2 finds gained
-    (docs/RESULTS.md, fifteenth round)"""
+    ``terrain_subcells_max`` a side: at 75 m a 150 m cell of the canyon's whole-area grid
+    2 x 2 times, a refined cell once"""
+    terrain_subcells_max: int = 2
+    """most LoS sample points a cell side; the rays grow with its square. 4 (with
+    ``terrain_subcell_m`` = 37.5: a 150 m cell 4 x 4 times, a 70 m one 2 x 2) sees the canyon's
+    floor in 70 of the whole-area grid's cells, not 52, and on four paired canyon sets of 200
+    (with ``looked_revert_mass``) found 100 % in each and took 8.0 +- 2.0 slots off the mean
+    (README seeds: median 61 -> 56, p90 134 -> 105). It is not the default because the canyon's
+    decision median rises from 6 to 34 ms (p99 11 -> 43 ms), over the companion's 20 ms
+    frame-to-setpoint target (docs/RESULTS.md, fifteenth round)"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
     los_prior_sd_db: float = 3.0
@@ -213,7 +212,8 @@ class PlannerParams:
     whole-area grid held 76 % within 30 m of them) kept the drone circling it until the
     battery ran out. On the canyon's 200 searches from seed 0 with 4 x 4 LoS samples this
     took the misses from 4 (2 with a harder ``miss_factor``) to none; on the plain it changed
-    no search (docs/RESULTS.md, fifteenth round)"""
+    no search; with the default 2 x 2 it changed a few canyon searches by a slot or two
+    (docs/RESULTS.md, fifteenth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     grid: BayesParams = field(default_factory=BayesParams)
