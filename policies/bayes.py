@@ -185,8 +185,7 @@ class BayesPolicy:
             return Command((float(vel[0]), float(vel[1])), None, False, info)
         dist_c = np.hypot(self.grid.e - here[0], self.grid.n - here[1])
         score = p_look / (np.ceil(dist_c / (ctx.speed_m_s * ctx.slot_s)) + 1.0)
-        for le, ln in self.looks:  # a place already looked at is not a target again
-            score[np.hypot(self.grid.e - le, self.grid.n - ln) < 0.8 * ctx.found_radius_m] = 0.0
+        score[self._looked(self.grid)] = 0.0  # a place already looked at is not a target again
         best = int(np.argmax(score))
         if self.target is None or score[self.target] < pp.hysteresis * score[best]:
             self.target = best
