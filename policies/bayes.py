@@ -161,12 +161,10 @@ class BayesPolicy:
                 for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
                     g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
         self._absorb(new)
-        self._maybe_revert()
-        self._post = self.grid.position_posterior()
-        if self._maybe_refine():
+        self._post = self._maybe_revert()
+        if self._maybe_refine():  # (reads self._post: the 95 % radius)
             self._post = self.grid.position_posterior()
         post = self._post
-        self._post = post
         p_look = self._p_look(post)
         i_here = self._cell_of(here)
         best = int(np.argmax(p_look))
@@ -275,13 +273,15 @@ class BayesPolicy:
         f = self.heard / len(self.hist_rec)
         return min(top, gp.temper_flat * f ** -gp.temper_flat_loss_exponent)
 
-    def _maybe_revert(self) -> None:
+    def _maybe_revert(self) -> np.ndarray:
         """Drop a refined grid when the whole-area grid no longer agrees that the person is
         inside it (a wrong early lock would otherwise be final: a grid cannot put mass
         outside itself), or when, with looks judged, it holds more than
-        ``looked_revert_mass`` where looks were made."""
+        ``looked_revert_mass`` where looks were made. Returns the position posterior of the
+        grid in use afterwards (each grid's computed once)."""
+        fine_post = self.grid.position_posterior()
         if self.coarse is self.grid:
-            return
+            return fine_post
         post = self.coarse.position_posterior()
         g = self.grid
         half = 0.5 * g.cell_m * (g.shape[0] - 1)
@@ -294,11 +294,13 @@ class BayesPolicy:
             # most of its mass where looks found nobody: the refined grid is sure of a place
             # that is not the person's (one cell of 100 %, never looked at again: the search
             # stalls); the whole-area grid, whose evidence is coarser, often is not
-            lost = float(self.grid.position_posterior()[self._looked(g)].sum()) > x
+            lost = float(fine_post[self._looked(g)].sum()) > x
         if lost:
             self.grid = self.coarse
             self.target = None
             self.reverts += 1
+            return post
+        return fine_post
 
     def _looked(self, g: LikelihoodGrid) -> np.ndarray:
         """Cells of ``g`` where a look has been made (within 0.8 found radii of one)."""
