@@ -26,8 +26,9 @@ class FresnelFan:
     Everything that depends only on the transmitters is computed once (the share of each
     path below the highest peak, the map coordinates of each transmitter), and the per-slot
     work runs in float32 with the (samples, N) layout and the map's bilinear patches
-    precomputed (``Terrain._bilinear_tables``): about 4x faster than the general form for the
-    6,700 paths of the bayes grid over the canyon (``python -m sitl.bench`` has the figure).
+    precomputed (``Terrain._bilinear_tables``, one gather a sample): about 4x faster than the
+    general form for the 6,700 paths of the bayes grid over the canyon (``python -m
+    sitl.bench`` has the figure).
     It agrees with it to about 1e-3 in nu (float32 rounding): the same LoS verdicts but
     where |nu| is below that.
 
@@ -71,7 +72,8 @@ class FresnelFan:
         self._fy0 = ((self.tn - terrain.origin_en_m[1]) / cell).astype(f32)
         self._tz = tz.astype(f32)
         self._rise = rise.astype(f32)
-        self._tables = terrain._bilinear_tables()
+        self._patches = terrain._bilinear_tables().view(np.complex128).ravel()
+        """each map cell's four float32 patch coefficients as one 16-byte element, for one take"""
         self._last: tuple[float, float, np.ndarray, bool] | None = None
         """the answer for the last single receiver (a hovering drone asks again from the same
         place), and whether it is exact for clear paths too"""
@@ -173,14 +175,13 @@ class FresnelFan:
         y0 *= f32(self._nx)  # the flat cell index, exact in float32 below 2**24 cells
         y0 += x0
         cell = y0.astype(np.intp)
-        h00, h01, h10, h11 = (t.take(cell) for t in self._tables)
-        h11 *= fx
-        h11 += h10
-        h11 *= fy
-        h01 *= fx
-        ground = h00
-        ground += h01
-        ground += h11
+        patch = self._patches.take(cell).view(f32).reshape(*cell.shape, 4)  # (samples, N, [a b c d])
+        curve = patch[..., 3] * fx
+        curve += patch[..., 2]
+        curve *= fy
+        ground = patch[..., 1] * fx
+        ground += patch[..., 0]
+        ground += curve  # a + b fx + fy (c + d fx), in the order of the four-table form
         # clearance over the ray, divided by sqrt(u (1 - u)); the path's own factor
         # sqrt(2 / (lambda d)) is positive and comes after the max
         ground -= self._tz[sel]

@@ -156,16 +156,18 @@ class Terrain:
 
         return FresnelFan(self, tx_enu_m, rx_altitude_m, wavelength_m, samples, geometric_from_m)
 
-    def _bilinear_tables(self) -> tuple[np.ndarray, ...]:
-        """Per map cell, float32 and flat, the coefficients of its bilinear patch
+    def _bilinear_tables(self) -> np.ndarray:
+        """Per map cell, float32, the coefficients (a, b, c, d) of its bilinear patch
         h = a + b fx + fy (c + d fx) (fx, fy in [0, 1) inside the cell), cached on the map
-        (never changed): a lookup is then one index and four gathers of the same index."""
+        (never changed): (cells, 4), a cell's four side by side, so that a lookup is one index
+        and one 16-byte gather (one cache line, not four: the map is larger than the cache)."""
         tables = self.__dict__.get("_bilinear")
         if tables is None:
             h = np.pad(np.asarray(self.heights_m, dtype=float), ((0, 1), (0, 1)), mode="edge")
             h00, h01, h10, h11 = h[:-1, :-1], h[:-1, 1:], h[1:, :-1], h[1:, 1:]
-            tables = tuple(np.ascontiguousarray(x, dtype=np.float32).ravel()
-                           for x in (h00, h01 - h00, h10 - h00, h00 - h01 - h10 + h11))
+            tables = np.ascontiguousarray(np.stack([x.ravel() for x in (h00, h01 - h00, h10 - h00,
+                                                                       h00 - h01 - h10 + h11)], axis=1),
+                                          dtype=np.float32)
             object.__setattr__(self, "_bilinear", tables)
         return tables
 
