@@ -8,7 +8,7 @@ Model, for a drone at horizontal position p_t and altitude z and a person at cel
   free-space value; the path-loss exponent n is on a small grid.
 * L_t(c) is the terrain's share: with a height map (``SearchContext.terrain``, a public
   DEM in the field) the Fresnel-nu of the ray from the cell to the drone, sampled at up to
-  2 x 2 points inside the cell, gives the fraction of the cell in view (the prior of the
+  2 x 2 points inside the cell (more where ``terrain_steep_m`` finds it steep), gives the fraction of the cell in view (the prior of the
   LoS / NLoS mixture) and the knife-edge loss J(nu) of the hidden part (ITU-R P.526,
   capped like the walls' scattering), so a cell behind a canyon wall predicts a weak
   report and a cell in view a strong one, whatever the shadowing does. Without a map the
@@ -85,16 +85,32 @@ class LikelihoodGrid:
         if self.terrain is not None:
             # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
             # the floor hidden and the rim in view, not the verdict at its centre
-            k = int(np.clip(round(self.cell_m / params.terrain_subcell_m), 1, params.terrain_subcells_max))
+            kc = np.full(self.e.size, self._subcells(params.terrain_subcell_m, params.terrain_subcells_max))
             if self.flat_terrain:
-                k = 1  # nothing in the area tall enough to hide part of a cell
-            off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
-            oe, on = np.meshgrid(off, off)
-            se = (self.e[:, None] + oe.ravel()[None, :]).ravel()
-            sn = (self.n[:, None] + on.ravel()[None, :]).ravel()
+                kc[:] = 1  # nothing in the area tall enough to hide part of a cell
+            elif params.terrain_steep_m is not None:
+                # a canyon's floor is a few samples wide: the cells it runs through are sampled densely
+                steep = self.cell_relief_m() > params.terrain_steep_m
+                kc[steep] = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
+            se, sn, owner = [], [], []
+            for k in np.unique(kc):
+                idx = np.flatnonzero(kc == k)
+                off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
+                oe, on = np.meshgrid(off, off)
+                se.append((self.e[idx, None] + oe.ravel()[None, :]).ravel())
+                sn.append((self.n[idx, None] + on.ravel()[None, :]).ravel())
+                owner.append(np.repeat(idx, k * k))
+            se, sn, owner = np.concatenate(se), np.concatenate(sn), np.concatenate(owner)
+            order = np.argsort(owner, kind="stable")  # each cell's samples together, in cell order
+            se, sn, owner = se[order], sn[order], owner[order]
             ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
             self.tx_cells = np.column_stack([se, sn, ground + 1.0])
-            self.sub_k2 = k * k
+            self.sub_owner = owner
+            """the cell of each row of ``tx_cells`` (its LoS sample points, each cell's together)"""
+            self.sub_n = (kc * kc).astype(float)
+            """LoS sample points per cell"""
+            self.sub_k2 = int(kc[0] ** 2) if np.all(kc == kc[0]) else None
+            """the sample points per cell when every cell has as many, else None"""
             # the same question every slot from the same points: prepared once where the map
             # offers it (a map with only height_at / fresnel_nu is asked the general way)
             if self._make_fan is not None:
@@ -139,17 +155,33 @@ class LikelihoodGrid:
         # the map's heights share the flight altitude's datum (as in the simulator); with one
         # sample per cell a clear path's nu is used only as "in view" (its cell's NLoS loss is
         # then the unseen default), so the fan may skip the paths it proves clear
-        nu = self._fan.nu(pe, pn, exact_clear=self.sub_k2 > 1) if self._fan is not None else \
+        nu = self._fan.nu(pe, pn, exact_clear=self.sub_k2 != 1) if self._fan is not None else \
             self._general_nu(self.tx_cells, pe, pn)
-        nu = nu.reshape(-1, self.sub_k2)
-        los = nu <= 0.0
-        frac = los.mean(axis=1)
         loss = np.minimum(knife_edge_loss_db(nu), self.p.terrain_max_excess_db)
-        hidden = np.maximum(1.0 - frac, 1e-9) * self.sub_k2
+        if self.sub_k2 is not None:
+            frac = (nu <= 0.0).reshape(-1, self.sub_k2).mean(axis=1)
+            loss = loss.reshape(-1, self.sub_k2).sum(axis=1)
+        else:  # cells sampled at different densities (``terrain_steep_m``)
+            frac = np.bincount(self.sub_owner, weights=nu <= 0.0, minlength=self.e.size) / self.sub_n
+            loss = np.bincount(self.sub_owner, weights=loss, minlength=self.e.size)
+        hidden = np.maximum(1.0 - frac, 1e-9) * self.sub_n
         # a cell whose samples are all in view may still hide the person in a gully the
         # samples missed: its NLoS component then carries a typical wall's loss
-        excess = np.where(frac < 1.0, loss.sum(axis=1) / hidden, self.p.terrain_unseen_excess_db)
+        excess = np.where(frac < 1.0, loss / hidden, self.p.terrain_unseen_excess_db)
         return excess, frac
+
+    def _subcells(self, spacing_m: float, most: int) -> int:
+        """LoS sample points a side of one of this grid's cells at this spacing."""
+        return int(np.clip(round(self.cell_m / spacing_m), 1, most))
+
+    def cell_relief_m(self, probes: int = 8) -> np.ndarray:
+        """How far the map's ground spans (highest less lowest) inside each cell, probed at
+        ``probes`` x ``probes`` points."""
+        off = (np.arange(probes) + 0.5) / probes * self.cell_m - 0.5 * self.cell_m
+        oe, on = np.meshgrid(off, off)
+        h = np.asarray(self.terrain.height_at((self.e[:, None] + oe.ravel()[None, :]).ravel(),
+                                              (self.n[:, None] + on.ravel()[None, :]).ravel()), dtype=float)
+        return np.ptp(h.reshape(self.e.size, -1), axis=1)
 
     def _general_nu(self, tx: np.ndarray, pe: float, pn: float) -> np.ndarray:
         """Fresnel nu from ``tx`` (N, 3) to the drone at (pe, pn) through the documented map

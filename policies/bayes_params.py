@@ -56,6 +56,20 @@ class BayesParams:
     (README seeds: median 61 -> 56, p90 134 -> 105). It is not the default because the canyon's
     decision median rises from 6 to 34 ms (p99 11 -> 43 ms), over the companion's 20 ms
     frame-to-setpoint target (docs/RESULTS.md, fifteenth round)"""
+    terrain_steep_m: float | None = None
+    """a cell whose ground (probed on an 8 x 8 lattice) spans more than this is steep and is
+    sampled at ``terrain_steep_subcell_m`` / ``terrain_steep_subcells_max`` instead, the rest
+    as above. None: every cell alike. At 10 (388 of the canyon's 1681 whole-area cells, 1.7 x
+    the rays) it kept two thirds of the 4 x 4 gain on the same four canyon sets of 200: the
+    mean fell 4.3 +- 1.8 slots (4 x 4 everywhere: 6.3 +- 1.7; README seeds: median 61 -> 59,
+    p90 128 -> 106); at 20 (only the canyon's walls, 97 cells) none of it: the plateau's
+    rough cells matter too. It is an option because the decision median still rises
+    1.4 x (8.3 -> 11.4 ms), and the companion's closed loop is over its latency target already
+    (docs/RESULTS.md, sixteenth round)"""
+    terrain_steep_subcell_m: float = 37.5
+    """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
+    terrain_steep_subcells_max: int = 4
+    """most LoS sample points a side of a steep cell"""
     t_dof: float = 4.0
     """Student-t degrees of freedom of the error"""
     los_prior_sd_db: float = 3.0
@@ -129,8 +143,17 @@ class BayesParams:
         x = self.terrain_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")
-        if not (is_real(self.terrain_subcell_m) and self.terrain_subcell_m > 0.0):
-            raise ValueError(f"BayesParams.terrain_subcell_m: a distance > 0 (m) expected, got {self.terrain_subcell_m!r}")
+        x = self.terrain_steep_subcells_max
+        if isinstance(x, bool) or not isinstance(x, int) or x < 1:
+            raise ValueError(f"BayesParams.terrain_steep_subcells_max: a whole number >= 1 expected, got {x!r}")
+        for key in ("terrain_subcell_m", "terrain_steep_subcell_m"):
+            x = getattr(self, key)
+            if not (is_real(x) and x > 0.0):
+                raise ValueError(f"BayesParams.{key}: a distance > 0 (m) expected, got {x!r}")
+        x = self.terrain_steep_m
+        if x is not None and not (is_real(x) and x >= 0.0):
+            raise ValueError(f"BayesParams.terrain_steep_m: a height >= 0 (m) expected (or None: every cell "
+                             f"sampled alike), got {x!r}")
         if self.exponent_prior is not None:
             w = self.exponent_prior
             if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):

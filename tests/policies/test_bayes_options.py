@@ -32,7 +32,11 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent"),
                                       ({"terrain_subcells_max": 0}, "terrain_subcells_max"),
                                       ({"terrain_subcells_max": 2.5}, "terrain_subcells_max"),
-                                      ({"terrain_subcell_m": 0.0}, "terrain_subcell_m")])
+                                      ({"terrain_subcell_m": 0.0}, "terrain_subcell_m"),
+                                      ({"terrain_steep_m": -5.0}, "terrain_steep_m"),
+                                      ({"terrain_steep_m": "20"}, "terrain_steep_m"),
+                                      ({"terrain_steep_subcell_m": -1.0}, "terrain_steep_subcell_m"),
+                                      ({"terrain_steep_subcells_max": 0}, "terrain_steep_subcells_max")])
 def test_a_bad_grid_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         BayesParams(**bad)

@@ -324,6 +324,41 @@ def test_over_relief_a_coarse_cell_is_sampled_at_more_points_than_a_fine_one():
     assert plain.coarse.sub_k2 == 1
 
 
+def test_only_the_cells_the_canyon_runs_through_are_sampled_densely():
+    """With terrain_steep_m a cell whose ground spans more than that (the canyon's walls) is
+    sampled like terrain_steep_subcell_m / _max would sample every cell, the rest like the
+    defaults: each cell's LoS fraction and knife-edge excess are then those of the uniform
+    grid that samples it alike, the floor is found in about as many cells as with dense
+    sampling everywhere, for a fraction of the rays."""
+    task = make_task("canyon")
+    ctx = task.context(simulation=True)
+    grids = {}
+    for name, opts in (("sparse", {}), ("dense", dict(terrain_subcells_max=4, terrain_subcell_m=37.5)),
+                       ("mixed", dict(terrain_steep_m=20.0))):
+        pol = BayesPolicy(seed=0, **opts)
+        pol.reset(ctx)
+        grids[name] = pol.coarse
+    g = grids["mixed"]
+    assert g.sub_k2 is None and grids["sparse"].sub_k2 == 4 and grids["dense"].sub_k2 == 16
+    steep = g.cell_relief_m() > 20.0
+    assert 0 < steep.sum() < 0.1 * g.e.size
+    np.testing.assert_array_equal(g.sub_n, np.where(steep, 16, 4))
+    assert np.all(np.diff(g.sub_owner) >= 0)  # each cell's samples together
+    rng = np.random.default_rng(5)
+    for pe, pn in rng.uniform(-2500, 2500, (6, 2)):
+        ex, fr = g._terrain_excess(pe, pn)
+        for name, cells in (("dense", steep), ("sparse", ~steep)):
+            ex_u, fr_u = grids[name]._terrain_excess(pe, pn)
+            np.testing.assert_allclose(fr[cells], fr_u[cells], atol=1e-12)
+            np.testing.assert_allclose(ex[cells], ex_u[cells], rtol=1e-9, atol=1e-9)
+
+    def floor_cells(grid):
+        low = grid.tx_cells[:, 2] < 20.0  # ground + 1 m at each sample
+        return int((np.bincount(grid.sub_owner, weights=low, minlength=grid.e.size) > 0).sum())
+    assert floor_cells(g) >= floor_cells(grids["dense"]) - 2 and floor_cells(g) > floor_cells(grids["sparse"])
+    assert len(g.tx_cells) < 1.25 * len(grids["sparse"].tx_cells) < 0.4 * len(grids["dense"].tx_cells)
+
+
 def test_a_refined_grid_sure_of_a_place_where_looks_failed_is_dropped():
     """With looks judged, a refined grid holding more than looked_revert_mass where looks found
     nobody is a wrong lock (the place is never looked at again, and the search stalls): the
