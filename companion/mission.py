@@ -81,6 +81,8 @@ class Mission(StartupMixin):
         self.ingest: SerialIngest | None = None
         self.start_utc = datetime.now(UTC).isoformat()
         self._policy_future: asyncio.Future | None = None
+        self._background_error: Exception | None = None
+        """what the policy's ``background()`` raised (the next decision raises it)"""
         self._wake = asyncio.Event()
         self.arrivals_t_s: list[float | None] = []
         self.policy_error: str | None = None
@@ -208,6 +210,9 @@ class Mission(StartupMixin):
     async def _decide(self, history: list[SlotObservation]) -> Any | None:
         """Ask the policy in a worker thread; None when it is not done by the slot's deadline."""
         loop = asyncio.get_running_loop()
+        if self._background_error is not None:
+            exc, self._background_error = self._background_error, None
+            raise exc
         if self._policy_future is not None and not self._policy_future.done():
             future = self._policy_future
         else:
@@ -230,6 +235,22 @@ class Mission(StartupMixin):
             return await asyncio.wait_for(asyncio.shield(future), timeout=wall_s + 0.5)
         except TimeoutError:
             return None
+
+    def _background(self) -> None:
+        """The policy's work that no decision of this slot needs (``background()``, where it
+        has one: bayes's whole-area grid under a refined one), started once the setpoint is
+        out, in a daemon thread like the decision; what it raises fails the next decision."""
+        work = getattr(self.policy, "background", None)
+        if work is None:
+            return
+
+        def run() -> None:
+            try:
+                work()
+            except Exception as exc:  # noqa: BLE001 - handed to the next decision, raised there
+                self._background_error = exc
+
+        threading.Thread(target=run, name="policy-background", daemon=True).start()
 
     async def _slots(self) -> None:
         cfg, st = self.cfg, self.vehicle.state
@@ -335,6 +356,8 @@ class Mission(StartupMixin):
                 if readings and d.action is Action.VELOCITY:
                     self.latencies_s.append(time.monotonic() - readings[-1].t_wall_s)
                     entry["frame_to_setpoint_ms"] = self.latencies_s[-1] * 1e3
+            if entry["asked_policy"] and not entry["late"]:
+                self._background()
             if not entry["late"]:
                 self.decided_slot = k
                 self.sup.on_decided()

@@ -113,6 +113,11 @@ class Estimate:
 
 @runtime_checkable
 class Policy(Protocol):
+    """What the environment's harness and the companion call. A policy may also offer
+    ``background()``: work that no decision of this slot needs, which the companion starts
+    (in another thread) once the slot's setpoint is out, so that it is not between a report
+    and its setpoint; ``act`` must give the same commands whether it was called or not."""
+
     name: str
 
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None: ...

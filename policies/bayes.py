@@ -46,6 +46,7 @@ while a look is declared it is the look point. No ground truth is used.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -91,9 +92,16 @@ class BayesPolicy:
         self._seed = seed
         self.ctx: SearchContext | None = None
         self._post: np.ndarray | None = None
+        self._lock = threading.RLock()
+        """act / background / reset, one at a time (the companion calls background from a worker)"""
+        self._coarse_pending: list[tuple[np.ndarray, ...]] = []
 
     # -- Policy API ------------------------------------------------------------------------------
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        with self._lock:
+            self._reset(ctx, seed)
+
+    def _reset(self, ctx: SearchContext, seed: int | None) -> None:
         self.ctx = ctx
         gp = self.params.grid
         self.p0_nominal = free_space_dbm(ctx, 1.0)
@@ -102,8 +110,10 @@ class BayesPolicy:
         cell = max(gp.min_cell_m, 2.0 * r / math.sqrt(gp.max_cells))
         self.grid = self._make_grid(ctx.fence_center_en_m, r, cell)
         self.coarse = self.grid
-        """the whole search area, kept up to date under any finer grid: the check that a
-        refined grid has not lost the person"""
+        """the whole search area, kept up to date under any finer grid (a slot behind until
+        ``background``): the check that a refined grid has not lost the person"""
+        self._coarse_pending: list[tuple[np.ndarray, ...]] = []
+        """reports absorbed by the refined grid and not yet by the whole-area one"""
         self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
         """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
         heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
@@ -141,9 +151,25 @@ class BayesPolicy:
         """info: the value of a step closed (``info_progress``, ``info_progress_flat`` on flat ground)"""
 
     def act(self, history: list[SlotObservation]) -> Command:
-        cmd = self._act(history)
-        self._last_speed = math.hypot(*cmd.vel_en_m_s)
-        return cmd
+        with self._lock:
+            cmd = self._act(history)
+            self._last_speed = math.hypot(*cmd.vel_en_m_s)
+            return cmd
+
+    def background(self) -> None:
+        """Work no decision needs before the next slot: under a refined grid, the whole-area
+        grid's update with the slot's report (most of a near-field slot's work over relief).
+        The companion calls it once the slot's setpoint is out; when nobody has, the next
+        ``act`` does it first, so the decisions are the same either way (the revert test reads
+        the whole-area grid as of the slot before). Safe to call from another thread."""
+        with self._lock:
+            self._catch_up()
+
+    def _catch_up(self) -> None:
+        """Absorb the reports the whole-area grid has not yet seen."""
+        if self._coarse_pending:
+            pending, self._coarse_pending = self._coarse_pending, []
+            self.coarse.absorb(*(np.concatenate(x) for x in zip(*pending, strict=True)))
 
     def _act(self, history: list[SlotObservation]) -> Command:
         if self.ctx is None:
@@ -259,7 +285,8 @@ class BayesPolicy:
         self.heard += int(arrays[3].sum())
         self.grid.absorb(*arrays)
         if self.coarse is not self.grid:
-            self.coarse.absorb(*arrays)
+            self._catch_up()  # the slot before's, where background() was not called
+            self._coarse_pending.append(arrays)
         if self._temper_follows_losses:
             self.grid.temper = self.coarse.temper = self._flat_tempering()
 
@@ -296,10 +323,11 @@ class BayesPolicy:
             # stalls); the whole-area grid, whose evidence is coarser, often is not
             lost = float(fine_post[self._looked(g)].sum()) > x
         if lost:
+            self._catch_up()  # the whole-area grid decides from now: with this slot's report
             self.grid = self.coarse
             self.target = None
             self.reverts += 1
-            return post
+            return self.coarse.position_posterior()
         return fine_post
 
     def _looked(self, g: LikelihoodGrid) -> np.ndarray:

@@ -77,3 +77,25 @@ class RaisesAt:
 
     def estimate(self) -> Estimate | None:
         return None
+
+
+class BackgroundRaisesAt:
+    """Flies north, but its background work (called once each setpoint is out) raises on its
+    third call: the next decision must fail like a raising act(), Hold and report."""
+
+    name = "background_raises"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.calls = 0
+        self.speed = ctx.speed_m_s
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        return Command.from_move(Move.N, self.speed)
+
+    def background(self) -> None:
+        self.calls += 1
+        if self.calls == 3:
+            raise KeyError("background bug on purpose")
+
+    def estimate(self) -> Estimate | None:
+        return None

@@ -19,7 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = Path(__file__).with_name("missions")
 NAMES = ["canyon", "override", "lora_faults", "sigterm", "geofence", "watchdog", "link_drop",
-         "low_battery", "policy_crash"]
+         "low_battery", "policy_crash", "background_crash"]
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -147,6 +147,16 @@ def test_policy_crash_holds_and_reports(flown):
     expectations_hold(res)
     assert "ZeroDivisionError" in res["companion_reason"]
     _, events, sitl = records(res)
+    assert any(e["text"].startswith("Hold: policy") for e in events)
+    assert sitl[-1]["mode"] == "AUTO.LOITER"
+
+
+def test_a_failing_background_step_fails_the_next_decision_and_holds(flown):
+    res = flown["background_crash"]
+    expectations_hold(res)
+    assert "KeyError" in res["companion_reason"] and "background bug" in res["companion_reason"]
+    slots, events, sitl = records(res)
+    assert sum(1 for s in slots if s.get("asked_policy")) == 3  # three decisions; the fourth failed
     assert any(e["text"].startswith("Hold: policy") for e in events)
     assert sitl[-1]["mode"] == "AUTO.LOITER"
 
