@@ -8,10 +8,11 @@ Model, for a drone at horizontal position p_t and altitude z and a person at cel
   free-space value; the path-loss exponent n is on a small grid.
 * L_t(c) is the terrain's share: with a height map (``SearchContext.terrain``, a public
   DEM in the field) the Fresnel-nu of the ray from the cell to the drone, sampled at up to
-  2 x 2 points inside the cell (more where ``terrain_steep_m`` finds it steep), gives the fraction of the cell in view (the prior of the
-  LoS / NLoS mixture) and the knife-edge loss J(nu) of the hidden part (ITU-R P.526,
-  capped like the walls' scattering), so a cell behind a canyon wall predicts a weak
-  report and a cell in view a strong one, whatever the shadowing does. Without a map the
+  2 x 2 points inside the cell (more where ``terrain_steep_m`` finds its ground rough), gives
+  the fraction of the cell in view (the prior of the LoS / NLoS mixture) and the knife-edge
+  loss J(nu) of the hidden part (ITU-R P.526, capped like the walls' scattering), so a cell
+  behind a canyon wall predicts a weak report and a cell in view a strong one, whatever the
+  shadowing does. Without a map the
   NLoS component is a fixed 15 dB weaker and the mixture is 50 / 50.
 * sigma_t(c) z_t is the shadowing: z a unit AR(1) process along the drone's path
   (rho = exp(-step / d_c), Gudmundson), sigma following the published air-to-ground form,
@@ -89,7 +90,8 @@ class LikelihoodGrid:
             if self.flat_terrain:
                 kc[:] = 1  # nothing in the area tall enough to hide part of a cell
             elif params.terrain_steep_m is not None:
-                # a canyon's floor is a few samples wide: the cells it runs through are sampled densely
+                # rough cells (a canyon's walls, a rough plateau seen at grazing angles) are
+                # partly hidden: more samples make their share in view and hidden loss sharper
                 steep = self.cell_relief_m() > params.terrain_steep_m
                 kc[steep] = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
             se, sn, owner = [], [], []
