@@ -64,8 +64,8 @@ class BayesParams:
     mean fell 4.3 +- 1.8 slots (4 x 4 everywhere: 6.3 +- 1.7; README seeds: median 61 -> 59,
     p90 128 -> 106); at 20 (only the canyon's walls, 97 cells) none of it: the plateau's
     rough cells matter too. It is an option because the decision median still rises
-    1.4 x (8.3 -> 11.4 ms), and the companion's closed loop is over its latency target already
-    (docs/RESULTS.md, sixteenth round)"""
+    1.4 x (8.3 -> 11.4 ms), and the companion's closed loop is at the edge of its 20 ms
+    frame-to-setpoint target already (docs/RESULTS.md, sixteenth round)"""
     terrain_steep_subcell_m: float = 37.5
     """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
     terrain_steep_subcells_max: int = 4
