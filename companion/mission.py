@@ -2,9 +2,10 @@
 
 The loop per slot: wait for the slot boundary on the vehicle clock; gather the report frames
 that arrived; build the observation from the *measured* position; let the Supervisor decide
-(budgets, lost LoRa) and, while homing, ask the policy (in a worker thread, so a stalled policy
-cannot stall the watchdog); command the velocity; write the slot to the record. Independent
-tasks keep the setpoint's altitude term fresh, watch the heartbeat and watch the deadlines.
+(budgets, lost LoRa) and, while homing, ask the policy (``PolicyWorker``: in a worker thread,
+so a stalled policy cannot stall the watchdog); command the velocity, then start the policy's
+background work; write the slot to the record. Independent tasks keep the setpoint's altitude
+term fresh, watch the heartbeat and watch the deadlines.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import logging
 import math
 import resource
 import signal
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
@@ -25,6 +25,7 @@ from typing import Any
 from companion.config import CompanionConfig
 from companion.ingest import Reading, SerialIngest, summarize_slot
 from companion.policy_loader import context_record, en_to_latlon, load_policy, make_context, reset_policy
+from companion.policy_worker import PolicyWorker
 from companion.record import FlightRecord
 from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
 from companion.startup import StartupMixin
@@ -39,15 +40,6 @@ EXIT_WATCHDOG = 1
 """the companion's own watchdog ended the mission (a stalled decision): Hold"""
 EXIT_ERROR = 2
 """configuration, startup, link or internal error (the vehicle was put in Hold if we commanded it)"""
-
-
-def _settle(future: asyncio.Future, result: Any, error: BaseException | None) -> None:
-    if future.done():
-        return
-    if error is not None:
-        future.set_exception(error)
-    else:
-        future.set_result(result)
 
 
 class Mission(StartupMixin):
@@ -80,9 +72,7 @@ class Mission(StartupMixin):
         self.decision_s: list[float] = []
         self.ingest: SerialIngest | None = None
         self.start_utc = datetime.now(UTC).isoformat()
-        self._policy_future: asyncio.Future | None = None
-        self._background_error: Exception | None = None
-        """what the policy's ``background()`` raised (the next decision raises it)"""
+        self.worker = PolicyWorker(self.policy)
         self._wake = asyncio.Event()
         self.arrivals_t_s: list[float | None] = []
         self.policy_error: str | None = None
@@ -209,48 +199,9 @@ class Mission(StartupMixin):
 
     async def _decide(self, history: list[SlotObservation]) -> Any | None:
         """Ask the policy in a worker thread; None when it is not done by the slot's deadline."""
-        loop = asyncio.get_running_loop()
-        if self._background_error is not None:
-            exc, self._background_error = self._background_error, None
-            raise exc
-        if self._policy_future is not None and not self._policy_future.done():
-            future = self._policy_future
-        else:
-            future = loop.create_future()
-            snapshot = list(history)
-
-            def work() -> None:
-                # a daemon thread: a policy that never returns cannot keep the process from exiting
-                try:
-                    result, error = self.policy.act(snapshot), None
-                except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
-                    result, error = None, exc
-                loop.call_soon_threadsafe(_settle, future, result, error)
-
-            threading.Thread(target=work, name="policy", daemon=True).start()
-            self._policy_future = future
         rate = self.vehicle.state.clock_rate()
         wall_s = self.cfg.watchdog_fraction * self.cfg.slot_s / max(rate, 1e-3)
-        try:
-            return await asyncio.wait_for(asyncio.shield(future), timeout=wall_s + 0.5)
-        except TimeoutError:
-            return None
-
-    def _background(self) -> None:
-        """The policy's work that no decision of this slot needs (``background()``, where it
-        has one: bayes's whole-area grid under a refined one), started once the setpoint is
-        out, in a daemon thread like the decision; what it raises fails the next decision."""
-        work = getattr(self.policy, "background", None)
-        if work is None:
-            return
-
-        def run() -> None:
-            try:
-                work()
-            except Exception as exc:  # noqa: BLE001 - handed to the next decision, raised there
-                self._background_error = exc
-
-        threading.Thread(target=run, name="policy-background", daemon=True).start()
+        return await self.worker.decide(history, wall_s + 0.5)
 
     async def _slots(self) -> None:
         cfg, st = self.cfg, self.vehicle.state
@@ -304,7 +255,6 @@ class Mission(StartupMixin):
                     cmd = await self._decide(self.history)
                 except Exception as exc:  # noqa: BLE001 - a failing policy must end in Hold, not a crash
                     log.exception("policy %s failed on slot %d", cfg.policy, k)
-                    self._policy_future = None
                     self.policy_error = f"policy {cfg.policy} failed on slot {k}: {exc!r}"
                     await self._execute(self.sup.fail(self.policy_error))
                     break
@@ -316,7 +266,6 @@ class Mission(StartupMixin):
                     d = Directive(Action.NONE, reason="policy late (watchdog)")
                     last_move = int(Move.H)
                 else:
-                    self._policy_future = None
                     est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
                     est_en = (est.east_m, est.north_m) if est is not None else None
                     entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
@@ -357,7 +306,7 @@ class Mission(StartupMixin):
                     self.latencies_s.append(time.monotonic() - readings[-1].t_wall_s)
                     entry["frame_to_setpoint_ms"] = self.latencies_s[-1] * 1e3
             if entry["asked_policy"] and not entry["late"]:
-                self._background()
+                self.worker.background()  # the policy's work that this slot's setpoint did not need
             if not entry["late"]:
                 self.decided_slot = k
                 self.sup.on_decided()

@@ -95,6 +95,7 @@ class BayesPolicy:
         self._lock = threading.RLock()
         """act / background / reset, one at a time (the companion calls background from a worker)"""
         self._coarse_pending: list[tuple[np.ndarray, ...]] = []
+        """reports absorbed by the refined grid and not yet by the whole-area one"""
 
     # -- Policy API ------------------------------------------------------------------------------
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
@@ -112,8 +113,7 @@ class BayesPolicy:
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
-        self._coarse_pending: list[tuple[np.ndarray, ...]] = []
-        """reports absorbed by the refined grid and not yet by the whole-area one"""
+        self._coarse_pending = []
         self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
         """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
         heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""

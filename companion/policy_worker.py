@@ -1,0 +1,77 @@
+"""Asking the policy off the event loop: each decision in a daemon thread with a deadline, and
+the policy's ``background()`` (where it has one) once the slot's setpoint is out.
+
+A decision that misses its deadline keeps running: the next slot waits on the same call
+instead of starting a second one beside it. What ``act()`` raises is raised by ``decide``;
+what ``background()`` raises is raised by the next ``decide``. Daemon threads: a policy that
+never returns cannot keep the process from exiting.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from typing import Any
+
+from policies.api import SlotObservation
+
+
+def _settle(future: asyncio.Future, result: Any, error: BaseException | None) -> None:
+    if future.done():
+        return
+    if error is not None:
+        future.set_exception(error)
+    else:
+        future.set_result(result)
+
+
+class PolicyWorker:
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self._pending: asyncio.Future | None = None
+        """the decision still running after its deadline passed, if any"""
+        self._background_error: Exception | None = None
+        """what the policy's ``background()`` raised (the next decision raises it)"""
+
+    async def decide(self, history: list[SlotObservation], timeout_s: float) -> Any | None:
+        """The policy's command for ``history``; None when it is not done within ``timeout_s``
+        (wall). Raises what ``act()`` raised, or what the last ``background()`` did."""
+        if self._background_error is not None:
+            exc, self._background_error = self._background_error, None
+            raise exc
+        future = self._pending
+        if future is None or future.done():
+            loop = asyncio.get_running_loop()
+            future = loop.create_future()
+            snapshot = list(history)
+
+            def work() -> None:
+                try:
+                    result, error = self.policy.act(snapshot), None
+                except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
+                    result, error = None, exc
+                loop.call_soon_threadsafe(_settle, future, result, error)
+
+            threading.Thread(target=work, name="policy", daemon=True).start()
+        self._pending = None
+        try:
+            return await asyncio.wait_for(asyncio.shield(future), timeout=timeout_s)
+        except TimeoutError:
+            self._pending = future
+            return None
+
+    def background(self) -> None:
+        """Start the policy's work that no decision of this slot needs (``background()``, where
+        it has one: bayes's whole-area grid under a refined one); call it once the setpoint is
+        out."""
+        work = getattr(self.policy, "background", None)
+        if work is None:
+            return
+
+        def run() -> None:
+            try:
+                work()
+            except Exception as exc:  # noqa: BLE001 - handed to the next decision, raised there
+                self._background_error = exc
+
+        threading.Thread(target=run, name="policy-background", daemon=True).start()

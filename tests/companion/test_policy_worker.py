@@ -1,0 +1,79 @@
+"""``PolicyWorker``: the policy asked off the event loop, with a deadline, and its background work."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+
+import pytest
+
+from companion.policy_worker import PolicyWorker
+
+
+class _Slow:
+    """act() blocks until released; counts its calls; background() raises when told to."""
+
+    def __init__(self):
+        self.calls = 0
+        self.release = threading.Event()
+        self.background_calls = 0
+        self.fail_background = False
+
+    def act(self, history):
+        self.calls += 1
+        if not self.release.wait(5.0):
+            raise RuntimeError("never released")
+        return ("cmd", len(history))
+
+    def background(self):
+        self.background_calls += 1
+        if self.fail_background:
+            raise KeyError("background failed")
+
+
+def test_a_late_decision_is_waited_on_again_not_asked_twice():
+    pol = _Slow()
+    worker = PolicyWorker(pol)
+
+    async def run():
+        assert await worker.decide([1, 2], timeout_s=0.05) is None  # late
+        pol.release.set()
+        late = await worker.decide([1, 2, 3], timeout_s=2.0)  # the same call, not a second one
+        fresh = await worker.decide([1, 2, 3, 4], timeout_s=2.0)
+        return late, fresh
+
+    late, fresh = asyncio.run(run())
+    assert late == ("cmd", 2) and fresh == ("cmd", 4) and pol.calls == 2
+
+
+def test_what_act_or_background_raises_comes_out_of_decide():
+    pol = _Slow()
+    pol.release.set()
+    worker = PolicyWorker(pol)
+
+    async def run():
+        assert await worker.decide([1], timeout_s=2.0) == ("cmd", 1)
+        pol.fail_background = True
+        worker.background()
+        for _ in range(100):  # the background thread runs on its own
+            if worker._background_error is not None:
+                break
+            await asyncio.sleep(0.01)
+        with pytest.raises(KeyError, match="background failed"):
+            await worker.decide([1, 2], timeout_s=2.0)
+        assert pol.calls == 1  # the failed background's decision never asked the policy
+        return await worker.decide([1, 2], timeout_s=2.0)  # raised once, then it decides again
+
+    assert asyncio.run(run()) == ("cmd", 2)
+
+    class Raises:
+        def act(self, history):
+            raise ZeroDivisionError("act failed")
+
+    async def ask():
+        w = PolicyWorker(Raises())
+        w.background()  # a policy without background(): nothing to start
+        return await w.decide([1], timeout_s=2.0)
+
+    with pytest.raises(ZeroDivisionError, match="act failed"):
+        asyncio.run(ask())
