@@ -4,7 +4,9 @@ report frame takes from the pty to the next setpoint.
 Two parts:
 
 * **offline** (always): every policy of the registry flies a few canyon episodes in the world model
-  (``policies.rollout.run_episode``); the time of each ``act()`` call gives the decision time per slot.
+  (``policies.rollout.run_episode``), asked as the companion asks them: the time of each ``act()`` call
+  gives the decision time per slot, and a policy's ``background()`` (which the companion runs once the
+  slot's setpoint is out) is timed apart ("bg").
 * **loop** (``--loop``, default on): ``python -m sitl mission canyon`` flies the real closed loop (SITL and
   companion as two processes, MAVSDK, pty) for each policy in ``--loop-policies``; the companion's flight
   record gives the decision time in the loop, the frame-on-pty -> setpoint-sent latency, and its summary
@@ -33,6 +35,42 @@ def _pct(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
 
+class _AsTheCompanionAsks:
+    """A policy asked as the companion asks it: ``act()`` timed, then (where the policy has one)
+    ``background()``, which the companion runs once the slot's setpoint is out, timed apart."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.act_s: list[float] = []
+        self.background_s: list[float] = []
+        self._pending = False
+
+    def reset(self, ctx, seed=None):
+        self._settle()
+        self.policy.reset(ctx, seed=seed)
+
+    def act(self, history):
+        self._settle()
+        t0 = time.perf_counter()
+        cmd = self.policy.act(history)
+        self.act_s.append(time.perf_counter() - t0)
+        self._pending = callable(getattr(self.policy, "background", None))
+        return cmd
+
+    def _settle(self):
+        if self._pending:
+            self._pending = False
+            t0 = time.perf_counter()
+            self.policy.background()
+            self.background_s.append(time.perf_counter() - t0)
+
+    def estimate(self):
+        return self.policy.estimate()
+
+    def __getattr__(self, name):
+        return getattr(self.policy, name)
+
+
 def offline(policies: list[str], episodes: int, max_slots: int, scenario: str) -> list[dict]:
     import policies as registry
     from policies.rollout import run_episode
@@ -42,17 +80,18 @@ def offline(policies: list[str], episodes: int, max_slots: int, scenario: str) -
     rows = []
     for name in policies:
         try:
-            pol = registry.make(name)
+            pol = _AsTheCompanionAsks(registry.make(name))
         except Exception as exc:  # noqa: BLE001 - an unavailable policy is a row, not a failure
             rows.append({"policy": name, "error": str(exc)})
             continue
-        times: list[float] = []
         for ep in range(episodes):
-            res = run_episode(pol, task, seed=100 + ep, max_slots=max_slots)
-            times.extend(float(t) for t in res.decision_s)
-        ms = [t * 1e3 for t in times]
+            run_episode(pol, task, seed=100 + ep, max_slots=max_slots)
+        pol._settle()
+        ms = [t * 1e3 for t in pol.act_s]
+        bg = [t * 1e3 for t in pol.background_s]
         rows.append({"policy": name, "decisions": len(ms), "decision_ms_median": _pct(ms, 50),
-                     "decision_ms_p99": _pct(ms, 99)})
+                     "decision_ms_p99": _pct(ms, 99), "background_ms_median": _pct(bg, 50),
+                     "background_ms_p99": _pct(bg, 99)})
     return rows
 
 
@@ -110,13 +149,14 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(row))
         return 0
     print(f"decision time per slot, world model, {args.scenario} ({args.episodes} episodes x <= {args.max_slots} slots)")
-    print(f"{'policy':<8} {'decisions':>9} {'median ms':>10} {'p99 ms':>8}")
+    print(f"{'policy':<8} {'decisions':>9} {'median ms':>10} {'p99 ms':>8} {'bg median':>10} {'bg p99':>8}")
     for r in rows:
         if "error" in r:
             print(f"{r['policy']:<8} unavailable: {r['error'][:90]}")
             continue
         print(f"{r['policy']:<8} {r['decisions']:>9d} {_fmt(r['decision_ms_median'], '.3f'):>10} "
-              f"{_fmt(r['decision_ms_p99'], '.3f'):>8}")
+              f"{_fmt(r['decision_ms_p99'], '.3f'):>8} {_fmt(r['background_ms_median'], '.3f'):>10} "
+              f"{_fmt(r['background_ms_p99'], '.3f'):>8}")
     if loops:
         print(f"\nclosed loop: python -m sitl mission {args.scenario} --speed {args.speed:g} (SITL + companion)")
         print(f"{'policy':<8} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'f->sp med':>10} "

@@ -26,6 +26,9 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    end across the posterior's hypotheses (the map's LoS verdicts included), plus a little
    for the expected distance to the person they close; the best is flown. (``"thompson"``,
    the previous rule: towards one posterior draw, redrawn every ``resample_slots`` slots.)
+   Over relief, while the whole-area grid decides here, its posterior is the one as of the
+   slot before (``far_from_slot_before``): the slot's report, thousands of terrain rays, is
+   absorbed after the command (``background()``), and so is the refined grid of step 6 built.
 5. Otherwise it flies at full speed towards the cell with the best ``P_look`` per slot of
    travel (the search-theory rule: probability over cost), kept while it stays within
    ``hysteresis`` of the best so the path does not zig-zag; a target within a step is landed
@@ -114,6 +117,9 @@ class BayesPolicy:
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
         self._coarse_pending = []
+        self._refine_ready: tuple[tuple[int, int], LikelihoodGrid | None] | None = None
+        """the refined grid ``background()`` prepared (or None: no refinement due), keyed by the
+        whole-area grid's reports and the looks it was made with"""
         self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
         """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
         heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
@@ -157,19 +163,37 @@ class BayesPolicy:
             return cmd
 
     def background(self) -> None:
-        """Work no decision needs before the next slot: under a refined grid, the whole-area
-        grid's update with the slot's report (most of a near-field slot's work over relief).
+        """Work no decision needs before the next slot: absorbing the slot's report into the
+        whole-area grid (its thousands of terrain rays), which the last ``act`` left for later
+        (under a refined grid, and in the far field with ``far_from_slot_before``), and, where
+        that grid decides, preparing the refined grid the next ``act`` would build from it.
         The companion calls it once the slot's setpoint is out; when nobody has, the next
-        ``act`` does it first, so the decisions are the same either way (the revert test reads
-        the whole-area grid as of the slot before). Safe to call from another thread."""
+        ``act`` does the same work first, so the decisions are the same either way. Safe to
+        call from another thread."""
         with self._lock:
             self._catch_up()
+            self._prepare_refine()
 
     def _catch_up(self) -> None:
         """Absorb the reports the whole-area grid has not yet seen."""
         if self._coarse_pending:
             pending, self._coarse_pending = self._coarse_pending, []
             self.coarse.absorb(*(np.concatenate(x) for x in zip(*pending, strict=True)))
+
+    def _decide_before_absorbing(self) -> bool:
+        """Whether the next decision comes from the whole-area grid as it stands, the slot's
+        report absorbed after the command (``far_from_slot_before``, over relief)."""
+        return (self.params.far_from_slot_before and self.grid is self.coarse and self.coarse.replayed > 0
+                and not self.coarse.flat_terrain)
+
+    def _prepare_refine(self) -> None:
+        """Build now the refined grid that the next ``act`` would build from the whole-area
+        grid as it stands (``far_from_slot_before``: that act decides on this posterior)."""
+        self._refine_ready = None
+        if not self._decide_before_absorbing():
+            return
+        g = self._refine_candidate(self.coarse.position_posterior())
+        self._refine_ready = ((self.coarse.replayed, len(self.looks)), g)
 
     def _act(self, history: list[SlotObservation]) -> Command:
         if self.ctx is None:
@@ -186,10 +210,32 @@ class BayesPolicy:
             if ctx.look_feedback:  # asked again after a judged look: nobody is there
                 for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
                     g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
-        self._absorb(new)
-        self._post = self._maybe_revert()
-        if self._maybe_refine():  # (reads self._post: the 95 % radius)
-            self._post = self.grid.position_posterior()
+        arrays = self._record(new)
+        if arrays is not None and self._decide_before_absorbing():
+            # the whole-area grid decides: from its posterior as of the slot before, this
+            # slot's report absorbed after the command (background()) unless that posterior
+            # says near field or look
+            self._catch_up()
+            self._coarse_pending.append(arrays)
+            self._post = self.coarse.position_posterior()
+            refined = self._maybe_refine()
+            self._set_tempers()
+            if refined:  # the refined grid starts from the slot before and takes this report now
+                self.grid.absorb(*arrays)
+                self._post = self.grid.position_posterior()
+            elif self.grid.cell_m <= ctx.found_radius_m or \
+                    self._estimate_at(None, None).radius95_m <= pp.near_field_m:
+                self._catch_up()
+                self._post = self.coarse.position_posterior()
+        else:
+            self._set_tempers()
+            if arrays is not None:
+                self._absorb(arrays)
+            elif self.grid is self.coarse:
+                self._catch_up()
+            self._post = self._maybe_revert()
+            if self._maybe_refine():  # (reads self._post: the 95 % radius)
+                self._post = self.grid.position_posterior()
         post = self._post
         p_look = self._p_look(post)
         i_here = self._cell_of(here)
@@ -243,7 +289,10 @@ class BayesPolicy:
         return self._estimate_at(None, None)
 
     def _estimate_at(self, e: float | None, n: float | None) -> Estimate:
-        w = self._post
+        return self._estimate_on(self._post, e, n)
+
+    def _estimate_on(self, w: np.ndarray, e: float | None, n: float | None) -> Estimate:
+        """Mean (or the point (e, n)) and 95 % radius of ``w``, a posterior over the grid in use."""
         if e is None:
             e = float((w * self.grid.e).sum())
             n = float((w * self.grid.n).sum())
@@ -270,9 +319,10 @@ class BayesPolicy:
         self.target = None
         return Command((0.0, 0.0), int(Move.H), True, {**info, "look": True})
 
-    def _absorb(self, new: list[SlotObservation]) -> None:
+    def _record(self, new: list[SlotObservation]) -> tuple[np.ndarray, ...] | None:
+        """Keep the new reports in the history; (east, north, P_rx, received) arrays of them."""
         if not new:
-            return
+            return None
         for o in new:
             self.hist_e.append(float(o.pos_enu_m[0]))
             self.hist_n.append(float(o.pos_enu_m[1]))
@@ -283,12 +333,22 @@ class BayesPolicy:
         arrays = (np.array(self.hist_e[-k:]), np.array(self.hist_n[-k:]), np.array(self.hist_prx[-k:]),
                   np.array(self.hist_rec[-k:]))
         self.heard += int(arrays[3].sum())
+        return arrays
+
+    def _set_tempers(self) -> None:
+        """Over flat ground the grids' tempering follows the share of beacons heard so far."""
+        if self._temper_follows_losses:
+            self.grid.temper = self.coarse.temper = self._flat_tempering()
+
+    def _absorb(self, arrays: tuple[np.ndarray, ...]) -> None:
+        """The grid in use takes the reports now; under a refined grid the whole-area grid
+        takes them after the command (``background``), the slot before's first."""
+        if self.coarse is self.grid:
+            self._catch_up()
         self.grid.absorb(*arrays)
         if self.coarse is not self.grid:
             self._catch_up()  # the slot before's, where background() was not called
             self._coarse_pending.append(arrays)
-        if self._temper_follows_losses:
-            self.grid.temper = self.coarse.temper = self._flat_tempering()
 
     def _flat_tempering(self) -> float:
         """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are
@@ -339,28 +399,42 @@ class BayesPolicy:
         return m
 
     def _maybe_refine(self) -> bool:
-        """Swap in a finer grid around the posterior once it fits well inside this one."""
+        """Swap in a finer grid around the posterior once it fits well inside this one (the
+        one ``background()`` prepared from the same whole-area grid, where it did)."""
+        ready, self._refine_ready = self._refine_ready, None
+        if ready is not None and self.grid is self.coarse and ready[0] == (self.coarse.replayed, len(self.looks)):
+            g = ready[1]
+        else:
+            g = self._refine_candidate(self._post)
+        if g is None:
+            return False
+        g.temper = self.coarse.temper
+        self.grid = g
+        self.target = None
+        return True
+
+    def _refine_candidate(self, post: np.ndarray) -> LikelihoodGrid | None:
+        """The finer grid around ``post`` (the grid in use's posterior), or None while the
+        posterior does not fit well inside the grid in use."""
         gp, pp = self.params.grid, self.params
         if self.grid.cell_m <= gp.min_cell_m * 1.01:
-            return False
-        est = self._estimate_at(None, None)
+            return None
+        est = self._estimate_on(post, None, None)
         half_span = self.grid.cell_m * (self.grid.shape[0] - 1) / 2.0
         if est.radius95_m > pp.refine_ratio * half_span and est.radius95_m > pp.near_field_m:
-            return False
+            return None
         new_half = max(1.5 * est.radius95_m, 8.0 * self.ctx.found_radius_m)
         side = gp.fine_cells_side_flat if self.coarse.flat_terrain else gp.fine_cells_side
         cell = max(gp.min_cell_m, 2.0 * new_half / (side - 1))
         if cell >= 0.7 * self.grid.cell_m:
-            return False
+            return None
         g = self._make_grid((est.east_m, est.north_m), new_half, cell, temper=self.coarse.temper)
         g.inherit(self.grid)
         if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
             g.start_field()
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
-        self.grid = g
-        self.target = None
-        return True
+        return g
 
     def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
         """Unit heading towards a target drawn from the posterior (Thompson sampling), redrawn

@@ -239,6 +239,17 @@ class PlannerParams:
     (docs/RESULTS.md, fifteenth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
+    far_from_slot_before: bool = True
+    """over relief, while the whole-area grid decides and the search is in the far field,
+    decide from its posterior as of the slot before and absorb the slot's report after the
+    command (the companion runs that in ``background()``, once the setpoint is out): a heading
+    chosen a report late, against the whole-area grid's update (thousands of terrain rays) off
+    the companion's critical path. Refinement is decided on the same posterior, so it too can be
+    prepared in ``background()``. The near field, and any slot where the posterior of the slot
+    before says near field or look, absorbs the report first as ever (False: always first).
+    Over flat ground most rays are proved clear and the update is cheap, so the rule is off
+    there: on the plain from 6 km it cost +10.3 +- 4.5 slots of mean (seeds 0-199;
+    docs/RESULTS.md, seventeenth round)"""
     grid: BayesParams = field(default_factory=BayesParams)
 
     def __post_init__(self):

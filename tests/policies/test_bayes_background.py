@@ -1,8 +1,11 @@
-"""bayes's ``background()``: the whole-area grid's update under a refined grid is off the
-critical path, and the decisions are the same whether anybody calls it or not."""
+"""bayes's ``background()``: the whole-area grid's update (under a refined grid, and in the
+far field where the whole-area grid decides from the slot before) and the refined grid it
+would build are off the critical path, and the decisions are the same whether anybody calls
+it or not."""
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -20,13 +23,23 @@ class _InTheBackground(BayesPolicy):
     def __init__(self, **kw):
         super().__init__(**kw)
         self.lag: list[int] = []
+        self.built_in_act = 0
+        """refined grids built inside act() rather than prepared by background()"""
+        self._in_act = False
         self._thread: threading.Thread | None = None
+
+    def _refine_candidate(self, post):
+        g = super()._refine_candidate(post)
+        self.built_in_act += int(g is not None and self._in_act)
+        return g
 
     def act(self, history):
         if self._thread is not None:
             self._thread.join()
+        self._in_act = True
         cmd = super().act(history)
-        self.lag.append(self.grid.replayed - self.coarse.replayed)
+        self._in_act = False
+        self.lag.append(len(self.hist_e) - self.coarse.replayed)
         self._thread = threading.Thread(target=self.background)
         self._thread.start()
         return cmd
@@ -41,11 +54,38 @@ def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_be
     np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
     assert (a.found, a.slots) == (b.found, b.slots)
     lag = np.array(bg.lag)
-    # a refined grid was flown (the canyon search narrows), and under it the whole-area grid
-    # had every report but the slot's own at each decision; background() then caught it up
-    assert (lag > 0).sum() >= 5, lag
-    assert set(lag.tolist()) <= {0, 1} or bg.reverts > 0, lag
+    # the whole-area grid had every report but the slot's own at each decision after the
+    # first (the far field decides from the slot before; a refined grid takes the report at
+    # once); background() then caught it up
+    assert (lag[1:] == 1).all() and lag[0] == 0, lag
+    assert bg.grid is not bg.coarse  # a refined grid was flown: the canyon search narrows
+    assert bg.built_in_act == 0  # ... prepared by background() from the same posterior
     assert not bg._coarse_pending
+
+
+def test_in_the_far_field_the_slots_own_report_does_not_change_its_command():
+    """far_from_slot_before: while the whole-area grid decides in the far field, the heading
+    comes from the posterior as of the slot before; off, the same report changes it."""
+    task = episode_task(make_task("canyon"), 0, 1)
+    flown = BayesPolicy(seed=0)
+    seen: list[list] = []
+    orig = flown.act
+    flown.act = lambda history: (seen.append(list(history)), orig(history))[1]
+    run_episode(flown, task, seed=1, start_mode="bearing", max_slots=12)
+    history = seen[-1]
+    assert flown.grid is flown.coarse and flown._estimate_at(None, None).radius95_m > flown.params.near_field_m
+    commands = {}
+    for option in (True, False):
+        for shift in (0.0, 25.0):
+            pol = BayesPolicy(seed=0, far_from_slot_before=option, info_replan_slots=1)
+            pol.reset(flown.ctx, seed=0)
+            for k in range(1, len(history)):
+                pol.act(history[:k])
+            last = dataclasses.replace(history[-1], prx_dbm=history[-1].prx_dbm + shift)
+            commands[option, shift] = pol.act([*history[:-1], last]).vel_en_m_s
+            assert pol.coarse.replayed == len(history) - (1 if option else 0)
+    assert commands[True, 0.0] == commands[True, 25.0]
+    assert commands[False, 0.0] != commands[False, 25.0]
 
 
 def test_without_background_the_next_act_catches_the_whole_area_grid_up_first():

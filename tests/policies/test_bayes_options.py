@@ -168,12 +168,12 @@ def test_the_field_model_starts_only_on_fine_grids_over_flat_ground():
     pol = BayesPolicy(seed=0, field_cell_m=100.0)
     pol.reset(task.context(simulation=True))
     assert pol.grid.field is None  # the whole-area grid keeps the filter along the path
-    pol._estimate_at = lambda *_: type("E", (), {"east_m": 0.0, "north_m": 0.0, "radius95_m": 300.0})()
+    pol._estimate_on = lambda *_: type("E", (), {"east_m": 0.0, "north_m": 0.0, "radius95_m": 300.0})()
     assert pol._maybe_refine()
     assert pol.grid.cell_m <= 100.0 and pol.grid.field is not None
     canyon = BayesPolicy(seed=0, field_cell_m=1000.0)
     canyon.reset(make_task("canyon").context(simulation=True))
-    canyon._estimate_at = pol._estimate_at
+    canyon._estimate_on = pol._estimate_on
     canyon._maybe_refine()
     assert canyon.grid.field is None  # over relief the map's LoS edges tell more; off there
 
@@ -186,7 +186,7 @@ def test_a_refined_grid_is_finer_over_flat_ground_than_over_relief():
     for scenario in ("plain", "canyon"):
         pol = BayesPolicy(seed=0)
         pol.reset(make_task(scenario).context(simulation=True))
-        pol._estimate_at = lambda *_: fake
+        pol._estimate_on = lambda *_: fake
         assert pol._maybe_refine()
         sides[scenario] = pol.grid.shape[0]
     gp = BayesParams()

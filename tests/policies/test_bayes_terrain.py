@@ -13,6 +13,13 @@ from policies.rollout import run_episode
 from policies.tasks import make_task
 
 
+def _absorb_all(pol: BayesPolicy, observations) -> None:
+    """Reports into the policy's grids as ``act`` takes them (history, tempering, grids)."""
+    arrays = pol._record(observations)
+    pol._set_tempers()
+    pol._absorb(arrays)
+
+
 def _fly(task, seed, terrain: bool):
     pol = BayesPolicy(seed=0)
     if not terrain:  # the same search, the map withheld
@@ -190,7 +197,7 @@ def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_
     pols = [BayesPolicy(seed=0, temper=0.5, temper_flat=t) for t in (0.25, None)]
     for pol in pols:
         pol.reset(flown.ctx)
-        pol._absorb(seen[-1])  # the same 40 reports into the whole-area grid
+        _absorb_all(pol, seen[-1])  # the same 40 reports into the whole-area grid
         pol._post = pol.grid.position_posterior()
     assert pols[0].grid.temper == 0.25 and pols[1].grid.temper == 0.5
     post = [pol._post[pol._post > 0] for pol in pols]
@@ -214,7 +221,7 @@ def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
     def tempering(lost_every, **opts):
         pol = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25, **opts)
         pol.reset(plain.context(simulation=True))
-        pol._absorb([obs(i, i % lost_every != 0) if lost_every else obs(i, True) for i in range(1, 41)])
+        _absorb_all(pol, [obs(i, i % lost_every != 0) if lost_every else obs(i, True) for i in range(1, 41)])
         assert pol.grid.temper == pol.coarse.temper
         return pol.grid.temper
 
@@ -225,7 +232,7 @@ def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
     assert tempering(10, temper_flat_loss_exponent=1.0) == pytest.approx(0.25 / 0.9)
     canyon = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25)
     canyon.reset(make_task("canyon").context(simulation=True))
-    canyon._absorb([obs(i, i % 2 != 0) for i in range(1, 41)])
+    _absorb_all(canyon, [obs(i, i % 2 != 0) for i in range(1, 41)])
     assert canyon.grid.temper == 0.5
 
 
@@ -370,10 +377,10 @@ def test_a_refined_grid_sure_of_a_place_where_looks_failed_is_dropped():
     for feedback, x in ((True, 0.5), (True, 0.0), (False, 0.5)):
         pol = BayesPolicy(seed=0, looked_revert_mass=x)
         pol.reset(dataclasses.replace(task.context(simulation=True), look_feedback=feedback))
-        real_estimate = pol._estimate_at
-        pol._estimate_at = lambda *_: fake
+        real_estimate = pol._estimate_on
+        pol._estimate_on = lambda *_: fake
         assert pol._maybe_refine()
-        pol._estimate_at = real_estimate
+        pol._estimate_on = real_estimate
         fine, coarse = pol.grid, pol.coarse
         # the whole-area grid puts nearly all its mass inside the refined one ...
         coarse.log_miss[np.hypot(coarse.e - 900.0, coarse.n - 600.0) < 300.0] += 30.0
