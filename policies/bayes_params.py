@@ -56,16 +56,17 @@ class BayesParams:
     (README seeds: median 61 -> 56, p90 134 -> 105). It is not the default because the canyon's
     decision median rises from 6 to 34 ms (p99 11 -> 43 ms), over the companion's 20 ms
     frame-to-setpoint target (docs/RESULTS.md, fifteenth round)"""
-    terrain_steep_m: float | None = None
+    terrain_steep_m: float | None = 10.0
     """a cell whose ground (probed on an 8 x 8 lattice) spans more than this is steep and is
     sampled at ``terrain_steep_subcell_m`` / ``terrain_steep_subcells_max`` instead, the rest
     as above. None: every cell alike. At 10 (388 of the canyon's 1681 whole-area cells, 1.7 x
-    the rays) it kept two thirds of the 4 x 4 gain on the same four canyon sets of 200: the
-    mean fell 4.3 +- 1.8 slots (4 x 4 everywhere: 6.3 +- 1.7; README seeds: median 61 -> 59,
-    p90 128 -> 106); at 20 (only the canyon's walls, 97 cells) none of it: the plateau's
-    rough cells matter too. It is an option because the decision median still rises
-    1.4 x (8.3 -> 11.4 ms), and the companion's closed loop is at the edge of its 20 ms
-    frame-to-setpoint target already (docs/RESULTS.md, sixteenth round)"""
+    the rays) it kept two thirds of the 4 x 4 gain on four canyon sets of 200 (the mean fell
+    4.3 +- 1.8 slots; 4 x 4 everywhere: 6.3 +- 1.7); at 20 (only the canyon's walls, 97 cells)
+    none of it: the plateau's rough cells matter too (docs/RESULTS.md, sixteenth round). The
+    default since the seventeenth round: with ``far_from_slot_before`` the whole-area grid's
+    rays are traced after the command, and on the same four sets it took the mean down by
+    6.0 +- 1.8 slots against that rule alone. Refined cells are too small for it to matter
+    (one sample either way); over flat ground no cell is steep"""
     terrain_steep_subcell_m: float = 37.5
     """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
     terrain_steep_subcells_max: int = 4

@@ -24,13 +24,14 @@ class _InTheBackground(BayesPolicy):
         super().__init__(**kw)
         self.lag: list[int] = []
         self.built_in_act = 0
-        """refined grids built inside act() rather than prepared by background()"""
+        """refined grids built from the whole-area grid inside act() rather than prepared by
+        background() (a refined grid's own refinement is built in act: it needs the slot's report)"""
         self._in_act = False
         self._thread: threading.Thread | None = None
 
     def _refine_candidate(self, post):
         g = super()._refine_candidate(post)
-        self.built_in_act += int(g is not None and self._in_act)
+        self.built_in_act += int(g is not None and self._in_act and self.grid is self.coarse)
         return g
 
     def act(self, history):

@@ -288,13 +288,14 @@ def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
     rec = rng.random(25) > 0.2
     # the two paths compute nu in different orders: a sample within rounding of the LoS edge
     # (|nu| ~ 1e-6) may get either verdict, and with 4 x 4 samples a cell a few of them; every
-    # nu agrees, and the scores agree but for the cells holding such a sample
+    # nu agrees, and the scores agree but for the cells holding such a sample (the canyon's
+    # rough cells are sampled 4 x 4 at the default terrain_steep_m)
     g = fast.grid
     edge = np.zeros(g.e.size, dtype=bool)
     for pe, pn in pts:
         a, b = g._fan.nu(pe, pn, exact_clear=True), g._general_nu(g.tx_cells, pe, pn)
         np.testing.assert_allclose(np.minimum(a, 5.0), np.minimum(b, 5.0), atol=1e-3)
-        edge |= (np.abs(b) < 1e-4).reshape(-1, g.sub_k2).any(axis=1)
+        edge |= np.bincount(g.sub_owner, weights=np.abs(b) < 1e-4, minlength=g.e.size) > 0
     assert edge.sum() <= 0.05 * g.e.size, edge.sum()  # 51 of 1681 cells here
     for pol in (fast, plain):
         pol.grid.absorb(pts[:, 0], pts[:, 1], prx, rec)
@@ -314,12 +315,13 @@ def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
 
 def test_over_relief_a_coarse_cell_is_sampled_at_more_points_than_a_fine_one():
     """A 150 m cell of the canyon's whole-area grid holds floor, walls and rim: its LoS is
-    sampled terrain_subcells_max x terrain_subcells_max times, so more of the cells the canyon
-    floor runs through have a sample on the floor than with 2 x 2; a plain's cell once."""
+    sampled terrain_subcells_max x terrain_subcells_max times (every cell alike), so more of
+    the cells the canyon floor runs through have a sample on the floor than with 2 x 2; a
+    plain's cell once (at the defaults: none of its cells is steep)."""
     task = make_task("canyon")
     floor_cells = {}
     for kmax, sub in ((2, 75.0), (4, 37.5)):
-        pol = BayesPolicy(seed=0, terrain_subcells_max=kmax, terrain_subcell_m=sub)
+        pol = BayesPolicy(seed=0, terrain_subcells_max=kmax, terrain_subcell_m=sub, terrain_steep_m=None)
         pol.reset(task.context(simulation=True))
         g = pol.coarse
         assert g.sub_k2 == kmax * kmax
@@ -340,7 +342,8 @@ def test_only_the_cells_the_canyon_runs_through_are_sampled_densely():
     task = make_task("canyon")
     ctx = task.context(simulation=True)
     grids = {}
-    for name, opts in (("sparse", {}), ("dense", dict(terrain_subcells_max=4, terrain_subcell_m=37.5)),
+    for name, opts in (("sparse", dict(terrain_steep_m=None)),
+                       ("dense", dict(terrain_subcells_max=4, terrain_subcell_m=37.5, terrain_steep_m=None)),
                        ("mixed", dict(terrain_steep_m=20.0))):
         pol = BayesPolicy(seed=0, **opts)
         pol.reset(ctx)
