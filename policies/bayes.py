@@ -281,7 +281,8 @@ class BayesPolicy:
     def estimate(self) -> Estimate | None:
         """While a look is declared (``Command.found``): the look point, i.e. the drone's
         position, with the radius around it holding 95 % of the posterior; otherwise the
-        posterior mean and its 95 % radius."""
+        posterior mean and its 95 % radius. Both are of the posterior the last decision used
+        (in the far field over relief, the whole-area grid's as of the slot before)."""
         if self._post is None:
             return None
         if self.looking and self._look_at is not None:

@@ -65,8 +65,8 @@ class BayesParams:
     none of it: the plateau's rough cells matter too (docs/RESULTS.md, sixteenth round). The
     default since the seventeenth round: with ``far_from_slot_before`` the whole-area grid's
     rays are traced after the command, and on the same four sets it took the mean down by
-    6.0 +- 1.8 slots against that rule alone. Refined cells are too small for it to matter
-    (one sample either way); over flat ground no cell is steep"""
+    6.0 +- 1.8 slots against that rule alone. A refined cell under 56 m is sampled once either
+    way, so nearly all the extra rays are the whole-area grid's; no plain cell is steep"""
     terrain_steep_subcell_m: float = 37.5
     """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
     terrain_steep_subcells_max: int = 4
