@@ -36,7 +36,8 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    A place already looked at is never a target again.
 6. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
    posterior from the coarse one (interpolated, no replay). Looks happen only on a grid
-   finer than the found radius, and never twice at the same place. The whole-area grid
+   whose cells a look covers (``look_cell_factor``), and never twice at the same place; a
+   grid too coarse for that is refined as soon as a finer one would not be. The whole-area grid
    keeps absorbing every report underneath: when it holds less than ``revert_mass``
    inside the refined grid, or (looks judged) the refined grid holds more than
    ``looked_revert_mass`` where looks found nobody, the refined grid was a wrong lock and
@@ -223,7 +224,7 @@ class BayesPolicy:
             if refined:  # the refined grid starts from the slot before and takes this report now
                 self.grid.absorb(*arrays)
                 self._post = self.grid.position_posterior()
-            elif self.grid.cell_m <= ctx.found_radius_m or \
+            elif self._can_look_from(self.grid.cell_m) or \
                     self._estimate_at(None, None).radius95_m <= pp.near_field_m:
                 self._catch_up()
                 self._post = self.coarse.position_posterior()
@@ -242,7 +243,7 @@ class BayesPolicy:
         best = int(np.argmax(p_look))
         info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
                 "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m, "reverts": self.reverts}
-        fine = self.grid.cell_m <= ctx.found_radius_m
+        fine = self._can_look_from(self.grid.cell_m)
         looked_here = any(math.dist(lk, here) < 0.8 * ctx.found_radius_m for lk in self.looks)
         if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
                 p_look[i_here] >= pp.look_ratio * p_look[best]:
@@ -427,8 +428,9 @@ class BayesPolicy:
         new_half = max(1.5 * est.radius95_m, 8.0 * self.ctx.found_radius_m)
         side = gp.fine_cells_side_flat if self.coarse.flat_terrain else gp.fine_cells_side
         cell = max(gp.min_cell_m, 2.0 * new_half / (side - 1))
-        if cell >= 0.7 * self.grid.cell_m:
-            return None
+        if cell >= 0.7 * self.grid.cell_m and not (pp.refine_to_look and self._can_look_from(cell)
+                                                   and not self._can_look_from(self.grid.cell_m)):
+            return None  # (a grid that lets the drone look is worth it, however little finer)
         g = self._make_grid((est.east_m, est.north_m), new_half, cell, temper=self.coarse.temper)
         g.inherit(self.grid)
         if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
@@ -436,6 +438,10 @@ class BayesPolicy:
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
         return g
+
+    def _can_look_from(self, cell_m: float) -> bool:
+        """Whether a grid of this cell size is fine enough to look from (``look_cell_factor``)."""
+        return cell_m <= self.params.look_cell_factor * self.ctx.found_radius_m
 
     def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
         """Unit heading towards a target drawn from the posterior (Thompson sampling), redrawn

@@ -240,6 +240,16 @@ class PlannerParams:
     (docs/RESULTS.md, fifteenth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
+    look_cell_factor: float = math.sqrt(2.0)
+    """looks are made only from a grid whose cell is at most this x the found radius: at
+    sqrt(2) a look at a cell's centre covers the whole cell (1: cells no wider than the found
+    radius, the rule before the seventeenth round)"""
+    refine_to_look: bool = True
+    """refine a grid too coarse to look from (``look_cell_factor``) as soon as the refined
+    one would be fine enough, however little finer (otherwise only below 0.7 x its cell). A
+    first refinement made while the 95 % radius was 400-600 m gave cells of 50-75 m; the drone
+    then reached the best cell, could not look, was sent to a posterior draw and came back,
+    for 30 slots of a closed-loop canyon flight (docs/RESULTS.md, seventeenth round)"""
     far_from_slot_before: bool = True
     """over relief, while the whole-area grid decides and the search is in the far field,
     decide from its posterior as of the slot before and absorb the slot's report after the
@@ -256,6 +266,9 @@ class PlannerParams:
     def __post_init__(self):
         if not (is_real(self.info_progress) and self.info_progress >= 0.0):
             raise ValueError(f"bayes: info_progress: a value >= 0 (nats a step) expected, got {self.info_progress!r}")
+        if not (is_real(self.look_cell_factor) and self.look_cell_factor > 0.0):
+            raise ValueError(f"bayes: look_cell_factor: a factor > 0 of the found radius expected, got "
+                             f"{self.look_cell_factor!r}")
         x = self.looked_revert_mass
         if not (is_real(x) and 0.0 <= x <= 1.0):
             raise ValueError(f"bayes: looked_revert_mass: a posterior mass in [0, 1] expected (0: off), got {x!r}")

@@ -192,3 +192,27 @@ def test_a_refined_grid_is_finer_over_flat_ground_than_over_relief():
     gp = BayesParams()
     assert sides == {"plain": gp.fine_cells_side_flat, "canyon": gp.fine_cells_side}
     assert gp.fine_cells_side_flat > gp.fine_cells_side
+
+
+def test_a_grid_too_coarse_to_look_from_is_refined_as_soon_as_the_next_one_is_not():
+    """A look at a cell's centre covers the whole cell when its half-diagonal is within the
+    found radius (look_cell_factor = sqrt 2): a 75 m canyon cell is too coarse, a 54 m one is
+    not. refine_to_look refines the first into the second although it is not 0.7 x finer."""
+    ctx = make_task("canyon").context(simulation=True)
+
+    def refined(r95_first, r95_then, **kw):
+        pol = BayesPolicy(seed=0, **kw)
+        pol.reset(ctx)
+        for r95 in (r95_first, r95_then):
+            pol._estimate_on = lambda *_, r=r95: type("E", (), {"east_m": 900.0, "north_m": 600.0, "radius95_m": r})()
+            pol._maybe_refine()
+        return pol
+
+    pol = refined(600.0, 430.0)
+    assert not pol._can_look_from(75.0) and pol._can_look_from(54.0) and not pol._can_look_from(80.0)
+    assert pol.grid.cell_m == pytest.approx(2 * 1.5 * 430.0 / (pol.params.grid.fine_cells_side - 1))
+    for kw in (dict(refine_to_look=False), dict(look_cell_factor=1.0)):
+        kept = refined(600.0, 430.0, **kw)  # 54 m is not 0.7 x 75 m: the first refined grid stays
+        assert kept.grid.cell_m == pytest.approx(2 * 1.5 * 600.0 / (kept.params.grid.fine_cells_side - 1))
+    with pytest.raises(ValueError, match="look_cell_factor"):
+        BayesPolicy(seed=0, look_cell_factor=0.0)
