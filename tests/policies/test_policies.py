@@ -204,7 +204,7 @@ def test_bayes_estimate_is_the_look_point_while_it_declares_found():
 
 
 def test_the_planners_cell_draws_follow_the_posterior_and_match_rng_choice():
-    from policies.bayes import _cdf, _draw
+    from policies.bayes_far import _cdf, _draw
 
     rng = np.random.default_rng(3)
     p = rng.random(400) ** 6

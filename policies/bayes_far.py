@@ -1,0 +1,140 @@
+"""bayes's far-field planner (step 4 of :mod:`policies.bayes`): the straight first and second
+legs over flat ground, the legs chosen for what their reports should tell (``"info"``), and
+the older Thompson and posterior-mean headings. A mixin of :class:`policies.bayes.BayesPolicy`:
+it reads the policy's grid, context, parameters, history and random stream."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _cdf(p: np.ndarray) -> np.ndarray:
+    """Normalised cumulative sum of weights ``p``, for repeated draws with :func:`_draw`."""
+    cdf = np.cumsum(p)
+    cdf /= cdf[-1]
+    return cdf
+
+
+def _draw(cdf: np.ndarray, rng: np.random.Generator) -> int:
+    """One index drawn in proportion to the weights behind ``cdf``: the draw
+    ``rng.choice(len(cdf), p=p)`` makes (one uniform, the same stream), without checking and
+    summing ``p`` again on every draw."""
+    return int(cdf.searchsorted(rng.random(), side="right"))
+
+
+class FarFieldPlanner:
+    """The far-field headings of :class:`policies.bayes.BayesPolicy` (which sets ``grid``,
+    ``ctx``, ``params``, ``rng``, the history and the leg bookkeeping in ``reset``)."""
+
+    def _far_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """Unit heading towards a target drawn from the posterior (Thompson sampling), redrawn
+        every ``resample_slots`` slots or on arrival: early draws scatter the legs (which is
+        what makes the power gradient observable), later ones agree and the path straightens."""
+        pp = self.params
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        if self.far_target is not None:
+            self.far_age += 1
+        if pp.far_mode == "info":
+            if len(self.hist_e) <= self.first_leg_reports:
+                if self._first_dir is None:
+                    self._first_dir = self._info_heading(post, here)
+                if self._step_stays_inside(here, self._first_dir, step):
+                    return self._first_dir
+                self.first_leg_reports = 0  # the fence ends the leg
+            if self.second_leg_reports > 0 and self._first_dir is not None:
+                if self._second_dir is None:
+                    d1 = self._first_dir
+                    left, right = np.array([-d1[1], d1[0]]), np.array([d1[1], -d1[0]])
+                    self._second_dir = left if self._mass_ahead(post, here, left) >= \
+                        self._mass_ahead(post, here, right) else right
+                    self._second_end = len(self.hist_e) + self.second_leg_reports
+                if len(self.hist_e) <= self._second_end and self._step_stays_inside(here, self._second_dir, step):
+                    return self._second_dir
+                self.second_leg_reports = 0
+            return self._info_heading(post, here)
+        if pp.far_mode not in ("mean", "thompson"):
+            raise ValueError(f"bayes: far_mode must be 'info', 'thompson' or 'mean', got {pp.far_mode!r}")
+        if pp.far_mode == "mean":
+            mean = np.array([(post * self.grid.e).sum(), (post * self.grid.n).sum()])
+            if math.dist(mean, here) > 3.0 * step:
+                self.far_target = mean
+                self.far_age = 0
+        if self.far_target is None or self.far_age >= pp.resample_slots or \
+                math.dist(self.far_target, here) < 2.0 * step:
+            i = int(self.rng.choice(post.size, p=post))
+            jitter = self.rng.uniform(-0.5, 0.5, 2) * self.grid.cell_m
+            self.far_target = np.array([self.grid.e[i], self.grid.n[i]]) + jitter
+            self.far_age = 0
+        rel = self.far_target - here
+        return rel / max(float(np.hypot(*rel)), 1e-9)
+
+    def _step_stays_inside(self, here: np.ndarray, heading: np.ndarray, step: float) -> bool:
+        """Whether one more step along ``heading`` keeps a step's margin inside the geofence
+        (what ends a straight leg there)."""
+        nxt = here + heading * step - np.asarray(self.ctx.fence_center_en_m)
+        return float(np.hypot(*nxt)) < self.ctx.fence_radius_m - step
+
+    def _mass_ahead(self, post: np.ndarray, here: np.ndarray, heading: np.ndarray) -> float:
+        """Posterior mass in the half-plane ahead of ``here`` along the unit ``heading``."""
+        g = self.grid
+        ahead = (g.e - here[0]) * heading[0] + (g.n - here[1]) * heading[1] > 0.0
+        return float(post[ahead].sum())
+
+    def _info_heading(self, post: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """Unit heading of the most informative of a few candidate legs.
+
+        Every ``info_replan_slots`` slots (or on arrival) candidate targets are drawn from the
+        posterior (Thompson draws); the leg towards each, ``info_leg_slots`` long, is scored
+        by what its reports should tell: at its middle and end, the predicted report's spread
+        across the posterior hypotheses against its spread under one hypothesis,
+        0.5 log(1 + Var_h[mu] / E_h[var]) nats (a Gaussian stand-in for the mutual
+        information), plus ``info_progress`` (``info_progress_flat`` on flat ground) per step
+        of expected distance to the person closed. In a canyon this picks the legs that look
+        along a branch the map says could hold the person; on a plain the legs across the
+        posterior's long axis."""
+        pp = self.params
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        keep = (self.far_target is not None and self.far_age < pp.info_replan_slots
+                and math.dist(self.far_target, here) >= 2.0 * step)
+        if not keep:
+            g = self.grid
+            s_i, k_i, cells, wt = g.top_hypotheses(post, pp.info_hypotheses, self.rng)
+            cands = []
+            cdf = _cdf(post)
+            for _ in range(pp.info_candidates):
+                i = _draw(cdf, self.rng)
+                cands.append(np.array([g.e[i], g.n[i]]) + self.rng.uniform(-0.5, 0.5, 2) * g.cell_m)
+            if self.far_target is not None:
+                cands.append(self.far_target)
+            if pp.info_leg_slots > 0:
+                leg = pp.info_leg_slots * step
+            else:
+                r95 = self._estimate_at(None, None).radius95_m
+                leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
+            ends, mids = [], []
+            for t in cands:
+                rel = t - here
+                dist = max(float(np.hypot(*rel)), 1e-9)
+                end = here + rel / dist * min(dist, leg)
+                ends.append(end)
+                mids.append(0.5 * (here + end))
+            pts = np.array(mids + ends)
+            mu, var = g.predictive_at(pts, cells, k_i, s_i)
+            mean = (wt * mu).sum(axis=1, keepdims=True)
+            between = (wt * (mu - mean) ** 2).sum(axis=1)
+            within = (wt * var).sum(axis=1)
+            info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
+            nc = len(cands)
+            info = info[:nc] + info[nc:]
+            ce, cn = g.e[cells], g.n[cells]
+            d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
+            ends_a = np.array(ends)
+            d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
+            score = info + self.progress_weight * (d_here - d_end) / step
+            j = int(np.argmax(score))
+            self.far_target = cands[j]
+            self.far_age = 0
+        rel = self.far_target - here
+        return rel / max(float(np.hypot(*rel)), 1e-9)
