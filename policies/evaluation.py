@@ -47,9 +47,10 @@ def episode_task(base: Task, seed: int, i: int) -> Task:
 def evaluate_scenario(policies: Sequence[str], scenario: str, episodes: int, seed: int = 0,
                       loss_probability: float | None = None, start_mode: str = "bearing",
                       policy_kwargs: dict[str, dict] | None = None,
-                      progress: Callable[[int], None] | None = None
+                      progress: Callable[[int], None] | None = None, dynamics: str = "ideal"
                       ) -> tuple[Task, dict[str, PolicyRun], PolicyRun]:
-    """Fly every policy (and the oracle) on ``episodes`` seeded searches of ``scenario``."""
+    """Fly every policy (and the oracle) on ``episodes`` seeded searches of ``scenario``
+    (``dynamics``: the slot move, see :func:`policies.rollout.run_episode`)."""
     opts = {} if loss_probability is None else {"loss_probability": loss_probability}
     base = make_task(scenario, **opts)
     names = list(dict.fromkeys(["oracle", *policies]))
@@ -58,7 +59,7 @@ def evaluate_scenario(policies: Sequence[str], scenario: str, episodes: int, see
     for i in range(episodes):
         task = episode_task(base, seed, i)
         for n in names:
-            res = run_episode(built[n], task, seed=seed + i, start_mode=start_mode)
+            res = run_episode(built[n], task, seed=seed + i, start_mode=start_mode, dynamics=dynamics)
             runs[n].episodes.append(res)
             runs[n].oracle_slots.append(0)
             if progress:

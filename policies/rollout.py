@@ -10,6 +10,13 @@ Found rule: the search ends at the first slot at whose end the drone is within t
 found radius having hovered in that slot, where hovering is ``Command.move == Move.H``,
 ``Command.found``, or a commanded speed of at most 10 % of the search speed. A hover
 that does not end the search is a failed look: the policy is simply asked again.
+
+Slot dynamics (``dynamics``): ``"ideal"`` is the environment's move (the commanded velocity
+for the whole slot, no transient); ``"multicopter"`` flies each slot through the SITL
+vehicle's own point-mass kinematics (``sitl.world.kinematics``: a 0.5 s velocity loop
+limited to MPC_ACC_HOR = 5 m/s^2), so a turn or a stop costs what it costs in the closed
+loop: a reversal at 20 m/s takes 8 s, four slots. The reports are then taken where the
+vehicle really is at each slot's end.
 """
 
 from __future__ import annotations
@@ -60,9 +67,44 @@ def _obs(slot: int, task: Task, pos: np.ndarray, rep: dict[str, np.ndarray], las
     )
 
 
+DYNAMICS = ("ideal", "multicopter")
+
+
+class _Multicopter:
+    """The SITL vehicle's horizontal kinematics over one slot (``dynamics="multicopter"``)."""
+
+    DT_S = 0.05
+
+    def __init__(self, task: Task, start: np.ndarray):
+        from sitl.world import kinematics as kin
+
+        self.kin, self.task = kin, task
+        self.params = kin.MulticopterParams(max_speed_xy_m_s=task.speed_m_s)
+        self.state = kin.MulticopterState.at(start, self.params, alt_m=task.altitude_m)
+        self.steps = max(1, int(round(task.slot_s / self.DT_S)))
+
+    def move(self, vel: np.ndarray) -> np.ndarray:
+        sp = np.asarray(vel, dtype=float)[None]
+        dt = self.task.slot_s / self.steps
+        for _ in range(self.steps):
+            self.state = self.kin.step(self.state, sp, dt, self.params, alt_sp_m=self.task.altitude_m)
+        pos = self.state.pos_enu_m[0, :2]
+        clipped = self.task.clip_to_fence(pos[None])[0]
+        if not np.allclose(clipped, pos):  # the geofence: held at its edge, the outward speed gone
+            self.state.pos_enu_m[0, :2] = clipped
+            r = clipped - np.asarray(self.task.fence_center_en_m, dtype=float)
+            u = r / max(float(np.hypot(*r)), 1e-9)
+            v = self.state.vel_enu_m_s[0, :2]
+            self.state.vel_enu_m_s[0, :2] = v - max(float(v @ u), 0.0) * u
+        return self.state.pos_enu_m[0, :2].copy()
+
+
 def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", policy_seed: int | None = None,
-                max_slots: int | None = None) -> EpisodeResult:
-    """Fly ``policy`` on ``task``; world randomness from ``seed``, the policy's from ``policy_seed``."""
+                max_slots: int | None = None, dynamics: str = "ideal") -> EpisodeResult:
+    """Fly ``policy`` on ``task``; world randomness from ``seed``, the policy's from ``policy_seed``;
+    ``dynamics``: "ideal" (the environment's slot move) or "multicopter" (the SITL vehicle's)."""
+    if dynamics not in DYNAMICS:
+        raise ValueError(f"run_episode: dynamics must be one of {DYNAMICS}, got {dynamics!r}")
     rng, _ = seeding.np_random(seed)
     start = draw_start(task, start_mode, rng)
     limit = task.max_slots if max_slots is None else int(max_slots)
@@ -70,6 +112,7 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
     ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1]))})
     policy.reset(ctx, seed=seed if policy_seed is None else policy_seed)
     pos = start.copy()
+    vehicle = _Multicopter(task, start) if dynamics == "multicopter" else None
     rep = task.observe(pos[None], rng)
     history = [_obs(0, task, pos, rep, Move.H)]
     positions, prx = [pos.copy()], [history[0].prx_dbm]
@@ -82,7 +125,7 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
         decision_s.append(time.perf_counter() - t0)
         hover = is_hover(cmd, task.speed_m_s)
         vel = np.zeros(2) if hover else np.asarray(cmd.vel_en_m_s, dtype=float)
-        pos = task.move(pos[None], vel[None])[0]
+        pos = task.move(pos[None], vel[None])[0] if vehicle is None else vehicle.move(vel)
         slot += 1
         rep = task.observe(pos[None], rng)
         move = int(cmd.move) if cmd.move is not None else (int(Move.H) if hover else -1)

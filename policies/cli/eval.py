@@ -19,6 +19,10 @@ def add_parser(sub) -> None:
     p.add_argument("--loss", type=float, default=None, help="random beacon loss probability (overrides the scenario)")
     p.add_argument("--start-mode", choices=("bearing", "scenario"), default="bearing",
                    help="bearing: the scenario's range at a seeded random bearing; scenario: its fixed start")
+    p.add_argument("--dynamics", choices=("ideal", "multicopter"), default="ideal",
+                   help="ideal: the environment's slot move (the commanded velocity at once, as the paper); "
+                        "multicopter: the SITL vehicle's kinematics (5 m/s^2: turns and stops cost what "
+                        "they cost in flight); the oracle flies the same")
     p.add_argument("--out", type=Path, default=None, help="write the PNG figures into this folder")
     p.add_argument("--json", action="store_true", help="print one JSON object per policy and scenario")
     p.add_argument("--set", dest="options", action="append", default=[], metavar="POLICY.KEY=VALUE",
@@ -76,13 +80,16 @@ def run(args: argparse.Namespace) -> int:
         bar.set_description(sc)
         try:
             task, runs, oracle = evaluate_scenario(names, sc, args.episodes, args.seed, args.loss,
-                                                   args.start_mode, policy_kwargs=options, progress=bar.update)
+                                                   args.start_mode, policy_kwargs=options, progress=bar.update,
+                                                   dynamics=args.dynamics)
         except (TaskError, ValueError) as exc:
             bar.close()
             print(f"policies eval: scenario {sc!r}: {exc}", file=sys.stderr)
             return 2
         rows = [summarise(runs[n], oracle) for n in names]
         for r in rows:
+            if args.dynamics != "ideal":
+                r["dynamics"] = args.dynamics
             if r["policy"] in options:
                 r["options"] = options[r["policy"]]
             if args.per_episode:
