@@ -95,11 +95,13 @@ def offline(policies: list[str], episodes: int, max_slots: int, scenario: str) -
     return rows
 
 
-def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: float) -> dict:
+def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: float,
+         link_seed: int | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="companion-bench-") as tmp:
         mission = Path(tmp) / "bench.toml"
+        seed_line = "" if link_seed is None else f"link_seed = {int(link_seed)}\n"
         mission.write_text(f'name = "bench"\nscenario = "{scenario}"\npolicy = "{policy}"\nspeed = {speed}\n'
-                           f"[vehicle_params]\nCOM_OF_LOSS_T = {of_loss_s}\n")
+                           f"{seed_line}[vehicle_params]\nCOM_OF_LOSS_T = {of_loss_s}\n")
         t0 = time.monotonic()
         out = subprocess.run([sys.executable, "-m", "sitl", "mission", str(mission), "--report", tmp], cwd=REPO,
                              capture_output=True, text=True, timeout=timeout_s)
@@ -114,7 +116,8 @@ def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: 
         summary = json.loads((flight / "summary.json").read_text()) if (flight / "summary.json").exists() else {}
         dec = [s["decision_ms"] for s in slots if s.get("decision_ms") is not None]
         lat = [s["frame_to_setpoint_ms"] for s in slots if s.get("frame_to_setpoint_ms") is not None]
-        return {"policy": policy, "slots": len(slots), "wall_s": wall, "found": summary.get("found"),
+        return {"policy": policy, "link_seed": link_seed, "slots": len(slots), "wall_s": wall,
+                "found": summary.get("found"),
                 "loop_decision_ms_median": _pct(dec, 50), "loop_decision_ms_p99": _pct(dec, 99),
                 "frame_to_setpoint_ms_median": _pct(lat, 50), "frame_to_setpoint_ms_p99": _pct(lat, 99),
                 "max_rss_mb": summary.get("max_rss_mb"), "reason": mission.get("companion_reason")}
@@ -136,14 +139,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed", type=float, default=8.0, help="SITL speed factor for the closed loop")
     ap.add_argument("--of-loss-s", type=float, default=5.0,
                     help="the vehicle's COM_OF_LOSS_T for the closed loop (a loaded machine stalls longer than 1 s/K)")
+    ap.add_argument("--link-seeds", default=None, metavar="S1,S2,...",
+                    help="fly each loop policy once per LoRa-link seed (sitl mission --link-seed): the same "
+                         "world, a different fading sequence each flight (default: one flight on the "
+                         "scenario's own, which every flight of the scenario shares)")
     ap.add_argument("--json", action="store_true", help="print JSON rows instead of the table")
     args = ap.parse_args(argv)
     import policies as registry
 
     names = args.policies.split(",") if args.policies else registry.available()
     rows = offline(names, args.episodes, args.max_slots, args.scenario)
-    loops = ([loop(p, args.speed, args.scenario, 600.0, args.of_loss_s) for p in args.loop_policies.split(",")]
-             if args.loop else [])
+    try:
+        link_seeds = [None] if not args.link_seeds else [int(x) for x in args.link_seeds.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"--link-seeds: whole numbers separated by commas expected, got {args.link_seeds!r}")
+    loops = ([loop(p, args.speed, args.scenario, 600.0, args.of_loss_s, ls)
+              for ls in link_seeds for p in args.loop_policies.split(",")] if args.loop else [])
     if args.json:
         for row in rows + loops:
             print(json.dumps(row))
@@ -159,13 +170,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{_fmt(r['background_ms_p99'], '.3f'):>8}")
     if loops:
         print(f"\nclosed loop: python -m sitl mission {args.scenario} --speed {args.speed:g} (SITL + companion)")
-        print(f"{'policy':<8} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'f->sp med':>10} "
+        print(f"{'policy':<8} {'link':>4} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'f->sp med':>10} "
               f"{'f->sp p99':>10} {'RSS MB':>7} {'wall s':>7}")
         for r in loops:
             if "error" in r:
                 print(f"{r['policy']:<8} error: {r['error'][:100]}")
                 continue
-            print(f"{r['policy']:<8} {r['slots']:>5d} {str(r['found']):>5} {_fmt(r['loop_decision_ms_median']):>8} "
+            link = "-" if r.get("link_seed") is None else str(r["link_seed"])
+            print(f"{r['policy']:<8} {link:>4} {r['slots']:>5d} {str(r['found']):>5} {_fmt(r['loop_decision_ms_median']):>8} "
                   f"{_fmt(r['loop_decision_ms_p99']):>8} {_fmt(r['frame_to_setpoint_ms_median']):>10} "
                   f"{_fmt(r['frame_to_setpoint_ms_p99']):>10} {_fmt(r['max_rss_mb'], '.0f'):>7} {r['wall_s']:>7.1f}"
                   f"  {(r.get('reason') or '')[:60]}")

@@ -11,6 +11,7 @@ A mission file (TOML) names the scenario and may add expectations and faults::
     name = "canyon_override"         scenario = "canyon"      policy = "greedy"
     seed = 1                         speed = 8                tags = ["safety"]
     known_failure = "why (issue N)"  # optional: search targets not met yet (see sitl missions)
+    link_seed = 3                    # optional: the LoRa link's own seed (fading); default the scenario's
     [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
     [vehicle_params]                 # PX4 parameters set over the GCS link first, e.g. COM_OF_LOSS_T = 3.0
     [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
@@ -58,7 +59,7 @@ from sitl.cli._mission_judge import RecordTail, check_expectations, judge, read_
 REPO = Path(__file__).resolve().parents[2]
 MISSION_KEYS = {"name", "description", "scenario", "policy", "seed", "speed", "tags", "known_failure", "companion",
                 "expect",
-                "faults", "timeout_s", "lora_link", "vehicle_params"}
+                "faults", "timeout_s", "lora_link", "vehicle_params", "link_seed"}
 EXPECT_KEYS = {"found", "found_within_slots", "max_estimate_error_m", "max_ratio", "final_mode", "companion_exit",
                "never_commanded_after_override", "min_garbage_errors", "max_distance_from_home_m", "success",
                "pattern_flown"}
@@ -80,6 +81,10 @@ def add_parser(sub) -> None:
     p.add_argument("--speed", type=float, default=None, help="SITL speed factor K (default: the mission's, else 8)")
     p.add_argument("--report", default=None, help="folder for the logs and records (default: out/mission-<name>)")
     p.add_argument("--seed", type=int, default=None, help="scenario seed override")
+    p.add_argument("--link-seed", type=int, default=None,
+                   help=("seed of the LoRa link's draws only (default: the mission's link_seed, else the "
+                         "scenario's seed): every flight of one scenario otherwise hears the same fading "
+                         "sequence, so repeated flights are not independent searches"))
     p.add_argument("--lora-link", choices=["python", "simavr"], default=None,
                    help="gateway implementation behind the pty (default python)")
     p.add_argument("--timeout-s", type=float, default=None, help="wall-clock limit (default from the budget)")
@@ -110,6 +115,8 @@ def load_mission(target: str) -> dict[str, Any]:
                 if key not in known:
                     where = f"{table}.{key}" if table else key
                     raise MissionFileError(f"{path}: key '{where}': unknown (known: {sorted(known)})")
+        if "link_seed" in data and (isinstance(data["link_seed"], bool) or not isinstance(data["link_seed"], int)):
+            raise MissionFileError(f"{path}: key 'link_seed': a whole number expected, got {data['link_seed']!r}")
         scen = data["scenario"]
         if str(scen).endswith(".toml") and not Path(scen).is_absolute():
             cand = path.parent / scen
@@ -290,6 +297,10 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 "--lora-link", lora_link, "--lora-pty-link", str(sitl_pty), "--record", str(report / "sitl.jsonl")]
     if seed is not None:
         sitl_cmd += ["--seed", str(seed)]
+    link_seed = getattr(args, "link_seed", None)
+    link_seed = link_seed if link_seed is not None else mission.get("link_seed")
+    if link_seed is not None:
+        sitl_cmd += ["--link-seed", str(int(link_seed))]
     flight_dir = report / "flight"
     import shutil
 
@@ -424,7 +435,7 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
         sitl_log.close()
         comp_log.close()
     res.update({"policy": policy, "scenario": scenario.name, "report": str(report), "speed": speed,
-                "seed": seed})
+                "seed": seed, "link_seed": link_seed})
     return res
 
 

@@ -23,6 +23,10 @@ def add_parser(subparsers) -> None:
                      "Runs until SIGINT/SIGTERM, then exits 0 and flushes the record."))
     p.add_argument("--scenario", required=True, help="built-in scenario name or a .toml path")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--link-seed", type=int, default=None,
+                   help=("seed of the LoRa link's draws (fading, SNR estimate, losses) only; default the "
+                         "scenario's seed. The terrain, the shadowing map and the person stay those of the "
+                         "scenario, so flights with different link seeds are different searches of one world"))
     p.add_argument("--speed", type=float, default=1.0,
                    help=("simulated seconds per wall second (MAVSDK flies reliably up to 16, hard limit 20; "
                          "see sitl/vehicle/README.md)"))
@@ -85,7 +89,8 @@ def _make_lora(args, scenario, immediate: bool):
         return None
     from sitl.link.sink import LoraSink
 
-    sink = LoraSink(scenario, kind="python", pty_link=args.lora_pty_link, seed=scenario.seed,
+    sink = LoraSink(scenario, kind="python", pty_link=args.lora_pty_link,
+                    seed=scenario.seed if args.link_seed is None else args.link_seed,
                     mode=args.lora_mode, stream_record=args.lora_stream_record, immediate=immediate)
     if args.lora_link == "simavr":
         from sitl.link.simavr_bridge import SimavrLink, build_firmware
