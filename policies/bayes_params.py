@@ -56,19 +56,20 @@ class BayesParams:
     (README seeds: median 61 -> 56, p90 134 -> 105). It is not the default because the canyon's
     decision median rises from 6 to 34 ms (p99 11 -> 43 ms), over the companion's 20 ms
     frame-to-setpoint target (docs/RESULTS.md, fifteenth round)"""
-    terrain_steep_m: float | None = None
+    terrain_steep_m: float | None = 10.0
     """a cell whose ground (probed on an 8 x 8 lattice) spans more than this is steep and is
     sampled at ``terrain_steep_subcell_m`` / ``terrain_steep_subcells_max`` instead, the rest
     as above. None: every cell alike. At 10 (388 of the canyon's 1681 whole-area cells, 1.7 x
     the rays) it kept two thirds of the 4 x 4 gain on four canyon sets of 200 (the mean fell
     4.3 +- 1.8 slots; 4 x 4 everywhere: 6.3 +- 1.7); at 20 (only the canyon's walls, 97 cells)
     none of it: the plateau's rough cells matter too (docs/RESULTS.md, sixteenth round). With
-    ``far_from_slot_before`` its extra rays are traced after the command, and offline it took
-    the mean down by 6.0 +- 1.8 slots on the same sets; but in closed loop, in the canyon
-    scenario's own world, 11 flights with it took 42-179 slots (median 126) against 50-100 in
-    8 without (and offline in that world it changed nothing), which is not understood; so it
-    stays an option (docs/RESULTS.md, seventeenth round). A refined cell under 56 m is sampled
-    once either way; no plain cell is steep"""
+    ``far_from_slot_before`` its extra rays are traced after the command; with the looks of the
+    seventeenth round it takes the canyon mean down by 7-9 slots on three sets of 200 (6.6 with
+    30 % lost, 2.5 from the fixed start). The seventeenth round took it back after slow
+    closed-loop flights, which turned out to share one fading sequence (the LoRa link was
+    seeded by the scenario); on six independent link seeds the loop agrees with offline
+    (docs/RESULTS.md, eighteenth round). A refined cell under 56 m is sampled once either
+    way; no plain cell is steep"""
     terrain_steep_subcell_m: float = 37.5
     """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
     terrain_steep_subcells_max: int = 4

@@ -106,7 +106,8 @@ class LoRaSAREnv(gym.Env):
 
     ## Slot dynamics
     The ideal move: v·τ metres along the command in each slot, no acceleration transient
-    (see ``policies.tasks``), position clipped to the geofence circle.
+    (see ``policies.tasks``; ``policies eval --dynamics multicopter`` flies the SITL
+    vehicle's kinematics instead), position clipped to the geofence circle.
 
     ## Arguments
     ``gymnasium.make("LoRaSAR-v0", scenario="plain", history_len=8, reward_mode="power",

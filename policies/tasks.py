@@ -8,10 +8,12 @@ over many tasks pays for each map once.
 
 The slot physics is the *ideal* move of the paper: in one slot the drone travels
 ``speed_m_s * slot_s`` metres (40 m by default) along the commanded direction, with no
-acceleration transient (the vectorised kinematics in ``sitl/world/kinematics.py`` are what
-the SITL flies; the environment is for training and statistics, where the transient of
-about one second per turn is below the slot resolution). Positions are clipped to the
-geofence circle.
+acceleration transient. The SITL flies the vectorised kinematics in
+``sitl/world/kinematics.py`` instead, where a start from rest costs about 30 m and a
+reversal at 20 m/s four slots; ``policies.rollout.run_episode(dynamics="multicopter")``
+(``python -m policies eval --dynamics multicopter``) flies those offline. For ``bayes`` in
+the canyon the difference is within noise (200 searches: mean -1.4 +- 3.9 slots), so the
+environment keeps the ideal move. Positions are clipped to the geofence circle.
 """
 
 from __future__ import annotations

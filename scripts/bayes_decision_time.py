@@ -2,7 +2,7 @@
 the same seeded searches, interleaved search by search so that a noisy machine slows them
 alike (compare the arms of one run, not figures from different runs).
 
-    python scripts/bayes_decision_time.py                       # canyon: defaults, 4 x 4, rough cells 4 x 4
+    python scripts/bayes_decision_time.py                       # canyon: defaults (rough cells 4 x 4), 2 x 2, 4 x 4
     python scripts/bayes_decision_time.py --episodes 4 --arm "fast=terrain_samples=12"
     python scripts/bayes_decision_time.py --scenario plain --no-default-arms --arm "defaults=" --arm "k=fine_cells_side_flat=31"
 
@@ -27,9 +27,9 @@ from policies.rollout import run_episode
 from policies.tasks import make_task
 
 DEFAULT_ARMS = {
-    "defaults": {},
-    "4 x 4 everywhere": {"terrain_subcells_max": 4, "terrain_subcell_m": 37.5},
-    "4 x 4 where the ground spans > 10 m": {"terrain_steep_m": 10.0},
+    "defaults (4 x 4 where the ground spans > 10 m)": {},
+    "2 x 2 everywhere": {"terrain_steep_m": None},
+    "4 x 4 everywhere": {"terrain_subcells_max": 4, "terrain_subcell_m": 37.5, "terrain_steep_m": None},
 }
 
 
