@@ -11,9 +11,11 @@ The slot physics is the *ideal* move of the paper: in one slot the drone travels
 acceleration transient. The SITL flies the vectorised kinematics in
 ``sitl/world/kinematics.py`` instead, where a start from rest costs about 30 m and a
 reversal at 20 m/s four slots; ``policies.rollout.run_episode(dynamics="multicopter")``
-(``python -m policies eval --dynamics multicopter``) flies those offline. For ``bayes`` in
-the canyon the difference is within noise (200 searches: mean -1.4 +- 3.9 slots), so the
-environment keeps the ideal move. Positions are clipped to the geofence circle.
+(``python -m policies eval --dynamics multicopter``) flies those offline. For ``bayes`` the
+difference is within noise in the canyon (200 searches: mean -1.4 +- 3.9 slots) and about
+24 slots on the plain, most of it in the stops to look (docs/RESULTS.md, eighteenth round).
+The environment keeps the ideal move, the paper's. Positions are clipped to the geofence
+circle.
 """
 
 from __future__ import annotations
