@@ -109,6 +109,12 @@ class CompanionConfig:
     found_max_radius95_m: float = 150.0
     """a policy's "found" ends the search only when its estimate's 95% radius is at most this, metres;
     otherwise it is a look: hover that slot and search on (the policy is asked again)"""
+    vehicle_accel_m_s2: float | None = None
+    """the vehicle's horizontal acceleration limit, m/s^2, handed to the policy, which plans its stops
+    with it (bayes: a look is judged where the vehicle stops, 40 m on from 20 m/s at 5 m/s^2); default:
+    the vehicle's MPC_ACC_HOR, read at startup; 0 (or a parameter that cannot be read): the ideal move"""
+    vehicle_tau_s: float = 0.5
+    """time constant of the vehicle's velocity loop, seconds (with vehicle_accel_m_s2)"""
     log_level: str = "INFO"
     """logging level: DEBUG, INFO, WARNING"""
 
@@ -210,6 +216,10 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
             load_terrain(cfg.terrain, cfg.terrain_seed)
         except ConfigError as exc:
             raise bad("terrain", str(exc)) from exc
+    if cfg.vehicle_accel_m_s2 is not None and not cfg.vehicle_accel_m_s2 >= 0:
+        raise bad("vehicle_accel_m_s2", f"must be >= 0 (0: the ideal move), got {cfg.vehicle_accel_m_s2}")
+    if not cfg.vehicle_tau_s >= 0:
+        raise bad("vehicle_tau_s", f"must be >= 0, got {cfg.vehicle_tau_s}")
     if cfg.log_level.upper() not in ("DEBUG", "INFO", "WARNING", "ERROR"):
         raise bad("log_level", f"unknown level {cfg.log_level!r}")
     return cfg

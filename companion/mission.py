@@ -214,10 +214,11 @@ class Mission(StartupMixin):
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
-        reset_policy(self.policy, make_context(cfg, (pos[0], pos[1])), cfg.seed)
+        facts = getattr(self, "vehicle_facts", {})
+        reset_policy(self.policy, make_context(cfg, (pos[0], pos[1]), facts), cfg.seed)
         if self.record is not None:
             self.record.header(config=dataclasses.asdict(cfg), context=context_record(
-                make_context(cfg, (pos[0], pos[1]))), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,
+                make_context(cfg, (pos[0], pos[1]), facts)), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,
                 home_lat_deg=st.home_lat_deg, home_lon_deg=st.home_lon_deg, start_utc=self.start_utc)
         self.sup.start(self.t0_s, (pos[0], pos[1]))
         self.deadline_t_s = self.t0_s + cfg.watchdog_fraction * cfg.slot_s

@@ -51,8 +51,9 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None) -> Any:
         raise PolicyLoadError(f"policy {name!r}: weights cannot be loaded: {exc}") from exc
 
 
-def make_context(cfg: Any, start_en_m: tuple[float, float]) -> SearchContext:
-    """The SearchContext a policy is reset with (the same for the mission and for replay)."""
+def make_context(cfg: Any, start_en_m: tuple[float, float], vehicle: dict[str, float] | None = None) -> SearchContext:
+    """The SearchContext a policy is reset with (the same for the mission and for replay);
+    ``vehicle``: the vehicle's response (``SearchContext.vehicle``), as the mission found it."""
     fence = cfg.fence()
     truth = tuple(cfg.truth_en_m) if (cfg.simulation and cfg.truth_en_m is not None) else None
     terrain = None
@@ -66,7 +67,7 @@ def make_context(cfg: Any, start_en_m: tuple[float, float]) -> SearchContext:
         fence_center_en_m=fence.center_en_m, fence_radius_m=fence.radius_m,
         found_radius_m=float(cfg.found_radius_m), max_slots=int(cfg.max_mission_s / cfg.slot_s),
         simulation=bool(cfg.simulation), truth_en_m=truth, terrain=terrain,
-        look_feedback=getattr(cfg, "look_confirm", "none") != "none",
+        look_feedback=getattr(cfg, "look_confirm", "none") != "none", vehicle=dict(vehicle or {}),
     )
 
 

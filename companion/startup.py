@@ -34,12 +34,27 @@ class StartupMixin:
             log.warning("requested speed %.1f m/s exceeds the vehicle's MPC_XY_VEL_MAX %.1f m/s: "
                         "the vehicle will fly slower; the history holds measured positions", cfg.speed_m_s, limit)
             self._event("speed above MPC_XY_VEL_MAX", speed_m_s=cfg.speed_m_s, mpc_xy_vel_max=limit)
+        self.vehicle_facts = await self._vehicle_facts()
         if cfg.start == "takeoff":
             await self.vehicle.arm_and_takeoff(min(TAKEOFF_ALT_M, cfg.altitude_m), timeout_s=120.0)
             await self._enter_offboard()
         else:
             await self._handover()
         await self._climb()
+
+    async def _vehicle_facts(self) -> dict[str, float]:
+        """The vehicle's velocity response for the policy (``SearchContext.vehicle``): the
+        configured acceleration limit, else the vehicle's MPC_ACC_HOR; {} (the ideal move) when
+        it is 0 or cannot be read."""
+        cfg = self.cfg
+        accel = cfg.vehicle_accel_m_s2
+        if accel is None:
+            accel = await self.vehicle.read_param_float("MPC_ACC_HOR")
+        if accel is None or not accel > 0:
+            log.info("the policy plans with the ideal move (no vehicle acceleration limit)")
+            return {}
+        log.info("the policy plans its stops with %.2f m/s^2, tau %.2f s", accel, cfg.vehicle_tau_s)
+        return {"accel_m_s2": float(accel), "tau_s": float(cfg.vehicle_tau_s)}
 
     async def _prestream(self, wall_s: float = 1.2, vehicle_s: float = 1.5) -> None:
         """Setpoints for >= 1 s (wall and vehicle time, with margin) before asking for offboard, as PX4

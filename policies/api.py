@@ -69,6 +69,10 @@ class SearchContext:
     """the person's true position; only the oracle may read it, only in simulation"""
     radio: dict[str, float] = field(default_factory=dict)
     """optional nominal radio facts (tx_power_dbm, sf, bw_hz, freq_mhz) a policy may use as priors"""
+    vehicle: dict[str, float] = field(default_factory=dict)
+    """optional facts of the vehicle's velocity response a policy may plan its stops with:
+    ``accel_m_s2`` (horizontal acceleration limit, PX4 MPC_ACC_HOR) and ``tau_s`` (the
+    velocity loop's time constant). Empty: the ideal move, the commanded velocity at once."""
     look_feedback: bool = False
     """true where a look (hover + ``Command.found``) that finds nobody is reported back by the
     search going on (the simulator's judge, or a camera / rescuer confirming): a policy asked

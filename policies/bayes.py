@@ -61,6 +61,7 @@ from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
 from policies.bayes_far import FarFieldPlanner
 from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
 from policies.bayes_params import BayesParams, PlannerParams
+from policies.bayes_stops import VehicleModel
 from policies.greedy import free_space_dbm
 
 
@@ -133,6 +134,9 @@ class BayesPolicy(FarFieldPlanner):
         self.far_target: np.ndarray | None = None
         self.far_age = 0
         self._last_speed = 0.0
+        self._last_cmd = np.zeros(2)
+        self.vehicle = VehicleModel(ctx.vehicle if self.params.plan_stops else None, ctx.slot_s)
+        """the vehicle's velocity response (``plan_stops``; the ideal move without ``ctx.vehicle``)"""
         self._first_dir: np.ndarray | None = None
         step = ctx.speed_m_s * ctx.slot_s
         self.first_leg_reports = (int(math.ceil(self.params.first_leg_fraction * r / step))
@@ -151,6 +155,8 @@ class BayesPolicy(FarFieldPlanner):
         with self._lock:
             cmd = self._act(history)
             self._last_speed = math.hypot(*cmd.vel_en_m_s)
+            hover = cmd.found or self._last_speed <= 0.1 * self.ctx.speed_m_s
+            self._last_cmd = np.zeros(2) if hover else np.array(cmd.vel_en_m_s, dtype=float)
             return cmd
 
     def background(self) -> None:
@@ -203,6 +209,8 @@ class BayesPolicy(FarFieldPlanner):
         new = history[self.seen:]
         self.seen = len(history)
         here = np.array(history[-1].pos_enu_m[:2], dtype=float)
+        if self.seen > len(new):  # the last command, flown since the last report
+            self.vehicle.advance(self._last_cmd, len(new))
         if self.looking:
             self.looking = False
             self.looks.append((float(here[0]), float(here[1])))
@@ -238,15 +246,17 @@ class BayesPolicy(FarFieldPlanner):
                 self._post = self.grid.position_posterior()
         post = self._post
         p_look = self._p_look(post)
-        i_here = self._cell_of(here)
+        brake_speed = pp.look_brake_fraction * ctx.speed_m_s
+        stop = here + self.vehicle.hover_end(brake_speed)  # where a look from here is judged
+        i_here = self._cell_of(stop)
         best = int(np.argmax(p_look))
         info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
                 "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m, "reverts": self.reverts}
         fine = self._can_look_from(self.grid.cell_m)
-        looked_here = any(math.dist(lk, here) < 0.8 * ctx.found_radius_m for lk in self.looks)
+        looked_here = any(math.dist(lk, stop) < 0.8 * ctx.found_radius_m for lk in self.looks)
         if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
                 p_look[i_here] >= pp.look_ratio * p_look[best]:
-            return self._look(info, here)
+            return self._look(info, stop)
         est = self._estimate_at(None, None)
         if est.radius95_m > pp.near_field_m:
             vel = self._far_heading(post, here) * ctx.speed_m_s
@@ -263,9 +273,9 @@ class BayesPolicy(FarFieldPlanner):
         rel = tgt - here
         dist = float(np.hypot(*rel))
         step = ctx.speed_m_s * ctx.slot_s
-        if dist < 0.25 * ctx.found_radius_m:
+        if math.dist(stop, tgt) < 0.25 * ctx.found_radius_m:
             if fine and not looked_here:
-                return self._look(info, here)
+                return self._look(info, stop)
             # nothing new to learn by hovering here: draw a target from the posterior instead
             self.target = int(self.rng.choice(post.size, p=post))
             tgt = np.array([self.grid.e[self.target], self.grid.n[self.target]])
@@ -273,10 +283,30 @@ class BayesPolicy(FarFieldPlanner):
             dist = float(np.hypot(*rel))
             if dist < 1.0:
                 return Command((0.0, 0.0), None, False, {**info, "wait": True})
-        speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
+        if self.vehicle.ideal:
+            speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
+        else:
+            speed = self._stopping_speed(here, tgt, rel / dist, brake_speed)
         vel = rel / dist * speed
         info["target_en_m"] = [float(tgt[0]), float(tgt[1])]
         return Command((float(vel[0]), float(vel[1])), None, False, info)
+
+    def _stopping_speed(self, here: np.ndarray, tgt: np.ndarray, u: np.ndarray, brake_speed: float) -> float:
+        """The speed toward ``tgt`` for this slot such that the look after it (a braking slot
+        first where still too fast) stops the vehicle nearest the target; the cruise speed
+        while even that would stop short of it."""
+        veh, slot = self.vehicle, self.ctx.slot_s
+        best, best_cost = self.ctx.speed_m_s, math.inf
+        for s in np.linspace(self.ctx.speed_m_s, 0.0, 9):
+            d1, v1 = veh.fly(veh.vel, u * s, slot)
+            fast = math.hypot(v1[0], v1[1]) > brake_speed
+            end = here + d1 + veh.fly(v1, np.zeros(2), (2 if fast else 1) * slot)[0]
+            if s == self.ctx.speed_m_s and float((end - here) @ u) < float((tgt - here) @ u):
+                return s  # too far yet to stop there
+            cost = math.dist(end, tgt) / (self.ctx.speed_m_s * slot) + (1.0 if fast else 0.0)
+            if cost < best_cost - 1e-9:
+                best, best_cost = float(s), cost
+        return best
 
     def estimate(self) -> Estimate | None:
         """While a look is declared (``Command.found``): the look point, i.e. the drone's
@@ -312,11 +342,13 @@ class BayesPolicy(FarFieldPlanner):
                               ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq,
                               temper=temper)
 
-    def _look(self, info, here: np.ndarray) -> Command:
-        if self._last_speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
+    def _look(self, info, at: np.ndarray) -> Command:
+        """Look (hover, found) where the vehicle will stop (``at``), or brake first."""
+        speed = self._last_speed if self.vehicle.ideal else float(np.hypot(*self.vehicle.vel))
+        if speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
             return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True
-        self._look_at = (float(here[0]), float(here[1]))
+        self._look_at = (float(at[0]), float(at[1]))
         self.target = None
         return Command((0.0, 0.0), int(Move.H), True, {**info, "look": True})
 

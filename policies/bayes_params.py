@@ -229,6 +229,12 @@ class PlannerParams:
     fraction of the cruise speed the slot is spent braking (a hover, no look) and the look
     comes next, where the vehicle has actually stopped (a multicopter overshoots by tens of
     metres braking from 20 m/s, and a look is judged where it hovers)"""
+    plan_stops: bool = True
+    """near the person, with the vehicle's response known (``SearchContext.vehicle``): judge a
+    look where the vehicle will stop, not where it is, and approach a target at the speed that
+    stops it there; without the vehicle facts (the ideal move) nothing changes. With the SITL's
+    kinematics (200 searches each) the plain went from 93.5 % found, median 353, to 96 %, 341.5
+    (mean -19.1 +- 2.8 slots); the canyon -1.5 +- 1.0 (docs/RESULTS.md, eighteenth round)"""
     revert_mass: float = 0.3
     """go back to the whole-area grid when it holds less than this inside the refined one"""
     looked_revert_mass: float = 0.5

@@ -16,7 +16,8 @@ for the whole slot, no transient); ``"multicopter"`` flies each slot through the
 vehicle's own point-mass kinematics (``sitl.world.kinematics``: a 0.5 s velocity loop
 limited to MPC_ACC_HOR = 5 m/s^2), so a turn or a stop costs what it costs in the closed
 loop: a reversal at 20 m/s takes 8 s, four slots. The reports are then taken where the
-vehicle really is at each slot's end.
+vehicle really is at each slot's end, and the policy's ``SearchContext.vehicle`` states that
+response (``accel_m_s2``, ``tau_s``), as the companion states its vehicle's.
 """
 
 from __future__ import annotations
@@ -83,6 +84,14 @@ class _Multicopter:
         self.state = kin.MulticopterState.at(start, self.params, alt_m=task.altitude_m)
         self.steps = max(1, int(round(task.slot_s / self.DT_S)))
 
+    @staticmethod
+    def facts() -> dict[str, float]:
+        """The vehicle's response as ``SearchContext.vehicle`` states it."""
+        from sitl.world import kinematics as kin
+
+        p = kin.MulticopterParams()
+        return {"accel_m_s2": p.accel_xy_m_s2, "tau_s": p.tau_xy_s}
+
     def move(self, vel: np.ndarray) -> np.ndarray:
         sp = np.asarray(vel, dtype=float)[None]
         dt = self.task.slot_s / self.steps
@@ -110,6 +119,8 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
     limit = task.max_slots if max_slots is None else int(max_slots)
     ctx = task.context(simulation=True, with_truth=getattr(policy, "needs_truth", False))
     ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1]))})
+    if dynamics == "multicopter":  # the policy is told its vehicle's response, as the companion is
+        ctx = type(ctx)(**{**ctx.__dict__, "vehicle": _Multicopter.facts()})
     policy.reset(ctx, seed=seed if policy_seed is None else policy_seed)
     pos = start.copy()
     vehicle = _Multicopter(task, start) if dynamics == "multicopter" else None

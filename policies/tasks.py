@@ -13,7 +13,8 @@ acceleration transient. The SITL flies the vectorised kinematics in
 reversal at 20 m/s four slots; ``policies.rollout.run_episode(dynamics="multicopter")``
 (``python -m policies eval --dynamics multicopter``) flies those offline. For ``bayes`` the
 difference is within noise in the canyon (200 searches: mean -1.4 +- 3.9 slots) and about
-24 slots on the plain, most of it in the stops to look (docs/RESULTS.md, eighteenth round).
+24 slots on the plain, most of it in the stops to look, which ``bayes``'s ``plan_stops``
+wins back to +4.5 +- 5.2 (docs/RESULTS.md, eighteenth round).
 The environment keeps the ideal move, the paper's. Positions are clipped to the geofence
 circle.
 """

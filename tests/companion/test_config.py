@@ -110,3 +110,45 @@ def test_look_confirmation_is_simulation_only_and_tells_the_policy():
     cfg = parse("--simulation", "--truth-en-m", "1", "2", "--look-confirm", "simulated-camera")
     assert make_context(cfg, (0.0, 0.0)).look_feedback is True
     assert make_context(parse(), (0.0, 0.0)).look_feedback is False
+
+
+class _Vehicle:
+    def __init__(self, params):
+        self.params, self.asked = params, []
+
+    async def read_param_float(self, name):
+        self.asked.append(name)
+        return self.params.get(name)
+
+
+def _facts(cfg, params):
+    import asyncio
+
+    from companion.startup import StartupMixin
+
+    class Startup(StartupMixin):
+        pass
+
+    s = Startup()
+    s.cfg, s.vehicle = cfg, _Vehicle(params)
+    return asyncio.run(s._vehicle_facts()), s.vehicle.asked
+
+
+def test_the_policy_is_told_the_vehicles_acceleration_limit():
+    import json
+
+    from companion.policy_loader import context_record, make_context
+
+    # default: the vehicle's own MPC_ACC_HOR, with the configured time constant
+    facts, asked = _facts(parse(), {"MPC_ACC_HOR": 3.0})
+    assert facts == {"accel_m_s2": 3.0, "tau_s": 0.5} and asked == ["MPC_ACC_HOR"]
+    # a configured limit wins and the vehicle is not asked; 0 or an unreadable parameter: the ideal move
+    assert _facts(parse("--vehicle-accel-m-s2", "4", "--vehicle-tau-s", "0.3"), {}) == (
+        {"accel_m_s2": 4.0, "tau_s": 0.3}, [])
+    assert _facts(parse("--vehicle-accel-m-s2", "0"), {"MPC_ACC_HOR": 3.0})[0] == {}
+    assert _facts(parse(), {})[0] == {}
+    ctx = make_context(parse(), (0.0, 0.0), facts)
+    assert ctx.vehicle == facts and json.loads(json.dumps(context_record(ctx)))["vehicle"] == facts
+    assert make_context(parse(), (0.0, 0.0)).vehicle == {}
+    with pytest.raises(ConfigError, match="key 'vehicle_accel_m_s2'"):
+        parse("--vehicle-accel-m-s2", "-1")

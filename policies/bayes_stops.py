@@ -1,0 +1,69 @@
+"""Where a multicopter stops: the vehicle model ``bayes`` plans its looks with.
+
+A look is judged where the vehicle hovers at the end of the look slot, and from 20 m/s a
+multicopter limited to 5 m/s^2 needs 40 m and two slots to stop. With the vehicle's response
+known (``SearchContext.vehicle``: ``accel_m_s2``, ``tau_s``) the policy follows its own
+commands through the same velocity loop as the SITL vehicle (``sitl.world.kinematics``: a
+first-order response limited in acceleration) to know its velocity at each report, and asks
+where a hover from there ends. Without those facts the model is the ideal move: the velocity
+is the last command and a hover ends where it starts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class VehicleModel:
+    DT_S = 0.05
+
+    def __init__(self, vehicle: dict | None, slot_s: float):
+        v = vehicle or {}
+        a = v.get("accel_m_s2")
+        self.accel = float(a) if a is not None and math.isfinite(float(a)) and float(a) > 0 else None
+        self.tau = max(float(v.get("tau_s", 0.0) or 0.0), 0.0)
+        self.slot_s = float(slot_s)
+        self.vel = np.zeros(2)
+        """the vehicle's velocity at the last report (the search starts from a hover)"""
+
+    @property
+    def ideal(self) -> bool:
+        return self.accel is None
+
+    def fly(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(displacement, velocity at the end) after commanding ``cmd`` for ``t_s`` from ``v0``
+        (plain floats: a few hundred steps a decision, where numpy's per-call cost would be
+        milliseconds)."""
+        ce, cn = float(cmd[0]), float(cmd[1])
+        if self.ideal:
+            return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
+        n = max(1, int(round(t_s / self.DT_S)))
+        dt = t_s / n
+        k = 1.0 / max(self.tau, dt)
+        a = self.accel
+        ve, vn = float(v0[0]), float(v0[1])
+        de = dn = 0.0
+        for _ in range(n):
+            we, wn = (ce - ve) * k, (cn - vn) * k
+            norm = math.hypot(we, wn)
+            if norm > a:
+                we, wn = we * a / norm, wn * a / norm
+            ne, nn = ve + we * dt, vn + wn * dt
+            de += 0.5 * (ve + ne) * dt
+            dn += 0.5 * (vn + nn) * dt
+            ve, vn = ne, nn
+        return np.array([de, dn]), np.array([ve, vn])
+
+    def advance(self, cmd: np.ndarray, slots: int = 1) -> None:
+        """The last command flown for ``slots`` slots: the velocity at the next report."""
+        for _ in range(max(slots, 0)):
+            self.vel = self.fly(self.vel, cmd, self.slot_s)[1]
+
+    def hover_end(self, brake_speed_m_s: float) -> np.ndarray:
+        """Displacement from the last report to where a look ends: a hover slot, or two when the
+        vehicle is faster than ``brake_speed_m_s`` (a braking slot first)."""
+        speed = math.hypot(self.vel[0], self.vel[1])
+        slots = 1 if speed <= brake_speed_m_s else 2
+        return self.fly(self.vel, np.zeros(2), slots * self.slot_s)[0]

@@ -1,0 +1,82 @@
+"""bayes plans its stops with the vehicle's response (``SearchContext.vehicle``): its model is
+the SITL vehicle's velocity loop, a look is judged where the vehicle will stop, and without
+the vehicle facts (the ideal move) nothing changes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from policies.bayes import BayesPolicy
+from policies.bayes_stops import VehicleModel
+from policies.evaluation import episode_task
+from policies.rollout import _Multicopter, run_episode
+from policies.tasks import make_task
+from sitl.world import kinematics as kin
+
+
+def test_the_model_flies_like_the_sitl_vehicle():
+    model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
+    p = kin.MulticopterParams()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        v0, cmd = rng.uniform(-20, 20, 2), rng.uniform(-14, 14, 2)
+        state = kin.MulticopterState(np.array([[0.0, 0.0, 300.0]]), np.array([[v0[0], v0[1], 0.0]]),
+                                     np.array([1e6]), np.array([1e6]))
+        for _ in range(40):
+            state = kin.step(state, cmd, 0.05, p, alt_sp_m=300.0)
+        d, v = model.fly(v0, cmd, 2.0)
+        np.testing.assert_allclose(d, state.pos_enu_m[0, :2], atol=1e-6)
+        np.testing.assert_allclose(v, state.vel_enu_m_s[0, :2], atol=1e-6)
+
+
+def test_a_look_from_cruise_is_judged_about_40_m_ahead_and_the_ideal_move_stops_at_once():
+    model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
+    model.advance(np.array([20.0, 0.0]), slots=3)
+    assert model.vel[0] == pytest.approx(20.0, abs=0.1)
+    end = model.hover_end(brake_speed_m_s=10.0)  # a braking slot, then the look
+    assert 35.0 < end[0] < 45.0 and abs(end[1]) < 1e-9
+    ideal = VehicleModel({}, slot_s=2.0)
+    ideal.advance(np.array([20.0, 0.0]))
+    assert ideal.ideal and np.array_equal(ideal.vel, [20.0, 0.0])
+    assert np.array_equal(ideal.hover_end(10.0), [0.0, 0.0])
+
+
+def test_without_the_vehicle_facts_plan_stops_changes_nothing():
+    task = episode_task(make_task("canyon"), 0, 2)
+    a = run_episode(BayesPolicy(seed=0), task, seed=2, start_mode="bearing", max_slots=200)
+    b = run_episode(BayesPolicy(seed=0, plan_stops=False), task, seed=2, start_mode="bearing", max_slots=200)
+    np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
+
+
+def _looks(plan_stops: bool) -> list[float]:
+    """Distance from each look bayes declares to where the vehicle is when it is judged
+    (the end of the look slot), in a canyon search flown with the SITL's kinematics."""
+    task = episode_task(make_task("canyon"), 0, 2)
+    pol = BayesPolicy(seed=0, plan_stops=plan_stops)
+    declared, judged = [], []
+    orig = pol.act
+
+    def act(history):
+        if len(judged) < len(declared):
+            judged.append(history[-1].pos_enu_m[:2])
+        cmd = orig(history)
+        if cmd.found:
+            declared.append(pol.estimate())
+        return cmd
+
+    pol.act = act
+    res = run_episode(pol, task, seed=2, start_mode="bearing", dynamics="multicopter")
+    assert res.found
+    if len(judged) < len(declared):
+        judged.append(tuple(res.pos_en_m[-1]))
+    return [math.dist((e.east_m, e.north_m), at) for e, at in zip(declared, judged, strict=True)]
+
+
+def test_with_the_vehicle_facts_a_look_is_declared_where_the_vehicle_stops():
+    planned, unplanned = _looks(True), _looks(False)
+    assert planned and max(planned) < 1.0
+    # without the plan the look point is where the vehicle was, and it drifts on from there
+    assert unplanned and max(unplanned) > 4.0
