@@ -283,6 +283,8 @@ class BayesPolicy(FarFieldPlanner):
             dist = float(np.hypot(*rel))
             if dist < 1.0:
                 return Command((0.0, 0.0), None, False, {**info, "wait": True})
+        if dist < 1e-6:  # over the target but still moving (a planned stop): let it settle
+            return Command((0.0, 0.0), None, False, {**info, "brake": True})
         if self.vehicle.ideal:
             speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
         else:
@@ -309,9 +311,10 @@ class BayesPolicy(FarFieldPlanner):
         return best
 
     def estimate(self) -> Estimate | None:
-        """While a look is declared (``Command.found``): the look point, i.e. the drone's
-        position, with the radius around it holding 95 % of the posterior; otherwise the
-        posterior mean and its 95 % radius. Both are of the posterior the last decision used
+        """While a look is declared (``Command.found``): the look point, i.e. where the
+        vehicle will stop (its position with the ideal move; ``plan_stops``), with the radius
+        around it holding 95 % of the posterior; otherwise the posterior mean and its 95 %
+        radius. Both are of the posterior the last decision used
         (in the far field over relief, the whole-area grid's as of the slot before)."""
         if self._post is None:
             return None
