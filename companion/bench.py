@@ -11,6 +11,9 @@ Two parts:
   companion as two processes, MAVSDK, pty) for each policy in ``--loop-policies``; the companion's flight
   record gives the decision time in the loop, the frame-on-pty -> setpoint-sent latency, and its summary
   the companion's peak resident memory.
+  One flight per policy hears the scenario's own fading sequence; ``--link-seeds 1,2,3`` flies one
+  flight per LoRa-link seed instead, the same world with independent fading, which is what it takes
+  to compare two policies' slots in the loop.
 
 Targets (issue 4): decision p99 <= 5 ms for every policy but online-training steps, frame-to-setpoint
 <= 20 ms.
