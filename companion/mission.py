@@ -57,6 +57,8 @@ class Mission(StartupMixin):
         self.record = FlightRecord(cfg.record.replace("{utc}", stamp)) if cfg.record else None
         self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights)
         self.pending: list[tuple[Reading, float | None]] = []
+        self.vehicle_facts: dict[str, float] = {}
+        """the vehicle's response for the policy (SearchContext.vehicle), read at startup"""
         self.stop_event = asyncio.Event()
         self.stop_reason: str | None = None
         self.vel_en_m_s = (0.0, 0.0)
@@ -214,7 +216,7 @@ class Mission(StartupMixin):
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
-        facts = getattr(self, "vehicle_facts", {})
+        facts = self.vehicle_facts
         reset_policy(self.policy, make_context(cfg, (pos[0], pos[1]), facts), cfg.seed)
         if self.record is not None:
             self.record.header(config=dataclasses.asdict(cfg), context=context_record(

@@ -133,7 +133,6 @@ class BayesPolicy(FarFieldPlanner):
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.far_target: np.ndarray | None = None
         self.far_age = 0
-        self._last_speed = 0.0
         self._last_cmd = np.zeros(2)
         self.vehicle = VehicleModel(ctx.vehicle if self.params.plan_stops else None, ctx.slot_s)
         """the vehicle's velocity response (``plan_stops``; the ideal move without ``ctx.vehicle``)"""
@@ -154,8 +153,7 @@ class BayesPolicy(FarFieldPlanner):
     def act(self, history: list[SlotObservation]) -> Command:
         with self._lock:
             cmd = self._act(history)
-            self._last_speed = math.hypot(*cmd.vel_en_m_s)
-            hover = cmd.found or self._last_speed <= 0.1 * self.ctx.speed_m_s
+            hover = cmd.found or math.hypot(*cmd.vel_en_m_s) <= 0.1 * self.ctx.speed_m_s
             self._last_cmd = np.zeros(2) if hover else np.array(cmd.vel_en_m_s, dtype=float)
             return cmd
 
@@ -347,7 +345,7 @@ class BayesPolicy(FarFieldPlanner):
 
     def _look(self, info, at: np.ndarray) -> Command:
         """Look (hover, found) where the vehicle will stop (``at``), or brake first."""
-        speed = self._last_speed if self.vehicle.ideal else float(np.hypot(*self.vehicle.vel))
+        speed = float(np.hypot(*self.vehicle.vel))  # (the ideal move: the last command's)
         if speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
             return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True

@@ -15,9 +15,11 @@ import math
 
 import numpy as np
 
+from sitl.world.kinematics import STEP_S
+
 
 class VehicleModel:
-    DT_S = 0.05
+    DT_S = STEP_S
 
     def __init__(self, vehicle: dict | None, slot_s: float):
         v = vehicle or {}
@@ -57,7 +59,11 @@ class VehicleModel:
         return np.array([de, dn]), np.array([ve, vn])
 
     def advance(self, cmd: np.ndarray, slots: int = 1) -> None:
-        """The last command flown for ``slots`` slots: the velocity at the next report."""
+        """The last command flown for ``slots`` slots: the velocity at the next report (with
+        the ideal move, the command itself)."""
+        if self.ideal:
+            self.vel = np.array(cmd, dtype=float)
+            return
         for _ in range(max(slots, 0)):
             self.vel = self.fly(self.vel, cmd, self.slot_s)[1]
 

@@ -74,15 +74,13 @@ DYNAMICS = ("ideal", "multicopter")
 class _Multicopter:
     """The SITL vehicle's horizontal kinematics over one slot (``dynamics="multicopter"``)."""
 
-    DT_S = 0.05
-
     def __init__(self, task: Task, start: np.ndarray):
         from sitl.world import kinematics as kin
 
         self.kin, self.task = kin, task
         self.params = kin.MulticopterParams(max_speed_xy_m_s=task.speed_m_s)
         self.state = kin.MulticopterState.at(start, self.params, alt_m=task.altitude_m)
-        self.steps = max(1, int(round(task.slot_s / self.DT_S)))
+        self.steps = max(1, int(round(task.slot_s / kin.STEP_S)))
 
     @staticmethod
     def facts() -> dict[str, float]:
@@ -118,9 +116,9 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
     start = draw_start(task, start_mode, rng)
     limit = task.max_slots if max_slots is None else int(max_slots)
     ctx = task.context(simulation=True, with_truth=getattr(policy, "needs_truth", False))
-    ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1]))})
-    if dynamics == "multicopter":  # the policy is told its vehicle's response, as the companion is
-        ctx = type(ctx)(**{**ctx.__dict__, "vehicle": _Multicopter.facts()})
+    # the start; with the multicopter, the vehicle's response, as the companion tells the policy its own
+    vehicle = {"vehicle": _Multicopter.facts()} if dynamics == "multicopter" else {}
+    ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1])), **vehicle})
     policy.reset(ctx, seed=seed if policy_seed is None else policy_seed)
     pos = start.copy()
     vehicle = _Multicopter(task, start) if dynamics == "multicopter" else None

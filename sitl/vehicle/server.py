@@ -26,10 +26,11 @@ from sitl.vehicle.autopilot import ACCEPTED, DENIED, UNSUPPORTED, Autopilot  # n
 from sitl.vehicle.modes import FlightMode  # noqa: E402
 from sitl.vehicle.params import ParamError, decode_wire_value  # noqa: E402
 from sitl.vehicle.telemetry import DEFAULT_RATES_HZ, TelemetryBuilder  # noqa: E402
+from sitl.world import kinematics as kin  # noqa: E402
 
 log = logging.getLogger(__name__)
 
-PHYSICS_DT_S = 0.05
+PHYSICS_DT_S = kin.STEP_S
 """Physics step in simulated seconds (20 Hz): a tenth of the velocity loop's time constant."""
 SYSTEM_ID, COMPONENT_ID = 1, 1
 MAX_LAG_WALL_S = 0.05

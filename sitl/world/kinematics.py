@@ -23,6 +23,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 GRAVITY_M_S2 = 9.80665
+STEP_S = 0.05
+"""the SITL vehicle's physics step, seconds (its server, the offline multicopter rollout and
+bayes's stop model step by it)"""
 
 
 @dataclass(frozen=True)

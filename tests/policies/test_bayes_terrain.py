@@ -87,11 +87,11 @@ def test_a_look_is_declared_only_after_braking():
     pol = BayesPolicy(seed=0)
     pol.reset(ctx)
     here = np.array([100.0, 200.0])
-    pol._last_speed = ctx.speed_m_s
+    pol.vehicle.vel = np.array([ctx.speed_m_s, 0.0])  # the last command: cruise
     cmd = pol._look({}, here)
     assert cmd.vel_en_m_s == (0.0, 0.0) and not cmd.found and cmd.info.get("brake")
     assert not pol.looking
-    pol._last_speed = 0.0  # the braking slot commanded zero velocity
+    pol.vehicle.vel = np.zeros(2)  # the braking slot commanded zero velocity
     cmd = pol._look({}, here)
     assert cmd.found and pol.looking and pol._look_at == (100.0, 200.0)
 
