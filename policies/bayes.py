@@ -108,6 +108,7 @@ class BayesPolicy(FarFieldPlanner):
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
+        self.coarse.prepare_terrain(*ctx.start_enu_m)  # the first report: from the start, rays traced now
         self._coarse_pending = []
         self._refine_ready: tuple[tuple[int, int], np.ndarray, LikelihoodGrid | None] | None = None
         """the whole-area grid's posterior and the refined grid (or None: no refinement due) that

@@ -45,6 +45,12 @@ from policies.bayes_field import FlownGroundField
 from policies.bayes_params import BayesParams
 from sitl.world.terrain import knife_edge_loss_db
 
+PREPARED_RAYS_M = 5.0
+"""how far a report may be from the point its rays were traced for ahead (``prepare_terrain``):
+the rays start at the ground and end 300 m up, so a few metres at the drone's end move a ray by
+a fraction of a metre where walls stand, well inside the first Fresnel zone (about 8 m 100 m from
+the ground end of a 1 km ray at 433 MHz)"""
+
 LN10 = math.log(10.0)
 
 
@@ -71,6 +77,8 @@ class LikelihoodGrid:
         self.floor_dbm = floor_dbm
         self.terrain = terrain if params.use_terrain else None
         self.wavelength_m = float(wavelength_m)
+        self._terrain_ready: tuple[float, float, tuple[np.ndarray, np.ndarray]] | None = None
+        """(east, north, ``_terrain_excess`` there) traced ahead of a report (``prepare_terrain``)"""
         self._fan = None
         """the map's prepared rays from this grid's sample points (``Terrain.fresnel_fan``), if it offers them"""
         self._make_fan = getattr(self.terrain, "fresnel_fan", None)
@@ -92,8 +100,9 @@ class LikelihoodGrid:
             elif params.terrain_steep_m is not None:
                 # rough cells (a canyon's walls, a rough plateau seen at grazing angles) are
                 # partly hidden: more samples make their share in view and hidden loss sharper
-                steep = self.cell_relief_m() > params.terrain_steep_m
-                kc[steep] = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
+                k_steep = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
+                if k_steep != kc[0]:  # (cells too small for more samples skip the relief probes)
+                    kc[self.cell_relief_m() > params.terrain_steep_m] = k_steep
             se, sn, owner = [], [], []
             for k in np.unique(kc):
                 idx = np.flatnonzero(kc == k)
@@ -150,10 +159,21 @@ class LikelihoodGrid:
         for i in range(len(pe)):
             self.absorb_one(float(pe[i]), float(pn[i]), float(prx[i]), bool(received[i]))
 
+    def prepare_terrain(self, pe: float, pn: float) -> None:
+        """Trace now the terrain rays of a report expected from (east, north): the search's
+        first report, from the start, which ``reset`` knows before it arrives. A report taken
+        within ``PREPARED_RAYS_M`` of that point uses them (a few metres move a ray's drone end
+        by a fraction of the first Fresnel zone); any other traces its own."""
+        terr = self._terrain_excess(pe, pn)
+        self._terrain_ready = None if terr is None else (float(pe), float(pn), terr)
+
     def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
         if self.terrain is None:
             return None
+        ready, self._terrain_ready = self._terrain_ready, None
+        if ready is not None and math.hypot(pe - ready[0], pn - ready[1]) <= PREPARED_RAYS_M:
+            return ready[2]
         # the map's heights share the flight altitude's datum (as in the simulator); with one
         # sample per cell a clear path's nu is used only as "in view" (its cell's NLoS loss is
         # then the unseen default), so the fan may skip the paths it proves clear

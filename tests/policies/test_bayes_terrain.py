@@ -394,3 +394,74 @@ def test_a_refined_grid_sure_of_a_place_where_looks_failed_is_dropped():
         pol._maybe_revert()
         outcome[feedback, x] = (pol.grid is coarse, pol.reverts)
     assert outcome == {(True, 0.5): (True, 1), (True, 0.0): (False, 0), (False, 0.5): (False, 0)}
+
+
+def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
+    """reset traces the rays of the report expected from the start (the first decision of a
+    canyon search then skips them); a report from there, or within PREPARED_RAYS_M, scores as
+    if traced at its own place; one from elsewhere traces its own; the prepared rays serve once."""
+    from policies import bayes_grid
+
+    task = make_task("canyon")
+    ctx = task.context(simulation=True)
+    start = np.array(ctx.start_enu_m)
+    prepared, cold = BayesPolicy(seed=0), BayesPolicy(seed=0)
+    prepared.reset(ctx)
+    cold.reset(ctx)
+    cold.coarse._terrain_ready = None
+    assert prepared.coarse._terrain_ready is not None
+    calls = []
+    fan = prepared.coarse._fan
+    real_nu = fan.nu
+    fan.nu = lambda *a, **k: calls.append(a) or real_nu(*a, **k)
+    prepared.coarse.absorb_one(float(start[0]), float(start[1]), -112.0, True)
+    assert calls == []  # the rays came from reset
+    cold.coarse.absorb_one(float(start[0]), float(start[1]), -112.0, True)
+    np.testing.assert_array_equal(prepared.coarse.score, cold.coarse.score)
+    assert prepared.coarse._terrain_ready is None
+    prepared.coarse.absorb_one(float(start[0]) + 40.0, float(start[1]), -111.0, True)
+    assert len(calls) == 1  # once used, a later report traces its own
+
+    def fresh(prepared_rays=True):
+        pol = BayesPolicy(seed=0)
+        pol.reset(ctx)
+        if not prepared_rays:
+            pol.coarse._terrain_ready = None
+        return pol
+
+    # a few metres off the start: the start's rays, and a posterior as good as the exact one's
+    off = 0.8 * bayes_grid.PREPARED_RAYS_M
+    near, exact = fresh(), fresh(prepared_rays=False)
+    calls.clear()
+    near.coarse._fan.nu = lambda *a, **k: calls.append(a) or real_nu(*a, **k)
+    for pol in (near, exact):
+        pol.coarse.absorb_one(float(start[0]) + off, float(start[1]), -112.0, True)
+    assert calls == []
+    pn, pe = near.coarse.position_posterior(), exact.coarse.position_posterior()
+    assert 0.5 * np.abs(pn - pe).sum() < 0.01  # total variation
+    # farther off: its own rays, exactly as without preparing
+    far, cold3 = fresh(), fresh(prepared_rays=False)
+    for pol in (far, cold3):
+        pol.coarse.absorb_one(float(start[0]) + 3.0 * bayes_grid.PREPARED_RAYS_M, float(start[1]), -112.0, True)
+    np.testing.assert_array_equal(far.coarse.score, cold3.coarse.score)
+
+
+def test_a_refined_grid_too_fine_for_more_samples_skips_the_relief_probes(monkeypatch):
+    """With terrain_steep_m, a grid whose cells are too small for more LoS samples than the
+    rest (under 56 m at the defaults) is sampled alike without probing each cell's relief
+    (40,000 height lookups for a 25 x 25 refined grid); a coarser one still probes."""
+    from policies.bayes_grid import LikelihoodGrid
+
+    task = make_task("canyon")
+    pol = BayesPolicy(seed=0)
+    pol.reset(task.context(simulation=True))
+    probed = []
+    real = LikelihoodGrid.cell_relief_m
+    monkeypatch.setattr(LikelihoodGrid, "cell_relief_m", lambda self, *a: probed.append(self.cell_m) or real(self, *a))
+    fine = pol._make_grid((0.0, 0.0), 500.0, 40.0)
+    assert probed == [] and fine.sub_k2 == 1
+    uniform = BayesPolicy(seed=0, terrain_steep_m=None)
+    uniform.reset(task.context(simulation=True))
+    np.testing.assert_array_equal(fine.tx_cells, uniform._make_grid((0.0, 0.0), 500.0, 40.0).tx_cells)
+    coarse = pol._make_grid((0.0, 0.0), 800.0, 70.0)
+    assert probed == [70.0] and coarse.sub_k2 is None
