@@ -109,6 +109,16 @@ class BayesPolicy(FarFieldPlanner):
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
         self.coarse.prepare_terrain(*ctx.start_enu_m)  # the first report: from the start, rays traced now
+        self._place_prior: tuple[float, float, float] | None = None
+        """(lowest ground m, scale m, weight) of the low-ground prior, every grid's (``low_ground_prior``)"""
+        if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
+            h = self.coarse.cell_heights_m(8)[self.coarse.inside]
+            lowest = float(h.min())
+            # the weight that puts low_ground_prior of the area's mass on the low-ground term
+            low = float(np.exp(-(h - lowest) / gp.low_ground_scale_m).mean())
+            self._place_prior = (lowest, gp.low_ground_scale_m,
+                                 gp.low_ground_prior / (1.0 - gp.low_ground_prior) / max(low, 1e-12))
+            self.coarse.set_place_prior(*self._place_prior)
         self._coarse_pending = []
         self._refine_ready: tuple[tuple[int, int], np.ndarray, LikelihoodGrid | None] | None = None
         """the whole-area grid's posterior and the refined grid (or None: no refinement due) that
@@ -463,6 +473,8 @@ class BayesPolicy(FarFieldPlanner):
             return None  # (a grid that lets the drone look is worth it, however little finer)
         g = self._make_grid((est.east_m, est.north_m), new_half, cell, temper=self.coarse.temper)
         g.inherit(self.grid)
+        if self._place_prior is not None:
+            g.set_place_prior(*self._place_prior)
         if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
             g.start_field()
         for le, ln in (self.looks if self.ctx.look_feedback else []):

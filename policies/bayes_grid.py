@@ -145,6 +145,8 @@ class LikelihoodGrid:
         self.log_prior = np.log(w / w.sum())[None, :, None]
         """(1, K, 1): the exponent prior, added to the tempered scores (a prior is not tempered)"""
         self.log_miss = np.zeros(c)
+        self.log_place = np.zeros(c)
+        """the log prior of the person being in each cell (``set_place_prior``; 0: uniform)"""
         self.field: FlownGroundField | None = None
         """the Gaussian process over the flown ground (``field_cell_m``), or None"""
         self.center_en_m: tuple[float, float] | None = None
@@ -196,14 +198,28 @@ class LikelihoodGrid:
         """LoS sample points a side of one of this grid's cells at this spacing."""
         return int(np.clip(round(self.cell_m / spacing_m), 1, most))
 
-    def cell_relief_m(self, probes: int = 8) -> np.ndarray:
-        """How far the map's ground spans (highest less lowest) inside each cell, probed at
-        ``probes`` x ``probes`` points."""
+    def cell_heights_m(self, probes: int) -> np.ndarray:
+        """The map's ground at ``probes`` x ``probes`` points inside each cell, (C, probes²)."""
         off = (np.arange(probes) + 0.5) / probes * self.cell_m - 0.5 * self.cell_m
         oe, on = np.meshgrid(off, off)
         h = np.asarray(self.terrain.height_at((self.e[:, None] + oe.ravel()[None, :]).ravel(),
                                               (self.n[:, None] + on.ravel()[None, :]).ravel()), dtype=float)
-        return np.ptp(h.reshape(self.e.size, -1), axis=1)
+        return h.reshape(self.e.size, -1)
+
+    def set_place_prior(self, lowest_m: float, scale_m: float, weight: float) -> None:
+        """The person's prior over this grid's cells: a density proportional to
+        1 + weight exp(-(h - lowest_m) / scale_m) over the map's ground h, averaged over each
+        cell (probed about every 10 m). The same density on every grid of a search (its terms
+        fixed by the caller), so a refined grid's prior is the whole-area one's, sharper."""
+        probes = int(np.clip(round(self.cell_m / 10.0), 2, 8))
+        h = self.cell_heights_m(probes)
+        dens = 1.0 + weight * np.exp(-(h - lowest_m) / scale_m).mean(axis=1)
+        self.log_place = np.log(dens)
+
+    def cell_relief_m(self, probes: int = 8) -> np.ndarray:
+        """How far the map's ground spans (highest less lowest) inside each cell, probed at
+        ``probes`` x ``probes`` points."""
+        return np.ptp(self.cell_heights_m(probes), axis=1)
 
     def _general_nu(self, tx: np.ndarray, pe: float, pn: float) -> np.ndarray:
         """Fresnel nu from ``tx`` (N, 3) to the drone at (pe, pn) through the documented map
@@ -437,7 +453,7 @@ class LikelihoodGrid:
         """p(cell) over this grid, normalised; zero outside the search area."""
         lp = self.temper * self.score + self.log_prior  # (S, K, C)
         m = lp.max(axis=(0, 1))
-        lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss
+        lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss + self.log_place
         lc = np.where(self.inside, lc, -np.inf)
         lc -= lc.max()
         w = np.exp(lc)

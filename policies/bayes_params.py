@@ -123,6 +123,22 @@ class BayesParams:
     field_weight: float = 1.0
     """the field model's log-likelihood is weighed by this before the grid's tempering (1: tempered
     like the rest; 1 / tempering: not tempered, the field model being the better-specified one)"""
+    low_ground_prior: float = 0.5
+    """over relief, the person's position prior: a density 1 + beta exp(-(h - lowest) /
+    ``low_ground_scale_m``) over the map's ground h, beta such that the exponential term holds
+    this share of the area's mass (0: uniform over the search area). Lost people are found in
+    drainages, canyon floors and valley bottoms more often than their area's share. A mild
+    prior: in the canyon (the plateau 150 m, three scales, above the floor) the cells the floor
+    runs through, 5.5 % of the area, start with 17.6 % of the mass. Paired against the uniform
+    prior on 200 canyon searches: -9.2 +- 2.2, -7.7 +- 2.3 and -7.8 +- 2.1 slots of mean on
+    three seed sets (median 59 -> 54, 59.5 -> 54, 58 -> 50.5), -10.3 +- 2.5 with 30 % lost;
+    on five other canyon geometries -14.8 +- 3.4 (three of them, 40 searches each), and with the
+    person moved 300 m onto the plateau -20.1 +- 8.6 (four geometries): the prior did not cost
+    where it was wrong. 0.8 was no better (+3.9 +- 2.6 against 0.5 on five geometries), a
+    25 m scale worse. From the paper's fixed start +2.5 +- 2.3. Over flat ground it changes
+    nothing (docs/RESULTS.md, nineteenth round)"""
+    low_ground_scale_m: float = 50.0
+    """the height above the area's lowest ground over which the low-ground term falls by e"""
     max_cells: int = 1600
     """cells of the coarse grid over the search area"""
     fine_cells_side: int = 25
@@ -158,6 +174,12 @@ class BayesParams:
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.terrain_steep_m: a height >= 0 (m) expected (or None: every cell "
                              f"sampled alike), got {x!r}")
+        x = self.low_ground_prior
+        if not (is_real(x) and 0.0 <= x < 1.0):
+            raise ValueError(f"BayesParams.low_ground_prior: a share of the prior in [0, 1) expected (0: off), got {x!r}")
+        x = self.low_ground_scale_m
+        if not (is_real(x) and x > 0.0):
+            raise ValueError(f"BayesParams.low_ground_scale_m: a height > 0 (m) expected, got {x!r}")
         if self.exponent_prior is not None:
             w = self.exponent_prior
             if len(w) != len(self.exponents) or not all(math.isfinite(x) and x > 0 for x in w):

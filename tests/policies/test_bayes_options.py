@@ -36,7 +36,10 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"terrain_steep_m": -5.0}, "terrain_steep_m"),
                                       ({"terrain_steep_m": "20"}, "terrain_steep_m"),
                                       ({"terrain_steep_subcell_m": -1.0}, "terrain_steep_subcell_m"),
-                                      ({"terrain_steep_subcells_max": 0}, "terrain_steep_subcells_max")])
+                                      ({"terrain_steep_subcells_max": 0}, "terrain_steep_subcells_max"),
+                                      ({"low_ground_prior": 1.0}, "low_ground_prior"),
+                                      ({"low_ground_prior": -0.1}, "low_ground_prior"),
+                                      ({"low_ground_scale_m": 0.0}, "low_ground_scale_m")])
 def test_a_bad_grid_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         BayesParams(**bad)
@@ -216,3 +219,38 @@ def test_a_grid_too_coarse_to_look_from_is_refined_as_soon_as_the_next_one_is_no
         assert kept.grid.cell_m == pytest.approx(2 * 1.5 * 600.0 / (kept.params.grid.fine_cells_side - 1))
     with pytest.raises(ValueError, match="look_cell_factor"):
         BayesPolicy(seed=0, look_cell_factor=0.0)
+
+
+def test_the_low_ground_prior_puts_its_share_of_the_mass_on_the_canyon_floor():
+    """Before any report the position posterior is the prior: with low_ground_prior w, the
+    low-ground term holds w of the area's mass, so the cells the canyon's floor runs through (a
+    few per cent of the area) hold several times their share; a refined grid's cells get the same density
+    (sharper: its cells fall on the floor or off it); over flat ground nothing changes."""
+    task = make_task("canyon")
+    ctx = task.context(simulation=True)
+    w = 0.5
+    pol, uniform = BayesPolicy(seed=0, low_ground_prior=w), BayesPolicy(seed=0, low_ground_prior=0.0)
+    pol.reset(ctx)
+    uniform.reset(ctx)
+    g = pol.coarse
+    assert np.all(uniform.coarse.log_place == 0.0)
+    dens = np.exp(g.log_place[g.inside])
+    np.testing.assert_allclose((dens - 1.0).sum() / dens.sum(), w, rtol=1e-9)
+    post = g.position_posterior()
+    floor = (g.cell_heights_m(8).min(axis=1) < 20.0) & g.inside
+    share = floor.sum() / g.inside.sum()
+    assert share < 0.06 and post[floor].sum() > 3.0 * share, (share, post[floor].sum())  # 5.5 % -> 17.6 %
+    # a refined grid around the person: cells on the floor weigh more than on the plateau,
+    # by about the whole-area density's ratio between floor and plateau
+    fine = pol._make_grid(task.person_en_m, 400.0, 33.3)
+    fine.set_place_prior(*pol._place_prior)
+    h = fine.cell_heights_m(4)
+    on_floor, on_plateau = h.max(axis=1) < 5.0, h.min(axis=1) > 140.0
+    assert on_floor.any() and on_plateau.any()
+    lowest, scale, beta = pol._place_prior
+    ratio = np.exp(fine.log_place[on_floor].mean() - fine.log_place[on_plateau].mean())
+    expect = (1.0 + beta * np.exp(-(2.0 - lowest) / scale)) / (1.0 + beta * np.exp(-(150.0 - lowest) / scale))
+    assert 0.9 * expect < ratio < 1.1 * expect and ratio > 5.0, (ratio, expect)  # 8.9 against 8.8
+    plain = BayesPolicy(seed=0, low_ground_prior=w)
+    plain.reset(make_task("plain").context(simulation=True))
+    assert plain._place_prior is None and np.all(plain.coarse.log_place == 0.0)

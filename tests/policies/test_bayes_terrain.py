@@ -301,7 +301,7 @@ def test_the_prepared_ray_fan_scores_like_the_general_map_interface():
         pol.grid.absorb(pts[:, 0], pts[:, 1], prx, rec)
     np.testing.assert_allclose(fast.grid.score[..., ~edge], plain.grid.score[..., ~edge], rtol=1e-4, atol=1e-3)
     pf, pp = fast.grid.position_posterior()[~edge], plain.grid.position_posterior()[~edge]
-    np.testing.assert_allclose(pf / pf.sum(), pp / pp.sum(), atol=1e-6)
+    np.testing.assert_allclose(pf / pf.sum(), pp / pp.sum(), rtol=1e-4, atol=1e-6)  # (the scores agree to 1e-4)
     # the planner's predicted reports take the same path (hypotheses drawn from a posterior
     # repeat cells: each gets its own column)
     cells = np.arange(0, fast.grid.e.size, 37)
