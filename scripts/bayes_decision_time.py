@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from policies.cli.eval import parse_options
+from policies.cli.eval import parse_bayes_arm
 from policies.evaluation import episode_task
 from policies.registry import make
 from policies.rollout import run_episode
@@ -33,15 +33,7 @@ DEFAULT_ARMS = {
 }
 
 
-def parse_arm(text: str) -> tuple[str, dict]:
-    name, sep, rest = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"--arm {text!r}: NAME=KEY=VALUE;... expected")
-    items = [f"bayes.{x.strip()}" for x in rest.split(";") if x.strip()]
-    try:
-        return name.strip(), parse_options(items, ["bayes"]).get("bayes", {})
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"--arm {text!r}: {exc}") from exc
+parse_arm = parse_bayes_arm  # (NAME=KEY=VALUE;... -> (NAME, bayes options))
 
 
 def main(argv: list[str] | None = None) -> int:

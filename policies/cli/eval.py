@@ -55,6 +55,20 @@ def parse_options(items: list[str], names: list[str]) -> dict[str, dict]:
     return out
 
 
+def parse_bayes_arm(text: str) -> tuple[str, dict]:
+    """``"NAME=KEY=VALUE;KEY=VALUE"`` -> ``(NAME, bayes options)``, the values read like
+    ``--set bayes.KEY=VALUE`` (nothing after the name: the defaults); an argparse type for the
+    scripts that fly option sets side by side (``--arm``)."""
+    name, sep, rest = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"--arm {text!r}: NAME=KEY=VALUE;... expected")
+    items = [f"bayes.{x.strip()}" for x in rest.split(";") if x.strip()]
+    try:
+        return name.strip(), parse_options(items, ["bayes"]).get("bayes", {})
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--arm {text!r}: {exc}") from exc
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
