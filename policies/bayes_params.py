@@ -132,9 +132,9 @@ class BayesParams:
     runs through, 5.5 % of the area, start with 17.6 % of the mass. Paired against the uniform
     prior on 200 canyon searches: -9.2 +- 2.2, -7.7 +- 2.3 and -7.8 +- 2.1 slots of mean on
     three seed sets (median 59 -> 54, 59.5 -> 54, 58 -> 50.5), -10.3 +- 2.5 with 30 % lost;
-    on five other canyon geometries -14.8 +- 3.4 (three of them, 40 searches each), and with the
-    person moved 300 m onto the plateau -20.1 +- 8.6 (four geometries): the prior did not cost
-    where it was wrong. 0.8 was no better (+3.9 +- 2.6 against 0.5 on five geometries), a
+    on three other canyon geometries -14.8 +- 3.4 (40 searches each, ``scripts/other_worlds.py``),
+    and with the person moved 300 m onto the plateau -20.1 +- 8.6 (four geometries): the prior
+    did not cost where it was wrong. 0.8 was no better (+3.9 +- 2.6 against 0.5 on five geometries), a
     25 m scale worse. From the paper's fixed start +2.5 +- 2.3. Over flat ground it changes
     nothing (docs/RESULTS.md, nineteenth round)"""
     low_ground_scale_m: float = 50.0
