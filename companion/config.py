@@ -50,6 +50,10 @@ class CompanionConfig:
     """policy name from the policies registry, or module:Class / path/to/file.py:Class"""
     weights: str | None = None
     """weights file for a learned policy (default: the policy's shipped weights)"""
+    policy_options: str | None = None
+    """options for a registry policy, KEY=VALUE separated by ';' (values read as JSON: numbers,
+    true/false, [lists]; anything else a string), e.g. 'low_ground_prior=0' for bayes's uniform
+    position prior; an unknown key or a bad value stops the companion at startup, naming it"""
     terrain: str | None = None
     """height map for policies that use one (bayes): a sitl scenario name or TOML file whose terrain is
     the map, in the companion's frame (home at the scenario's origin); a DEM file reader is not built yet"""
@@ -216,6 +220,15 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
             load_terrain(cfg.terrain, cfg.terrain_seed)
         except ConfigError as exc:
             raise bad("terrain", str(exc)) from exc
+    if cfg.policy_options is not None:
+        from companion.policy_loader import parse_policy_options
+
+        try:
+            parse_policy_options(cfg.policy_options)
+        except ValueError as exc:
+            raise bad("policy_options", str(exc)) from exc
+        if ":" in cfg.policy:
+            raise bad("policy_options", f"only for a registry policy, not {cfg.policy!r}")
     if cfg.vehicle_accel_m_s2 is not None and not cfg.vehicle_accel_m_s2 >= 0:
         raise bad("vehicle_accel_m_s2", f"must be >= 0 (0: the ideal move), got {cfg.vehicle_accel_m_s2}")
     if not cfg.vehicle_tau_s >= 0:
@@ -286,6 +299,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _metavar(name: str, kind: type) -> str:
+    if name == "policy_options":
+        return "KEY=VALUE;..."
     for suffix, unit in (("_m_s", "M/S"), ("_per_s", "1/S"), ("_dbm", "DBM"), ("_m", "M"), ("_s", "S")):
         if name.endswith(suffix):
             return unit

@@ -24,7 +24,14 @@ from typing import Any
 
 from companion.config import CompanionConfig
 from companion.ingest import Reading, SerialIngest, summarize_slot
-from companion.policy_loader import context_record, en_to_latlon, load_policy, make_context, reset_policy
+from companion.policy_loader import (
+    context_record,
+    en_to_latlon,
+    load_policy,
+    make_context,
+    parse_policy_options,
+    reset_policy,
+)
 from companion.policy_worker import PolicyWorker
 from companion.record import FlightRecord
 from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
@@ -55,7 +62,7 @@ class Mission(StartupMixin):
         self.vehicle.on_mode = self._on_mode
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         self.record = FlightRecord(cfg.record.replace("{utc}", stamp)) if cfg.record else None
-        self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights)
+        self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights, parse_policy_options(cfg.policy_options))
         self.pending: list[tuple[Reading, float | None]] = []
         self.vehicle_facts: dict[str, float] = {}
         """the vehicle's response for the policy (SearchContext.vehicle), read at startup"""

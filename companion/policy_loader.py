@@ -16,8 +16,30 @@ class PolicyLoadError(LookupError):
     """The policy (or its weights) cannot be built; the message names it."""
 
 
-def load_policy(name: str, seed: int = 0, weights: str | None = None) -> Any:
-    """The policy object for ``name``; errors name the policy, module or weights file."""
+def parse_policy_options(text: str | None) -> dict[str, Any]:
+    """``"low_ground_prior=0; temper=0.4"`` -> ``{"low_ground_prior": 0, "temper": 0.4}`` (values
+    read as JSON where they parse, a list as a tuple, else kept as the string); ValueError on an
+    item that is not KEY=VALUE."""
+    import json
+
+    out: dict[str, Any] = {}
+    for item in (text or "").split(";"):
+        if not item.strip():
+            continue
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip() or not key.strip().isidentifier():
+            raise ValueError(f"{item.strip()!r}: KEY=VALUE expected (items separated by ';')")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw.strip()
+        out[key.strip()] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+def load_policy(name: str, seed: int = 0, weights: str | None = None, options: dict[str, Any] | None = None) -> Any:
+    """The policy object for ``name`` (``options``: keyword options for a registry policy, the
+    ``policy_options`` setting); errors name the policy, module, weights file or option."""
     if ":" in name:
         target, _, cls_name = name.rpartition(":")
         if target.endswith(".py"):
@@ -37,10 +59,12 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None) -> Any:
         cls = getattr(module, cls_name, None)
         if cls is None:
             raise PolicyLoadError(f"policy class {cls_name!r} not found in {target}")
+        if options:
+            raise PolicyLoadError(f"policy {name!r}: policy_options are for a registry policy")
         return cls()
     import policies
 
-    kwargs: dict[str, Any] = {}
+    kwargs: dict[str, Any] = dict(options or {})
     if weights is not None:
         kwargs["weights"] = weights
     try:
@@ -49,6 +73,10 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None) -> Any:
         raise PolicyLoadError(str(exc)) from exc
     except (FileNotFoundError, OSError) as exc:
         raise PolicyLoadError(f"policy {name!r}: weights cannot be loaded: {exc}") from exc
+    except (TypeError, ValueError) as exc:  # an option the policy does not take, or a bad value
+        if not options:
+            raise
+        raise PolicyLoadError(f"policy {name!r}: policy_options {sorted(options or {})}: {exc}") from exc
 
 
 def make_context(cfg: Any, start_en_m: tuple[float, float], vehicle: dict[str, float] | None = None) -> SearchContext:

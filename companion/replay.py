@@ -12,7 +12,7 @@ import logging
 import math
 from typing import Any
 
-from companion.policy_loader import load_policy, reset_policy
+from companion.policy_loader import load_policy, parse_policy_options, reset_policy
 from companion.record import read_record
 from policies.api import SearchContext, SlotObservation
 
@@ -44,7 +44,8 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
         raise ValueError(f"{folder}/flight.jsonl: no header line (record written before the search began?)")
     cfg = header.get("config", {})
     name = policy_override or header["policy"]
-    policy = load_policy(name, int(header.get("seed", 0)), cfg.get("weights"))
+    options = parse_policy_options(cfg.get("policy_options")) if policy_override is None else {}
+    policy = load_policy(name, int(header.get("seed", 0)), cfg.get("weights"), options)
     ctx = _context(header["context"])
     if cfg.get("terrain"):  # the height map the policy flew with, rebuilt from its setting
         from companion.config import load_terrain

@@ -31,6 +31,8 @@ def test_toml_then_command_line_wins(tmp_path):
     ("speed_m_s = -3\n", "speed_m_s"),
     ("on_found = 'dance'\n", "on_found"),
     ("lost_lora_slots = 2.5\n", "lost_lora_slots"),
+    ("policy = 'bayes'\npolicy_options = 'low_ground_prior'\n", "policy_options"),
+    ("policy = 'x.py:P'\npolicy_options = 'low_ground_prior=0'\n", "policy_options"),
 ])
 def test_bad_config_names_key_and_file(tmp_path, text, key):
     f = tmp_path / "bad.toml"
@@ -152,3 +154,23 @@ def test_the_policy_is_told_the_vehicles_acceleration_limit():
     assert make_context(parse(), (0.0, 0.0)).vehicle == {}
     with pytest.raises(ConfigError, match="key 'vehicle_accel_m_s2'"):
         parse("--vehicle-accel-m-s2", "-1")
+
+
+def test_policy_options_reach_the_policy_and_a_bad_one_is_named(tmp_path):
+    from companion.policy_loader import PolicyLoadError, load_policy, parse_policy_options
+
+    f = tmp_path / "c.toml"
+    f.write_text('policy = "bayes"\npolicy_options = "low_ground_prior=0; info_candidates=8; exponents=[2.0, 2.3, 2.6]"\n')
+    cfg = parse("--config", str(f))
+    opts = parse_policy_options(cfg.policy_options)
+    assert opts == {"low_ground_prior": 0, "info_candidates": 8, "exponents": (2.0, 2.3, 2.6)}
+    pol = load_policy(cfg.policy, cfg.seed, cfg.weights, opts)
+    assert pol.params.grid.low_ground_prior == 0 and pol.params.info_candidates == 8
+    assert pol.params.grid.exponents == (2.0, 2.3, 2.6)
+    assert load_policy("bayes").params.grid.low_ground_prior == 0.5  # without options: the defaults
+    cli = parse("--policy", "bayes", "--policy-options", "low_ground_prior=0.2")
+    assert parse_policy_options(cli.policy_options) == {"low_ground_prior": 0.2}
+    with pytest.raises(PolicyLoadError, match="no_such_knob"):
+        load_policy("bayes", options={"no_such_knob": 1})
+    with pytest.raises(PolicyLoadError, match="low_ground_prior"):
+        load_policy("bayes", options={"low_ground_prior": 1.5})

@@ -80,3 +80,41 @@ def test_truncated_last_line_is_ignored(tmp_path):
         fh.write('{"type": "slot", "slot": 99, "t_s"')
     _, slots = read_record(tmp_path)
     assert slots[-1]["slot"] == 11
+
+
+def _bayes_record(folder, options: str | None):
+    """A bayes flight flown with ``options`` (the policy_options setting), its record's header
+    stating ``options``."""
+    from companion.policy_loader import load_policy, parse_policy_options, reset_policy
+
+    ctx = SearchContext(simulation=False, fence_radius_m=3000.0)
+    pol = load_policy("bayes", 0, None, parse_policy_options("info_candidates=3; info_replan_slots=2"))
+    reset_policy(pol, ctx, 5)
+    rec = FlightRecord(folder)
+    rec.header(config={"weights": None, "policy_options": options}, context=dataclasses.asdict(ctx),
+               policy="bayes", seed=5)
+    history, pos = [], [0.0, 0.0, 300.0]
+    for k in range(10):
+        prx = -105.0 - 0.5 * k + (1.5 if k % 2 else -1.5)
+        obs = SlotObservation(k, 2.0 * k, tuple(pos), True, prx + 0.5, 3.0, prx)
+        history.append(obs)
+        cmd = pol.act(list(history))
+        rec.slot({"slot": k, "t_s": obs.t_s, "pos_enu_m": list(pos), "lat_deg": 31.5, "lon_deg": 50.0,
+                  "alt_m": 300.0, "obs": dataclasses.asdict(obs), "asked_policy": True, "move": cmd.move,
+                  "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": bool(cmd.found), "prx_dbm": prx,
+                  "received": True})
+        pos[0] += cmd.vel_en_m_s[0] * 2.0
+        pos[1] += cmd.vel_en_m_s[1] * 2.0
+    rec.finish({"found": False, "fence": {"center_en_m": [0, 0], "radius_m": 3000.0},
+                "start_utc": "2026-01-01T00:00:00+00:00"})
+
+
+def test_replay_rebuilds_the_policy_with_the_recorded_policy_options(tmp_path):
+    from companion.replay import replay as replay_record
+
+    _bayes_record(tmp_path / "with", "info_candidates=3; info_replan_slots=2")
+    res = replay_record(str(tmp_path / "with"))
+    assert res["checked"] == 10 and res["mismatches"] == []
+    # the same flight, its record not stating the options: the defaults choose other legs
+    _bayes_record(tmp_path / "without", None)
+    assert replay_record(str(tmp_path / "without"))["mismatches"]
