@@ -63,6 +63,7 @@ from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
 from policies.bayes_params import BayesParams, PlannerParams
 from policies.bayes_stops import VehicleModel
 from policies.greedy import free_space_dbm
+from policies.tasks import HOVER_SPEED_FRACTION
 
 
 class BayesPolicy(FarFieldPlanner):
@@ -112,13 +113,7 @@ class BayesPolicy(FarFieldPlanner):
         self._place_prior: tuple[float, float, float] | None = None
         """(lowest ground m, scale m, weight) of the low-ground prior, every grid's (``low_ground_prior``)"""
         if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
-            h = self.coarse.cell_heights_m(8)[self.coarse.inside]
-            lowest = float(h.min())
-            # the weight that puts low_ground_prior of the area's mass on the low-ground term
-            low = float(np.exp(-(h - lowest) / gp.low_ground_scale_m).mean())
-            self._place_prior = (lowest, gp.low_ground_scale_m,
-                                 gp.low_ground_prior / (1.0 - gp.low_ground_prior) / max(low, 1e-12))
-            self.coarse.set_place_prior(*self._place_prior)
+            self._place_prior = self.coarse.start_place_prior(gp.low_ground_prior, gp.low_ground_scale_m)
         self._coarse_pending = []
         self._refine_ready: tuple[tuple[int, int], np.ndarray, LikelihoodGrid | None] | None = None
         """the whole-area grid's posterior and the refined grid (or None: no refinement due) that
@@ -164,7 +159,7 @@ class BayesPolicy(FarFieldPlanner):
     def act(self, history: list[SlotObservation]) -> Command:
         with self._lock:
             cmd = self._act(history)
-            hover = cmd.found or math.hypot(*cmd.vel_en_m_s) <= 0.1 * self.ctx.speed_m_s
+            hover = cmd.found or math.hypot(*cmd.vel_en_m_s) <= HOVER_SPEED_FRACTION * self.ctx.speed_m_s
             self._last_cmd = np.zeros(2) if hover else np.array(cmd.vel_en_m_s, dtype=float)
             return cmd
 
@@ -297,27 +292,10 @@ class BayesPolicy(FarFieldPlanner):
         if self.vehicle.ideal:
             speed = ctx.speed_m_s if dist >= step else dist / ctx.slot_s
         else:
-            speed = self._stopping_speed(here, tgt, rel / dist, brake_speed)
+            speed = self.vehicle.stopping_speed(here, tgt, rel / dist, ctx.speed_m_s, brake_speed)
         vel = rel / dist * speed
         info["target_en_m"] = [float(tgt[0]), float(tgt[1])]
         return Command((float(vel[0]), float(vel[1])), None, False, info)
-
-    def _stopping_speed(self, here: np.ndarray, tgt: np.ndarray, u: np.ndarray, brake_speed: float) -> float:
-        """The speed toward ``tgt`` for this slot such that the look after it (a braking slot
-        first where still too fast) stops the vehicle nearest the target; the cruise speed
-        while even that would stop short of it."""
-        veh, slot = self.vehicle, self.ctx.slot_s
-        best, best_cost = self.ctx.speed_m_s, math.inf
-        for s in np.linspace(self.ctx.speed_m_s, 0.0, 9):
-            d1, v1 = veh.fly(veh.vel, u * s, slot)
-            fast = math.hypot(v1[0], v1[1]) > brake_speed
-            end = here + d1 + veh.fly(v1, np.zeros(2), (2 if fast else 1) * slot)[0]
-            if s == self.ctx.speed_m_s and float((end - here) @ u) < float((tgt - here) @ u):
-                return s  # too far yet to stop there
-            cost = math.dist(end, tgt) / (self.ctx.speed_m_s * slot) + (1.0 if fast else 0.0)
-            if cost < best_cost - 1e-9:
-                best, best_cost = float(s), cost
-        return best
 
     def estimate(self) -> Estimate | None:
         """While a look is declared (``Command.found``): the look point, i.e. where the

@@ -206,15 +206,32 @@ class LikelihoodGrid:
                                               (self.n[:, None] + on.ravel()[None, :]).ravel()), dtype=float)
         return h.reshape(self.e.size, -1)
 
-    def set_place_prior(self, lowest_m: float, scale_m: float, weight: float) -> None:
+    def set_place_prior(self, lowest_m: float, scale_m: float, weight: float,
+                        heights_m: np.ndarray | None = None) -> None:
         """The person's prior over this grid's cells: a density proportional to
         1 + weight exp(-(h - lowest_m) / scale_m) over the map's ground h, averaged over each
-        cell (probed about every 10 m). The same density on every grid of a search (its terms
-        fixed by the caller), so a refined grid's prior is the whole-area one's, sharper."""
-        probes = int(np.clip(round(self.cell_m / 10.0), 2, 8))
-        h = self.cell_heights_m(probes)
-        dens = 1.0 + weight * np.exp(-(h - lowest_m) / scale_m).mean(axis=1)
+        cell (probed about every 10 m, or ``heights_m`` as ``cell_heights_m`` gives them). The
+        same density on every grid of a search (its terms fixed by the whole-area grid,
+        ``start_place_prior``), so a refined grid's prior is the whole-area one's, sharper."""
+        if heights_m is None:
+            heights_m = self.cell_heights_m(self._place_probes())
+        dens = 1.0 + weight * np.exp(-(heights_m - lowest_m) / scale_m).mean(axis=1)
         self.log_place = np.log(dens)
+
+    def start_place_prior(self, share: float, scale_m: float) -> tuple[float, float, float]:
+        """The whole-area grid's low-ground prior (``low_ground_prior``): its terms (lowest
+        ground m, scale m, weight), the weight putting ``share`` of the area's mass on the
+        low-ground term, set on this grid and returned for the refined grids."""
+        h = self.cell_heights_m(self._place_probes())
+        lowest = float(h[self.inside].min())
+        low = float(np.exp(-(h[self.inside] - lowest) / scale_m).mean())
+        terms = (lowest, float(scale_m), share / (1.0 - share) / max(low, 1e-12))
+        self.set_place_prior(*terms, heights_m=h)
+        return terms
+
+    def _place_probes(self) -> int:
+        """Ground probes a cell side for the place prior: about every 10 m, 2 to 8."""
+        return int(np.clip(round(self.cell_m / 10.0), 2, 8))
 
     def cell_relief_m(self, probes: int = 8) -> np.ndarray:
         """How far the map's ground spans (highest less lowest) inside each cell, probed at

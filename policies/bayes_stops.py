@@ -67,6 +67,25 @@ class VehicleModel:
         for _ in range(max(slots, 0)):
             self.vel = self.fly(self.vel, cmd, self.slot_s)[1]
 
+    def stopping_speed(self, here: np.ndarray, tgt: np.ndarray, u: np.ndarray, cruise_m_s: float,
+                       brake_speed_m_s: float) -> float:
+        """The speed along the unit ``u`` toward ``tgt`` for this slot such that the look after
+        it (a braking slot first where still faster than ``brake_speed_m_s``) stops the vehicle
+        nearest the target, of nine from the cruise speed down; the cruise speed while even
+        that would stop short of it."""
+        slot, step = self.slot_s, cruise_m_s * self.slot_s
+        best, best_cost = cruise_m_s, math.inf
+        for s in np.linspace(cruise_m_s, 0.0, 9):
+            d1, v1 = self.fly(self.vel, u * s, slot)
+            fast = math.hypot(v1[0], v1[1]) > brake_speed_m_s
+            end = here + d1 + self.fly(v1, np.zeros(2), (2 if fast else 1) * slot)[0]
+            if s == cruise_m_s and float((end - here) @ u) < float((tgt - here) @ u):
+                return s  # too far yet to stop there
+            cost = math.dist(end, tgt) / step + (1.0 if fast else 0.0)
+            if cost < best_cost - 1e-9:
+                best, best_cost = float(s), cost
+        return best
+
     def hover_end(self, brake_speed_m_s: float) -> np.ndarray:
         """Displacement from the last report to where a look ends: a hover slot, or two when the
         vehicle is faster than ``brake_speed_m_s`` (a braking slot first)."""
