@@ -72,7 +72,9 @@ class SearchContext:
     vehicle: dict[str, float] = field(default_factory=dict)
     """optional facts of the vehicle's velocity response a policy may plan its stops with:
     ``accel_m_s2`` (horizontal acceleration limit, PX4 MPC_ACC_HOR) and ``tau_s`` (the
-    velocity loop's time constant). Empty: the ideal move, the commanded velocity at once."""
+    velocity loop's time constant). ``accel_m_s2`` = inf: the ideal move stated (the
+    environment's slot move, the commanded velocity at once). Empty: a response not known,
+    planned as the ideal move."""
     look_feedback: bool = False
     """true where a look (hover + ``Command.found``) that finds nobody is reported back by the
     search going on (the simulator's judge, or a camera / rescuer confirming): a policy asked

@@ -115,9 +115,11 @@ class BayesPolicy(FarFieldPlanner):
         if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
             self._place_prior = self.coarse.start_place_prior(gp.low_ground_prior, gp.low_ground_scale_m)
         self._coarse_pending = []
-        self._refine_ready: tuple[tuple[int, int], np.ndarray, LikelihoodGrid | None] | None = None
-        """the whole-area grid's posterior and the refined grid (or None: no refinement due) that
-        ``background()`` prepared, keyed by the whole-area grid's reports and the looks made"""
+        self._refine_ready: tuple[tuple, np.ndarray, LikelihoodGrid | None] | None = None
+        """the posterior of the grid that decides refinement before the slot's report (the
+        whole-area grid in the far field, a refined one with ``refine_replay``) and the refined
+        grid (or None: no refinement due) that ``background()`` prepared from it, keyed by that
+        grid, its reports and the looks made"""
         self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
         """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
         heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
@@ -187,20 +189,30 @@ class BayesPolicy(FarFieldPlanner):
         return (self.params.far_from_slot_before and self.grid is self.coarse and self.coarse.replayed > 0
                 and not self.coarse.flat_terrain)
 
+    def _refines_before_absorbing(self) -> bool:
+        """Whether a refined grid in use decides its own refinement on its posterior before the
+        slot's report (``refine_replay`` over relief: the replay, tens of milliseconds, is
+        then built in ``background()``, off the command's path)."""
+        return self.params.refine_replay and self.grid is not self.coarse and not self.coarse.flat_terrain
+
     def _prepare_refine(self) -> None:
-        """Build now the refined grid that the next ``act`` would build from the whole-area
-        grid as it stands (``far_from_slot_before``: that act decides on this posterior)."""
+        """Build now the refined grid that the next ``act`` would build from the grid as it
+        stands: the whole-area grid's (``far_from_slot_before``: that act decides on this
+        posterior) or a refined grid's (``_refines_before_absorbing``)."""
         self._refine_ready = None
-        if not self._decide_before_absorbing():
+        if not (self._decide_before_absorbing() or self._refines_before_absorbing()):
             return
-        post = self.coarse.position_posterior()
-        self._refine_ready = ((self.coarse.replayed, len(self.looks)), post, self._refine_candidate(post))
+        post = self.grid.position_posterior()
+        self._refine_ready = (self._ready_key(), post, self._refine_candidate(post))
+
+    def _ready_key(self) -> tuple:
+        return self.grid, self.grid.replayed, len(self.looks)
 
     def _prepared(self) -> tuple[np.ndarray, LikelihoodGrid | None] | None:
-        """(posterior, refined grid or None) ``background()`` prepared from the whole-area grid
-        as it stands now, or None (not prepared, or reports or looks came since)."""
+        """(posterior, refined grid or None) ``background()`` prepared from the grid in use as
+        it stands now, or None (not prepared, or another grid, or reports or looks came since)."""
         ready = self._refine_ready
-        if ready is None or self.grid is not self.coarse or ready[0] != (self.coarse.replayed, len(self.looks)):
+        if ready is None or ready[0][0] is not self.grid or ready[0][1:] != self._ready_key()[1:]:
             return None
         return ready[1], ready[2]
 
@@ -241,13 +253,18 @@ class BayesPolicy(FarFieldPlanner):
                 self._post = self.coarse.position_posterior()
         else:
             self._set_tempers()
+            early = arrays is not None and self._refines_before_absorbing()
+            if early:  # a refined grid refines on its posterior before this report, then takes it
+                if self._prepared() is None:
+                    self._prepare_refine()  # (background() was not called: its work now)
+                self._maybe_refine()
             if arrays is not None:
                 self._absorb(arrays)
             elif self.grid is self.coarse:
                 self._catch_up()
             self._post = self._maybe_revert()
-            if self._maybe_refine():  # (reads self._post: the 95 % radius)
-                self._post = self.grid.position_posterior()
+            if not early and not self._refines_before_absorbing() and self._maybe_refine():
+                self._post = self.grid.position_posterior()  # (_maybe_refine reads self._post: the 95 % radius)
         post = self._post
         p_look = self._p_look(post)
         brake_speed = pp.look_brake_fraction * ctx.speed_m_s
@@ -257,7 +274,7 @@ class BayesPolicy(FarFieldPlanner):
         info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
                 "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m, "reverts": self.reverts}
         fine = self._can_look_from(self.grid.cell_m)
-        looked_here = any(math.dist(lk, stop) < 0.8 * ctx.found_radius_m for lk in self.looks)
+        looked_here = any(math.dist(lk, stop) < pp.look_spacing * ctx.found_radius_m for lk in self.looks)
         if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
                 p_look[i_here] >= pp.look_ratio * p_look[best]:
             return self._look(info, stop)
@@ -335,7 +352,7 @@ class BayesPolicy(FarFieldPlanner):
     def _look(self, info, at: np.ndarray) -> Command:
         """Look (hover, found) where the vehicle will stop (``at``), or brake first."""
         speed = float(np.hypot(*self.vehicle.vel))  # (the ideal move: the last command's)
-        if speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
+        if not self.vehicle.instant and speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
             return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True
         self._look_at = (float(at[0]), float(at[1]))
@@ -414,16 +431,16 @@ class BayesPolicy(FarFieldPlanner):
         return fine_post
 
     def _looked(self, g: LikelihoodGrid) -> np.ndarray:
-        """Cells of ``g`` where a look has been made (within 0.8 found radii of one)."""
+        """Cells of ``g`` where a look has been made (within ``look_spacing`` found radii of one)."""
         m = np.zeros(g.e.size, dtype=bool)
-        r = 0.8 * self.ctx.found_radius_m
+        r = self.params.look_spacing * self.ctx.found_radius_m
         for le, ln in self.looks:
             m |= np.hypot(g.e - le, g.n - ln) < r
         return m
 
     def _maybe_refine(self) -> bool:
         """Swap in a finer grid around the posterior once it fits well inside this one (the
-        one ``background()`` prepared from the same whole-area grid, where it did)."""
+        one ``background()`` prepared from the same grid, where it did)."""
         ready, self._refine_ready = self._prepared(), None
         g = ready[1] if ready is not None else self._refine_candidate(self._post)
         if g is None:
@@ -449,8 +466,25 @@ class BayesPolicy(FarFieldPlanner):
         if cell >= 0.7 * self.grid.cell_m and not (pp.refine_to_look and self._can_look_from(cell)
                                                    and not self._can_look_from(self.grid.cell_m)):
             return None  # (a grid that lets the drone look is worth it, however little finer)
-        g = self._make_grid((est.east_m, est.north_m), new_half, cell, temper=self.coarse.temper)
-        g.inherit(self.grid)
+        replay = pp.refine_replay and not self.coarse.flat_terrain
+        g = self._fine_grid(est, new_half, cell, replay)
+        if replay and self._sure_where_looked(g):
+            # the replay's sharper posterior is sure of places looks found nobody at (it would be
+            # dropped at once, and built again the next slot): the interpolated state instead
+            g = self._fine_grid(est, new_half, cell, False)
+        return None if self._sure_where_looked(g) else g
+
+    def _fine_grid(self, est, half_span: float, cell: float, replay: bool) -> LikelihoodGrid:
+        """A grid of ``cell`` around ``est``, with the history's reports replayed on its cells
+        (``replay``) or the grid in use's state interpolated, the prior and the misses."""
+        gp, pp = self.params.grid, self.params
+        g = self._make_grid((est.east_m, est.north_m), half_span, cell, temper=self.coarse.temper)
+        if replay:
+            k = self.grid.replayed  # the reports the grid in use has absorbed, scored on the fine cells
+            g.absorb(np.array(self.hist_e[:k]), np.array(self.hist_n[:k]), np.array(self.hist_prx[:k]),
+                     np.array(self.hist_rec[:k]))
+        else:
+            g.inherit(self.grid)
         if self._place_prior is not None:
             g.set_place_prior(*self._place_prior)
         if g.field is None and 0.0 < gp.field_cell_m and cell <= gp.field_cell_m and self.coarse.flat_terrain:
@@ -458,6 +492,13 @@ class BayesPolicy(FarFieldPlanner):
         for le, ln in (self.looks if self.ctx.look_feedback else []):
             g.miss(le, ln, self.ctx.found_radius_m, math.log(pp.miss_factor))
         return g
+
+    def _sure_where_looked(self, g: LikelihoodGrid) -> bool:
+        """With looks judged: whether ``g`` holds more than ``looked_revert_mass`` where looks
+        found nobody (``_maybe_revert`` would drop it at once)."""
+        x = self.params.looked_revert_mass
+        return bool(self.looks) and self.ctx.look_feedback and 0.0 < x < \
+            float(g.position_posterior()[self._looked(g)].sum())
 
     def _can_look_from(self, cell_m: float) -> bool:
         """Whether a grid of this cell size is fine enough to look from (``look_cell_factor``)."""

@@ -24,6 +24,21 @@ def _draw(cdf: np.ndarray, rng: np.random.Generator) -> int:
     return int(cdf.searchsorted(rng.random(), side="right"))
 
 
+def _pairwise_information(mu: np.ndarray, var: np.ndarray, wt: np.ndarray) -> np.ndarray:
+    """Information (nats) the reports at P points tell about which of M weighted Gaussian
+    hypotheses holds, for each of C legs: ``mu``, ``var`` are (P, C, M), the points' reports
+    taken as independent. The pairwise-distance lower bound on a mixture's mutual information
+    (Kolchinsky and Tracey, 2017) with the Bhattacharyya distance:
+    I >= -sum_i w_i log sum_j w_j exp(-D_B(i, j)); it is 0 when the hypotheses predict alike
+    and at most their entropy."""
+    vs = var[..., :, None] + var[..., None, :]  # (P, C, M, M)
+    lv = np.log(var)
+    d = 0.25 * (mu[..., :, None] - mu[..., None, :]) ** 2 / vs \
+        + 0.5 * (np.log(0.5 * vs) - 0.5 * (lv[..., :, None] + lv[..., None, :]))
+    d = d.sum(axis=0)  # (C, M, M)
+    return -(wt * np.log(np.exp(-d) @ wt)).sum(axis=1)
+
+
 class FarFieldPlanner:
     """The far-field headings of :class:`policies.bayes.BayesPolicy` (which sets ``grid``,
     ``ctx``, ``params``, ``rng``, the history and the leg bookkeeping in ``reset``)."""
@@ -113,24 +128,28 @@ class FarFieldPlanner:
             else:
                 r95 = self._estimate_at(None, None).radius95_m
                 leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
-            ends, mids = [], []
+            ends = []
             for t in cands:
                 rel = t - here
                 dist = max(float(np.hypot(*rel)), 1e-9)
-                end = here + rel / dist * min(dist, leg)
-                ends.append(end)
-                mids.append(0.5 * (here + end))
-            pts = np.array(mids + ends)
-            mu, var = g.predictive_at(pts, cells, k_i, s_i)
-            mean = (wt * mu).sum(axis=1, keepdims=True)
-            between = (wt * (mu - mean) ** 2).sum(axis=1)
-            within = (wt * var).sum(axis=1)
-            info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
+                ends.append(here + rel / dist * min(dist, leg))
             nc = len(cands)
-            info = info[:nc] + info[nc:]
+            ends_a = np.array(ends)
+            if pp.info_measure == "pairwise":
+                fr = np.arange(1, pp.info_points + 1) / pp.info_points
+                pts = (here[None, None] + fr[:, None, None] * (ends_a - here)[None]).reshape(-1, 2)
+                mu, var = g.predictive_at(pts, cells, k_i, s_i)
+                info = _pairwise_information(mu.reshape(len(fr), nc, -1), var.reshape(len(fr), nc, -1), wt)
+            else:
+                pts = np.concatenate([0.5 * (here + ends_a), ends_a])
+                mu, var = g.predictive_at(pts, cells, k_i, s_i)
+                mean = (wt * mu).sum(axis=1, keepdims=True)
+                between = (wt * (mu - mean) ** 2).sum(axis=1)
+                within = (wt * var).sum(axis=1)
+                info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
+                info = info[:nc] + info[nc:]
             ce, cn = g.e[cells], g.n[cells]
             d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
-            ends_a = np.array(ends)
             d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
             score = info + self.progress_weight * (d_here - d_end) / step
             j = int(np.argmax(score))

@@ -194,6 +194,8 @@ class PlannerParams:
     """posterior mass within the found radius that justifies a look here"""
     look_ratio: float = 0.7
     """... provided it is at least this fraction of the best cell's"""
+    look_spacing: float = 0.8
+    """a place within this many found radii of a look made is not looked at again, nor a target"""
     miss_factor: float = 1e-3
     """posterior weight left near a failed look"""
     hysteresis: float = 0.6
@@ -212,6 +214,14 @@ class PlannerParams:
     0: an eighth of the posterior's 95 % radius, within ``info_leg_range``"""
     info_leg_range: tuple[int, int] = (8, 30)
     """info: shortest and longest automatic leg, slots"""
+    info_measure: str = "gaussian"
+    """info: how a leg's predicted reports are scored. "gaussian": at its middle and end
+    each, 0.5 log(1 + Var_h[mu] / E_h[var]), summed; "pairwise": the hypotheses' mixture
+    information over ``info_points`` points along the leg jointly, from the Bhattacharyya
+    distances between every pair of hypotheses (a lower bound that saturates at the
+    hypotheses' entropy, so a leg that splits many of them beats one that splits two far apart)"""
+    info_points: int = 2
+    """info, "pairwise": points along a leg where the reports are predicted (evenly, the last at its end)"""
     info_hypotheses: int = 160
     """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
     info_replan_slots: int = 6
@@ -250,7 +260,11 @@ class PlannerParams:
     """a look is declared only from (nearly) standing still: after a command faster than this
     fraction of the cruise speed the slot is spent braking (a hover, no look) and the look
     comes next, where the vehicle has actually stopped (a multicopter overshoots by tens of
-    metres braking from 20 m/s, and a look is judged where it hovers)"""
+    metres braking from 20 m/s, and a look is judged where it hovers). Not where the context
+    states the ideal move (``SearchContext.vehicle`` ``accel_m_s2`` = inf, the evaluation's
+    slot move), which stops at once: there the braking slot was a hover judged like a look,
+    and after a failed one a second hover at the same place (canyon, 200 searches, seeds 0 and
+    6000: -2.1 +- 0.5 and -2.5 +- 0.5 slots of mean without it)"""
     plan_stops: bool = True
     """near the person, with the vehicle's response known (``SearchContext.vehicle``): judge a
     look where the vehicle will stop, not where it is, and approach a target at the speed that
@@ -269,6 +283,15 @@ class PlannerParams:
     took the misses from 4 (2 with a harder ``miss_factor``) to none; on the plain it changed
     no search; with the default 2 x 2 it changed a few canyon searches by a slot or two
     (docs/RESULTS.md, fifteenth round)"""
+    refine_replay: bool = True
+    """over relief, a refined grid scores the history's reports on its own cells (a replay of
+    every report the grid in use has absorbed, its terrain rays traced from the fine cells)
+    instead of interpolating the coarser grid's state (``LikelihoodGrid.inherit``; False, and
+    always over flat ground, where the field model is interpolated). A canyon floor is narrower
+    than a whole-area cell, so the interpolated state smeared the floor's evidence onto the
+    walls: a search whose posterior mean was 170 m from the person before its first refinement
+    was 590 m off after it and flew away for ten slots. Paired on the canyon's 200 searches,
+    seeds 0 and 6000: -3.0 +- 0.9 and -4.1 +- 0.9 slots of mean (docs/RESULTS.md, twentieth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     look_cell_factor: float = math.sqrt(2.0)
@@ -303,6 +326,10 @@ class PlannerParams:
         x = self.looked_revert_mass
         if not (is_real(x) and 0.0 <= x <= 1.0):
             raise ValueError(f"bayes: looked_revert_mass: a posterior mass in [0, 1] expected (0: off), got {x!r}")
+        if self.info_measure not in ("gaussian", "pairwise"):
+            raise ValueError(f"bayes: info_measure must be 'gaussian' or 'pairwise', got {self.info_measure!r}")
+        if not (isinstance(self.info_points, int) and self.info_points >= 1):
+            raise ValueError(f"bayes: info_points: a whole number >= 1 expected, got {self.info_points!r}")
         x = self.info_progress_flat
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "

@@ -6,7 +6,8 @@ known (``SearchContext.vehicle``: ``accel_m_s2``, ``tau_s``) the policy follows 
 commands through the same velocity loop as the SITL vehicle (``sitl.world.kinematics``: a
 first-order response limited in acceleration) to know its velocity at each report, and asks
 where a hover from there ends. Without those facts the model is the ideal move: the velocity
-is the last command and a hover ends where it starts.
+is the last command and a hover ends where it starts. Stated as the ideal move (``accel_m_s2``
+= inf, the evaluation's slot move), a look needs no braking slot before it either.
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ class VehicleModel:
         v = vehicle or {}
         a = v.get("accel_m_s2")
         self.accel = float(a) if a is not None and math.isfinite(float(a)) and float(a) > 0 else None
+        self.instant = a is not None and float(a) == math.inf
+        """the context states the ideal move (``accel_m_s2`` = inf: the environment's slot move,
+        the velocity changed at once), so a hover from cruise stops where it starts and a look
+        needs no braking slot first; an empty context (a vehicle whose response is unknown) is
+        planned as the ideal move but still brakes before a look"""
         self.tau = max(float(v.get("tau_s", 0.0) or 0.0), 0.0)
         self.slot_s = float(slot_s)
         self.vel = np.zeros(2)

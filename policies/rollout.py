@@ -116,8 +116,9 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
     start = draw_start(task, start_mode, rng)
     limit = task.max_slots if max_slots is None else int(max_slots)
     ctx = task.context(simulation=True, with_truth=getattr(policy, "needs_truth", False))
-    # the start; with the multicopter, the vehicle's response, as the companion tells the policy its own
-    vehicle = {"vehicle": _Multicopter.facts()} if dynamics == "multicopter" else {}
+    # the start, and the vehicle's response: the multicopter's, as the companion tells the policy
+    # its own, or the ideal move's (the velocity changed at once: an unbounded acceleration)
+    vehicle = {"vehicle": _Multicopter.facts() if dynamics == "multicopter" else {"accel_m_s2": math.inf}}
     ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1])), **vehicle})
     policy.reset(ctx, seed=seed if policy_seed is None else policy_seed)
     pos = start.copy()

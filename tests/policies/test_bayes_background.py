@@ -24,14 +24,17 @@ class _InTheBackground(BayesPolicy):
         super().__init__(**kw)
         self.lag: list[int] = []
         self.built_in_act = 0
-        """refined grids built from the whole-area grid inside act() rather than prepared by
-        background() (a refined grid's own refinement is built in act: it needs the slot's report)"""
+        """refined grids built inside act() rather than prepared by background() (from the
+        whole-area grid, or from a refined one: ``refine_replay``, a replay of the history)"""
+        self.from_fine = 0
+        """refined grids built from a refined grid"""
         self._in_act = False
         self._thread: threading.Thread | None = None
 
     def _refine_candidate(self, post):
         g = super()._refine_candidate(post)
-        self.built_in_act += int(g is not None and self._in_act and self.grid is self.coarse)
+        self.built_in_act += int(g is not None and self._in_act)
+        self.from_fine += int(g is not None and self.grid is not self.coarse)
         return g
 
     def act(self, history):
@@ -61,6 +64,7 @@ def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_be
     assert (lag[1:] == 1).all() and lag[0] == 0, lag
     assert bg.grid is not bg.coarse  # a refined grid was flown: the canyon search narrows
     assert bg.built_in_act == 0  # ... prepared by background() from the same posterior
+    assert bg.from_fine >= 1  # (a refined grid's own refinement among them)
     assert not bg._coarse_pending
 
 

@@ -44,11 +44,34 @@ def test_a_look_from_cruise_is_judged_about_40_m_ahead_and_the_ideal_move_stops_
     assert np.array_equal(ideal.hover_end(10.0), [0.0, 0.0])
 
 
-def test_without_the_vehicle_facts_plan_stops_changes_nothing():
-    task = episode_task(make_task("canyon"), 0, 2)
-    a = run_episode(BayesPolicy(seed=0), task, seed=2, start_mode="bearing", max_slots=200)
-    b = run_episode(BayesPolicy(seed=0, plan_stops=False), task, seed=2, start_mode="bearing", max_slots=200)
-    np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
+def _brakes(policy: BayesPolicy) -> tuple[np.ndarray, list[int]]:
+    """A canyon search with the ideal move: its path and the slots bayes spent braking."""
+    brakes: list[int] = []
+    orig = policy.act
+
+    def act(history):
+        cmd = orig(history)
+        if cmd.info.get("brake"):
+            brakes.append(len(history))
+        return cmd
+
+    policy.act = act
+    task = episode_task(make_task("canyon"), 0, 7)
+    res = run_episode(policy, task, seed=7, start_mode="bearing", max_slots=200)
+    return res.pos_en_m, brakes
+
+
+def test_the_ideal_move_stated_needs_no_braking_slot_before_a_look():
+    # the evaluation states its move (accel_m_s2 = inf): a hover stops at once, so a look from
+    # cruise is made at once; without plan_stops the policy brakes first as for an unknown vehicle
+    planned, none = _brakes(BayesPolicy(seed=0))
+    unplanned, brakes = _brakes(BayesPolicy(seed=0, plan_stops=False))
+    assert none == [] and brakes  # search 7 makes looks from cruise
+    first = brakes[0]
+    np.testing.assert_array_equal(planned[:first], unplanned[:first])  # the same until the first brake
+    ctx = make_task("canyon").context()
+    assert not VehicleModel(ctx.vehicle, 2.0).instant  # an empty context: a response not known
+    assert VehicleModel({"accel_m_s2": math.inf}, 2.0).instant
 
 
 def _looks(plan_stops: bool) -> list[float]:

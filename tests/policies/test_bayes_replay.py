@@ -1,0 +1,55 @@
+"""bayes's refined grids over relief replay the history on their own cells
+(``refine_replay``): a canyon floor is narrower than a whole-area cell, and the interpolated
+state of the coarser grid smears its evidence onto the walls."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from policies.bayes import BayesPolicy
+from policies.evaluation import episode_task
+from policies.rollout import run_episode
+from policies.tasks import make_task
+
+
+def _first_refinement(replay: bool):
+    """(slot, estimate error m, the refined grid's reports, reports so far) at the first
+    refinement of canyon search 7 (seed 0)."""
+    task = episode_task(make_task("canyon"), 0, 7)
+    pol = BayesPolicy(seed=0, refine_replay=replay)
+    seen: list = []
+    orig = pol.act
+
+    def act(history):
+        cmd = orig(history)
+        if not seen and pol.grid is not pol.coarse:
+            e = pol.estimate()
+            seen.append((len(history), math.dist((e.east_m, e.north_m), task.person_en_m),
+                         pol.grid.replayed, len(pol.hist_e)))
+        return cmd
+
+    pol.act = act
+    run_episode(pol, task, seed=7, start_mode="bearing", max_slots=60)
+    assert seen, "the search refined its grid"
+    return seen[0]
+
+
+def test_a_replayed_refined_grid_has_every_report_and_is_nearer_the_person():
+    slot_r, err_r, absorbed_r, heard_r = _first_refinement(True)
+    slot_i, err_i, absorbed_i, heard_i = _first_refinement(False)
+    assert slot_r == slot_i  # the same search up to there
+    assert absorbed_r == heard_r and absorbed_i == heard_i  # every report, either way
+    # this search's posterior mean was about 170 m from the person before the refinement; the
+    # interpolated grid moved it to about 590 m, the replayed one far less
+    assert err_r < 0.7 * err_i, (err_r, err_i)
+
+
+def test_over_flat_ground_refined_grids_interpolate_as_before():
+    task = episode_task(make_task("plain"), 0, 0)
+    pol = BayesPolicy(seed=0)
+    a = run_episode(pol, task, seed=0, start_mode="bearing", max_slots=300)
+    assert a.found and pol.grid is not pol.coarse  # (the search refined: it found the person at 254)
+    b = run_episode(BayesPolicy(seed=0, refine_replay=False), task, seed=0, start_mode="bearing", max_slots=300)
+    np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
