@@ -128,6 +128,9 @@ class BayesPolicy(FarFieldPlanner):
         self.heard = 0
         """reports received so far (the rest were lost beacons)"""
         self.reverts = 0
+        self.fine_temper_scale = 1.0
+        """the refined grids' tempering against the whole-area grid's: ``looked_temper_factor``
+        for every refined grid dropped for being sure of places looks found nobody at"""
         self.seen = 0
         self.hist_e: list[float] = []
         self.hist_n: list[float] = []
@@ -378,7 +381,8 @@ class BayesPolicy(FarFieldPlanner):
     def _set_tempers(self) -> None:
         """Over flat ground the grids' tempering follows the share of beacons heard so far."""
         if self._temper_follows_losses:
-            self.grid.temper = self.coarse.temper = self._flat_tempering()
+            self.coarse.temper = self._flat_tempering()
+            self.grid.temper = self.coarse.temper * (1.0 if self.grid is self.coarse else self.fine_temper_scale)
 
     def _absorb(self, arrays: tuple[np.ndarray, ...]) -> None:
         """The grid in use takes the reports now; under a refined grid the whole-area grid
@@ -422,6 +426,8 @@ class BayesPolicy(FarFieldPlanner):
             # that is not the person's (one cell of 100 %, never looked at again: the search
             # stalls); the whole-area grid, whose evidence is coarser, often is not
             lost = float(fine_post[self._looked(g)].sum()) > x
+            if lost:  # it was sure of places looks found nobody at: the next ones weigh the reports less
+                self.fine_temper_scale *= self.params.looked_temper_factor
         if lost:
             self._catch_up()  # the whole-area grid decides from now: with this slot's report
             self.grid = self.coarse
@@ -445,7 +451,7 @@ class BayesPolicy(FarFieldPlanner):
         g = ready[1] if ready is not None else self._refine_candidate(self._post)
         if g is None:
             return False
-        g.temper = self.coarse.temper
+        g.temper = self.coarse.temper * self.fine_temper_scale
         self.grid = g
         self.target = None
         return True
@@ -472,13 +478,14 @@ class BayesPolicy(FarFieldPlanner):
             # the replay's sharper posterior is sure of places looks found nobody at (it would be
             # dropped at once, and built again the next slot): the interpolated state instead
             g = self._fine_grid(est, new_half, cell, False)
-        return None if self._sure_where_looked(g) else g
+        return g
 
     def _fine_grid(self, est, half_span: float, cell: float, replay: bool) -> LikelihoodGrid:
         """A grid of ``cell`` around ``est``, with the history's reports replayed on its cells
         (``replay``) or the grid in use's state interpolated, the prior and the misses."""
         gp, pp = self.params.grid, self.params
-        g = self._make_grid((est.east_m, est.north_m), half_span, cell, temper=self.coarse.temper)
+        g = self._make_grid((est.east_m, est.north_m), half_span, cell,
+                            temper=self.coarse.temper * self.fine_temper_scale)
         if replay:
             k = self.grid.replayed  # the reports the grid in use has absorbed, scored on the fine cells
             g.absorb(np.array(self.hist_e[:k]), np.array(self.hist_n[:k]), np.array(self.hist_prx[:k]),

@@ -292,6 +292,14 @@ class PlannerParams:
     walls: a search whose posterior mean was 170 m from the person before its first refinement
     was 590 m off after it and flew away for ten slots. Paired on the canyon's 200 searches,
     seeds 0 and 6000: -3.0 +- 0.9 and -4.1 +- 0.9 slots of mean (docs/RESULTS.md, twentieth round)"""
+    looked_temper_factor: float = 0.5
+    """each time a refined grid is dropped for being sure of places looks found nobody at
+    (``looked_revert_mass``), the refined grids after it weigh the reports by this factor more
+    lightly (their tempering against the whole-area grid's): such a grid is built again from
+    the same evidence the next slot, and was dropped again, slot after slot, until the battery
+    ran out (canyon, the paper's fixed start, search 58: 601 slots; with 0.5, 108). 1: off.
+    On the canyon's 200 searches from seed 0 it changed a few by a slot (-0.1 +- 0.1); from the
+    fixed start it found that search (docs/RESULTS.md, twentieth round)"""
     refine_ratio: float = 0.3
     """refine when the 95 % radius is below this fraction of the grid's half-span"""
     look_cell_factor: float = math.sqrt(2.0)
@@ -330,6 +338,9 @@ class PlannerParams:
             raise ValueError(f"bayes: info_measure must be 'gaussian' or 'pairwise', got {self.info_measure!r}")
         if not (isinstance(self.info_points, int) and self.info_points >= 1):
             raise ValueError(f"bayes: info_points: a whole number >= 1 expected, got {self.info_points!r}")
+        if not (is_real(self.looked_temper_factor) and 0.0 < self.looked_temper_factor <= 1.0):
+            raise ValueError(f"bayes: looked_temper_factor: a factor in (0, 1] expected (1: off), got "
+                             f"{self.looked_temper_factor!r}")
         x = self.info_progress_flat
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "

@@ -49,7 +49,11 @@ def test_a_bad_grid_option_names_its_key(bad, key):
                                       ({"info_progress_flat": float("nan")}, "info_progress_flat"),
                                       ({"info_progress_flat": "0.01"}, "info_progress_flat"),
                                       ({"looked_revert_mass": 1.5}, "looked_revert_mass"),
-                                      ({"looked_revert_mass": -0.1}, "looked_revert_mass")])
+                                      ({"looked_revert_mass": -0.1}, "looked_revert_mass"),
+                                      ({"looked_temper_factor": 0.0}, "looked_temper_factor"),
+                                      ({"looked_temper_factor": 1.5}, "looked_temper_factor"),
+                                      ({"info_measure": "entropy"}, "info_measure"),
+                                      ({"info_points": 0}, "info_points")])
 def test_a_bad_planner_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         make("bayes", **bad)

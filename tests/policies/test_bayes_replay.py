@@ -53,3 +53,20 @@ def test_over_flat_ground_refined_grids_interpolate_as_before():
     assert a.found and pol.grid is not pol.coarse  # (the search refined: it found the person at 254)
     b = run_episode(BayesPolicy(seed=0, refine_replay=False), task, seed=0, start_mode="bearing", max_slots=300)
     np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
+
+
+def _fixed_start_search_58(**opts):
+    """Canyon search 58 (seed 0) from the paper's fixed start: a refined grid sure of places
+    that looks found nobody at, dropped and built again from the same evidence."""
+    task = episode_task(make_task("canyon"), 0, 58)
+    pol = BayesPolicy(seed=0, **opts)
+    res = run_episode(pol, task, seed=58, start_mode="scenario", max_slots=250)
+    return res, pol
+
+
+def test_a_grid_dropped_for_sureness_where_looks_found_nobody_is_rebuilt_weighing_reports_less():
+    res, pol = _fixed_start_search_58()
+    assert res.found and res.slots < 150, res.slots
+    assert pol.fine_temper_scale < 1.0  # it was dropped, and the refined grids after it tempered
+    stuck, pol1 = _fixed_start_search_58(looked_temper_factor=1.0)
+    assert not stuck.found and pol1.reverts > 50  # dropped and rebuilt, slot after slot
