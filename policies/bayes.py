@@ -472,7 +472,7 @@ class BayesPolicy(FarFieldPlanner):
         if cell >= 0.7 * self.grid.cell_m and not (pp.refine_to_look and self._can_look_from(cell)
                                                    and not self._can_look_from(self.grid.cell_m)):
             return None  # (a grid that lets the drone look is worth it, however little finer)
-        replay = pp.refine_replay and not self.coarse.flat_terrain
+        replay = pp.refine_replay and not self.coarse.flat_terrain and self.grid.replayed <= pp.refine_replay_max
         g = self._fine_grid(est, new_half, cell, replay)
         if replay and self._sure_where_looked(g):
             # the replay's sharper posterior is sure of places looks found nobody at (it would be

@@ -292,6 +292,10 @@ class PlannerParams:
     walls: a search whose posterior mean was 170 m from the person before its first refinement
     was 590 m off after it and flew away for ten slots. Paired on the canyon's 200 searches,
     seeds 0 and 6000: -3.0 +- 0.9 and -4.1 +- 0.9 slots of mean (docs/RESULTS.md, twentieth round)"""
+    refine_replay_max: int = 120
+    """``refine_replay`` only while the grid in use has absorbed at most this many reports
+    (the interpolated state after that): a replay costs about a millisecond a report, and a
+    long valley search that refines again and again made ``background()`` take up to 0.4 s"""
     looked_temper_factor: float = 0.5
     """each time a refined grid is dropped for being sure of places looks found nobody at
     (``looked_revert_mass``), the refined grids after it weigh the reports by this factor more
@@ -341,6 +345,9 @@ class PlannerParams:
         if not (is_real(self.looked_temper_factor) and 0.0 < self.looked_temper_factor <= 1.0):
             raise ValueError(f"bayes: looked_temper_factor: a factor in (0, 1] expected (1: off), got "
                              f"{self.looked_temper_factor!r}")
+        if not (isinstance(self.refine_replay_max, int) and self.refine_replay_max >= 0):
+            raise ValueError(f"bayes: refine_replay_max: a whole number of reports >= 0 expected, got "
+                             f"{self.refine_replay_max!r}")
         x = self.info_progress_flat
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError("bayes: info_progress_flat: a value >= 0 (nats a step) expected (or None: "

@@ -53,7 +53,8 @@ def test_a_bad_grid_option_names_its_key(bad, key):
                                       ({"looked_temper_factor": 0.0}, "looked_temper_factor"),
                                       ({"looked_temper_factor": 1.5}, "looked_temper_factor"),
                                       ({"info_measure": "entropy"}, "info_measure"),
-                                      ({"info_points": 0}, "info_points")])
+                                      ({"info_points": 0}, "info_points"),
+                                      ({"refine_replay_max": -1}, "refine_replay_max")])
 def test_a_bad_planner_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         make("bayes", **bad)
