@@ -35,7 +35,11 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    on exactly and the next slot is a look there.
    A place already looked at is never a target again.
 6. When the 95 % radius shrinks well inside the grid, a finer grid is built around the
-   posterior from the coarse one (interpolated, no replay). Looks happen only on a grid
+   posterior: over relief the search's reports are replayed on its own cells
+   (``refine_replay``; a refined grid decides this on its posterior before the slot's report,
+   so ``background()`` builds it), over flat ground the coarser grid's state is interpolated.
+   A refined grid dropped for being sure where looks found nobody makes the ones after it
+   weigh the reports less (``looked_temper_factor``). Looks happen only on a grid
    whose cells a look covers (``look_cell_factor``), and never twice at the same place; a
    grid too coarse for that is refined as soon as a finer one would not be. The whole-area grid
    keeps absorbing every report underneath: when it holds less than ``revert_mass``

@@ -268,7 +268,9 @@ class PlannerParams:
     plan_stops: bool = True
     """near the person, with the vehicle's response known (``SearchContext.vehicle``): judge a
     look where the vehicle will stop, not where it is, and approach a target at the speed that
-    stops it there; without the vehicle facts (the ideal move) nothing changes. With the SITL's
+    stops it there; without the vehicle facts (the ideal move) nothing changes, except that
+    where the ideal move is stated (``accel_m_s2`` = inf) a look needs no braking slot
+    (``look_brake_fraction``); False: brake as for an unknown vehicle. With the SITL's
     kinematics (200 searches each) the plain went from 93.5 % found, median 353, to 96 %, 341.5
     (mean -19.1 +- 2.8 slots); the canyon -1.5 +- 1.0 (docs/RESULTS.md, eighteenth round)"""
     revert_mass: float = 0.3
