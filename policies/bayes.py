@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 
@@ -145,12 +146,19 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         self.looks: list[tuple[float, float]] = []
         self.looking = False
         self._look_at: tuple[float, float] | None = None
+        self._look_registered = False
+        """the look declared is already counted (``_register_look``, by ``background()``)"""
         self.target: int | None = None
         self._post: np.ndarray | None = None
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.far_target: np.ndarray | None = None
         self.far_age = 0
         self._last_cmd = np.zeros(2)
+        self._pred_from: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        """(position, velocity, command) at the last decision, for ``_here_pred``"""
+        self._pred: np.ndarray | None = None
+        self._far_ready: tuple | None = None
+        """the info legs ``background()`` scored for the next act (``_prepare_far``)"""
         self.vehicle = VehicleModel(ctx.vehicle if self.params.plan_stops else None, ctx.slot_s)
         """the vehicle's velocity response (``plan_stops``; the ideal move without ``ctx.vehicle``)"""
         self._first_dir: np.ndarray | None = None
@@ -168,23 +176,59 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         """info: the value of a step closed (``info_progress``, ``info_progress_flat`` on flat ground)"""
 
     def act(self, history: list[SlotObservation]) -> Command:
+        t_ask = time.perf_counter()
         with self._lock:
+            waited_ms = (time.perf_counter() - t_ask) * 1e3
             cmd = self._act(history)
+            cmd.info["lock_wait_ms"] = waited_ms  # (behind background(), where it was still running)
             hover = cmd.found or math.hypot(*cmd.vel_en_m_s) <= HOVER_SPEED_FRACTION * self.ctx.speed_m_s
             self._last_cmd = np.zeros(2) if hover else np.array(cmd.vel_en_m_s, dtype=float)
+            self._pred_from = (np.array(history[-1].pos_enu_m[:2], dtype=float), self.vehicle.vel.copy(),
+                               self._last_cmd.copy())
+            self._pred = None
             return cmd
 
     def background(self) -> None:
         """Work no decision needs before the next slot: absorbing the slot's report into the
         whole-area grid (its thousands of terrain rays), which the last ``act`` left for later
         (under a refined grid, and in the far field with ``far_from_slot_before``), and, where
-        that grid decides, preparing the refined grid the next ``act`` would build from it.
+        that grid decides, preparing the refined grid the next ``act`` would build from it
+        and scoring the info legs it would choose among (``_prepare_far``); after a look,
+        counting it first (``_register_look``), as the next ``act`` would.
         The companion calls it once the slot's setpoint is out; when nobody has, the next
         ``act`` does the same work first, so the decisions are the same either way. Safe to
         call from another thread."""
         with self._lock:
+            if self.looking:
+                self._register_look()
             self._catch_up()
             self._prepare_refine()
+            self._prepare_far()
+
+    @property
+    def _here_pred(self) -> np.ndarray | None:
+        """Where the last command will have taken the vehicle at the next report (the vehicle
+        model; None before the first decision): the origin of the info legs scored then, where
+        the report is within ``PREPARED_RAYS_M`` of it, so ``background()`` can score them ahead."""
+        if self._pred is None and self._pred_from is not None:
+            here, vel, cmd = self._pred_from
+            self._pred = here + self.vehicle.fly(vel, cmd, self.ctx.slot_s)[0]
+        return self._pred
+
+    def _register_look(self) -> None:
+        """Count the look the last command declared as made, at its declared point (where the
+        vehicle stops: with the ideal move, where it stands), and where looks are judged as
+        failed (the cells within the found radius down-weighted): done by the next ``act``,
+        which is only asked if the search went on, or ahead of it by ``background()``, so the
+        refinement it prepares knows the look (a search that ends there never reads it)."""
+        if self._look_registered or self._look_at is None:
+            return
+        self._look_registered = True
+        at = self._look_at
+        self.looks.append(at)
+        if self.ctx.look_feedback:
+            for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
+                g.miss(at[0], at[1], self.ctx.found_radius_m, math.log(self.params.miss_factor))
 
     def _catch_up(self) -> None:
         """Absorb the reports the whole-area grid has not yet seen."""
@@ -209,12 +253,10 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         here = np.array(history[-1].pos_enu_m[:2], dtype=float)
         if self.seen > len(new):  # the last command, flown since the last report
             self.vehicle.advance(self._last_cmd, len(new))
-        if self.looking:
+        if self.looking:  # asked again after a look: it is one made (judged: nobody is there)
+            self._register_look()
             self.looking = False
-            self.looks.append((float(here[0]), float(here[1])))
-            if ctx.look_feedback:  # asked again after a judged look: nobody is there
-                for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
-                    g.miss(here[0], here[1], ctx.found_radius_m, math.log(pp.miss_factor))
+            self._look_registered = False
         arrays = self._record(new)
         if arrays is not None and self._decide_before_absorbing():
             # the whole-area grid decides: from its posterior as of the slot before, this

@@ -5,9 +5,12 @@ it reads the policy's grid, context, parameters, history and random stream."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
+
+from policies.bayes_grid import PREPARED_RAYS_M
 
 
 def _cdf(p: np.ndarray) -> np.ndarray:
@@ -109,51 +112,91 @@ class FarFieldPlanner:
         of expected distance to the person closed. In a canyon this picks the legs that look
         along a branch the map says could hold the person; on a plain the legs across the
         posterior's long axis."""
-        pp = self.params
-        step = self.ctx.speed_m_s * self.ctx.slot_s
-        keep = (self.far_target is not None and self.far_age < pp.info_replan_slots
-                and math.dist(self.far_target, here) >= 2.0 * step)
-        if not keep:
-            g = self.grid
-            s_i, k_i, cells, wt = g.top_hypotheses(post, pp.info_hypotheses, self.rng)
-            cands = []
-            cdf = _cdf(post)
-            for _ in range(pp.info_candidates):
-                i = _draw(cdf, self.rng)
-                cands.append(np.array([g.e[i], g.n[i]]) + self.rng.uniform(-0.5, 0.5, 2) * g.cell_m)
-            if self.far_target is not None:
-                cands.append(self.far_target)
-            if pp.info_leg_slots > 0:
-                leg = pp.info_leg_slots * step
+        if not self._keeps_leg(here, self.far_age):
+            origin = self._here_pred if self._here_pred is not None and \
+                math.dist(self._here_pred, here) <= PREPARED_RAYS_M else here
+            ready, self._far_ready = self._far_ready, None
+            if ready is not None and ready[0] is post and ready[1] == tuple(origin) and \
+                    ready[2] == self._target_key():
+                self.far_target = ready[3]  # background() scored these legs, with this stream's draws
+                self.rng.bit_generator.state = ready[4]
             else:
-                r95 = self._estimate_at(None, None).radius95_m
-                leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
-            ends = []
-            for t in cands:
-                rel = t - here
-                dist = max(float(np.hypot(*rel)), 1e-9)
-                ends.append(here + rel / dist * min(dist, leg))
-            nc = len(cands)
-            ends_a = np.array(ends)
-            if pp.info_measure == "pairwise":
-                fr = np.arange(1, pp.info_points + 1) / pp.info_points
-                pts = (here[None, None] + fr[:, None, None] * (ends_a - here)[None]).reshape(-1, 2)
-                mu, var = g.predictive_at(pts, cells, k_i, s_i)
-                info = _pairwise_information(mu.reshape(len(fr), nc, -1), var.reshape(len(fr), nc, -1), wt)
-            else:
-                pts = np.concatenate([0.5 * (here + ends_a), ends_a])
-                mu, var = g.predictive_at(pts, cells, k_i, s_i)
-                mean = (wt * mu).sum(axis=1, keepdims=True)
-                between = (wt * (mu - mean) ** 2).sum(axis=1)
-                within = (wt * var).sum(axis=1)
-                info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
-                info = info[:nc] + info[nc:]
-            ce, cn = g.e[cells], g.n[cells]
-            d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
-            d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
-            score = info + self.progress_weight * (d_here - d_end) / step
-            j = int(np.argmax(score))
-            self.far_target = cands[j]
+                self.far_target = self._best_leg(post, origin, self.rng)
             self.far_age = 0
         rel = self.far_target - here
         return rel / max(float(np.hypot(*rel)), 1e-9)
+
+    def _keeps_leg(self, here: np.ndarray, age: int) -> bool:
+        """Whether the info leg under way goes on from ``here`` (else a new one is chosen):
+        younger than ``info_replan_slots`` and its target still two steps off."""
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        return (self.far_target is not None and age < self.params.info_replan_slots
+                and math.dist(self.far_target, here) >= 2.0 * step)
+
+    def _target_key(self) -> tuple | None:
+        return None if self.far_target is None else (float(self.far_target[0]), float(self.far_target[1]))
+
+    def _prepare_far(self) -> None:
+        """Score now the info legs the next ``act`` would choose among, where it will decide
+        in the far field on the posterior ``background()`` prepared (over relief,
+        ``far_from_slot_before``) and from where this slot's command will have taken the
+        vehicle (``_here_pred``): the draws come from a copy of the policy's random stream, and
+        that ``act`` takes the result and the stream's state only if its posterior, origin
+        and leg under way are these, so the decisions are the same whether this ran or not."""
+        self._far_ready = None
+        ready = self._prepared()
+        if self.params.far_mode != "info" or self._here_pred is None or not self._decide_before_absorbing() \
+                or ready is None or ready[1] is not None:
+            return  # (a refinement due: the next act decides on the refined grid)
+        post, here = ready[0], self._here_pred
+        if self._keeps_leg(here, self.far_age + (self.far_target is not None)) or \
+                self._estimate_on(post, None, None).radius95_m <= self.params.near_field_m:
+            return
+        rng = copy.deepcopy(self.rng)
+        target = self._best_leg(post, here, rng)
+        self._far_ready = (post, tuple(here), self._target_key(), target, rng.bit_generator.state)
+
+    def _best_leg(self, post: np.ndarray, here: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The target of the best-scoring candidate leg from ``here`` (see ``_info_heading``),
+        its draws from ``rng``."""
+        pp = self.params
+        step = self.ctx.speed_m_s * self.ctx.slot_s
+        g = self.grid
+        s_i, k_i, cells, wt = g.top_hypotheses(post, pp.info_hypotheses, rng)
+        cands = []
+        cdf = _cdf(post)
+        for _ in range(pp.info_candidates):
+            i = _draw(cdf, rng)
+            cands.append(np.array([g.e[i], g.n[i]]) + rng.uniform(-0.5, 0.5, 2) * g.cell_m)
+        if self.far_target is not None:
+            cands.append(self.far_target)
+        if pp.info_leg_slots > 0:
+            leg = pp.info_leg_slots * step
+        else:
+            r95 = self._estimate_on(post, None, None).radius95_m
+            leg = float(np.clip(r95 / 8.0, pp.info_leg_range[0] * step, pp.info_leg_range[1] * step))
+        ends = []
+        for t in cands:
+            rel = t - here
+            dist = max(float(np.hypot(*rel)), 1e-9)
+            ends.append(here + rel / dist * min(dist, leg))
+        nc = len(cands)
+        ends_a = np.array(ends)
+        if pp.info_measure == "pairwise":
+            fr = np.arange(1, pp.info_points + 1) / pp.info_points
+            pts = (here[None, None] + fr[:, None, None] * (ends_a - here)[None]).reshape(-1, 2)
+            mu, var = g.predictive_at(pts, cells, k_i, s_i)
+            info = _pairwise_information(mu.reshape(len(fr), nc, -1), var.reshape(len(fr), nc, -1), wt)
+        else:
+            pts = np.concatenate([0.5 * (here + ends_a), ends_a])
+            mu, var = g.predictive_at(pts, cells, k_i, s_i)
+            mean = (wt * mu).sum(axis=1, keepdims=True)
+            between = (wt * (mu - mean) ** 2).sum(axis=1)
+            within = (wt * var).sum(axis=1)
+            info = 0.5 * np.log1p(between / np.maximum(within, 1e-9))
+            info = info[:nc] + info[nc:]
+        ce, cn = g.e[cells], g.n[cells]
+        d_here = float((wt * np.hypot(ce - here[0], cn - here[1])).sum())
+        d_end = (wt * np.hypot(ce[None, :] - ends_a[:, 0:1], cn[None, :] - ends_a[:, 1:2])).sum(axis=1)
+        score = info + self.progress_weight * (d_here - d_end) / step
+        return cands[int(np.argmax(score))]

@@ -1,7 +1,7 @@
 """bayes's ``background()``: the whole-area grid's update (under a refined grid, and in the
-far field where the whole-area grid decides from the slot before) and the refined grid it
-would build are off the critical path, and the decisions are the same whether anybody calls
-it or not."""
+far field where the whole-area grid decides from the slot before), the refined grid it
+would build and the far field's info legs it would choose among are off the critical path,
+and the decisions are the same whether anybody calls it or not."""
 
 from __future__ import annotations
 
@@ -28,6 +28,10 @@ class _InTheBackground(BayesPolicy):
         whole-area grid, or from a refined one: ``refine_replay``, a replay of the history)"""
         self.from_fine = 0
         """refined grids built from a refined grid"""
+        self.legs_in_act: list[int] = []
+        """slots whose info legs were scored inside act() (the whole-area grid deciding)"""
+        self.legs_ahead = 0
+        """info legs scored by background() for the next act"""
         self._in_act = False
         self._thread: threading.Thread | None = None
 
@@ -36,6 +40,12 @@ class _InTheBackground(BayesPolicy):
         self.built_in_act += int(g is not None and self._in_act)
         self.from_fine += int(g is not None and self.grid is not self.coarse)
         return g
+
+    def _best_leg(self, post, here, rng):
+        if self._in_act and self.grid is self.coarse:
+            self.legs_in_act.append(len(self.hist_e) - 1)
+        self.legs_ahead += int(not self._in_act)
+        return super()._best_leg(post, here, rng)
 
     def act(self, history):
         if self._thread is not None:
@@ -65,7 +75,26 @@ def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_be
     assert bg.grid is not bg.coarse  # a refined grid was flown: the canyon search narrows
     assert bg.built_in_act == 0  # ... prepared by background() from the same posterior
     assert bg.from_fine >= 1  # (a refined grid's own refinement among them)
+    # the far field's legs: scored ahead by background(); act scored only the first slot's
+    # (nothing to score them from before the first report)
+    assert bg.legs_in_act == [0] and bg.legs_ahead >= 3, (bg.legs_in_act, bg.legs_ahead)
     assert not bg._coarse_pending
+
+
+def test_after_a_failed_look_the_refined_grid_is_still_prepared_in_the_background():
+    """A look changes what the next refinement starts from (the miss): background() counts
+    the look the last command declared before preparing it, so the grid the slot after a
+    failed look refines to (a replay of the history, tens of milliseconds) is not built in
+    act, and the search is the same as without background()."""
+    task = episode_task(make_task("canyon"), 0, 32)
+    plain, bg = BayesPolicy(seed=0), _InTheBackground(seed=0)
+    kw = dict(seed=32, start_mode="scenario", dynamics="multicopter")
+    a = run_episode(plain, task, **kw)
+    b = run_episode(bg, task, **kw)
+    bg._thread.join()
+    np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
+    assert plain.looks == bg.looks and len(bg.looks) >= 2  # failed looks were made
+    assert bg.from_fine >= 2 and bg.built_in_act == 0, (bg.from_fine, bg.built_in_act)
 
 
 def test_in_the_far_field_the_slots_own_report_does_not_change_its_command():
