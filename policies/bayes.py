@@ -215,16 +215,17 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
             self._pred = here + self.vehicle.fly(vel, cmd, self.ctx.slot_s)[0]
         return self._pred
 
-    def _register_look(self) -> None:
+    def _register_look(self, here: tuple[float, float] | None = None) -> None:
         """Count the look the last command declared as made, at its declared point (where the
         vehicle stops: with the ideal move, where it stands), and where looks are judged as
         failed (the cells within the found radius down-weighted): done by the next ``act``,
         which is only asked if the search went on, or ahead of it by ``background()``, so the
-        refinement it prepares knows the look (a search that ends there never reads it)."""
-        if self._look_registered or self._look_at is None:
+        refinement it prepares knows the look (a search that ends there never reads it).
+        ``here``: the point where no look point was declared (``act``: the report's)."""
+        at = self._look_at if self._look_at is not None else here
+        if self._look_registered or at is None:
             return
         self._look_registered = True
-        at = self._look_at
         self.looks.append(at)
         if self.ctx.look_feedback:
             for g in {id(self.grid): self.grid, id(self.coarse): self.coarse}.values():
@@ -254,7 +255,7 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         if self.seen > len(new):  # the last command, flown since the last report
             self.vehicle.advance(self._last_cmd, len(new))
         if self.looking:  # asked again after a look: it is one made (judged: nobody is there)
-            self._register_look()
+            self._register_look((float(here[0]), float(here[1])))
             self.looking = False
             self._look_registered = False
         arrays = self._record(new)
