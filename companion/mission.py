@@ -41,6 +41,13 @@ from policies.api import Estimate, Move, SlotObservation
 
 log = logging.getLogger(__name__)
 
+BOUNDARY_AFTER_BEACON_SLOTS = 0.75
+"""where a slot's window ends, in slots after the expected report of a heard beacon. The FL
+gateway reports a missed beacon at its deadline, 1.5 slots after the last beacon it heard
+(``firmware/src/flgw_app.c``), half a slot after the expected report: at 0.5 the boundary was
+that very instant, and a missed-beacon report landing just after it was taken a slot late
+(with the next slot's own report a slot late in turn); 0.75 leaves a quarter slot either way"""
+
 EXIT_OK = 0
 """an orderly end: found, mission budget or battery (returned), control released, operator stop"""
 EXIT_WATCHDOG = 1
@@ -216,10 +223,13 @@ class Mission(StartupMixin):
         cfg, st = self.cfg, self.vehicle.state
         pos = st.pos_enu_m or (0.0, 0.0, cfg.altitude_m)
         now = st.t_boot_s or 0.0
-        arrivals = [t for _, t in self.pending if t is not None]
-        # slot boundaries half a slot after the beacons: each slot's window holds one report, and the
-        # slot is decided as soon as it arrives (the boundary is the deadline when none comes)
-        phase_t = (arrivals[-1] + cfg.slot_s / 2) if arrivals else now
+        heard = [t for r, t in self.pending if t is not None and r.received]
+        arrivals = heard or [t for _, t in self.pending if t is not None]
+        # slot boundaries BOUNDARY_AFTER_BEACON_SLOTS after the heard beacons' reports: each slot's
+        # window holds one report, the FL gateway's report of a missed beacon (due half a slot after
+        # the beacon's) included, and the slot is decided as soon as it arrives (the boundary is the
+        # deadline when none comes)
+        phase_t = (arrivals[-1] + BOUNDARY_AFTER_BEACON_SLOTS * cfg.slot_s) if arrivals else now
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()

@@ -19,7 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = Path(__file__).with_name("missions")
 NAMES = ["canyon", "override", "lora_faults", "sigterm", "geofence", "watchdog", "link_drop",
-         "low_battery", "policy_crash", "background_crash"]
+         "low_battery", "policy_crash", "background_crash", "missed_beacons"]
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -94,6 +94,26 @@ def test_lora_blackout_hover_pattern_resume_and_garbage_counted(flown):
     assert "search" in phases[first_pattern:] or "found" in phases[first_pattern:]  # homing resumed
     assert res["decoder_errors"] >= 5 and res["relay"]["garbage_bytes"] > 0
     assert res["found"]
+
+
+def test_a_missed_beacons_report_is_taken_in_its_own_slot(flown):
+    """The FL gateway reports a missed beacon at its deadline, half a slot after a heard
+    beacon's report would have come; the companion's slot windows (boundaries three quarters
+    of a slot after the heard reports) hold each report, heard or missed, well inside its own
+    slot: none lands on a boundary and is taken a slot late, and no slot holds two."""
+    res = flown["missed_beacons"]
+    expectations_hold(res)
+    report = Path(res["report"])
+    lines = [json.loads(ln) for ln in (report / "flight" / "flight.jsonl").read_text().splitlines()]
+    t0 = next(x for x in lines if x["type"] == "header")["t0_s"]
+    slots = [x for x in lines if x["type"] == "slot" and x["slot"] >= 1]  # (slot 0 takes what came before)
+    missed = [s for s in slots if s["seqs"] and not s["received"]]
+    assert len(missed) >= 2, "the scenario's losses should give missed-beacon reports"
+    for s in slots:
+        assert len(s["seqs"]) <= 1, s
+        for t in s["arrivals_t_s"]:
+            before_boundary = (t0 + s["t_s"] - t) / 2.0  # slots (the scenario's slot is 2 s)
+            assert 0.1 <= before_boundary <= 0.9, (s["slot"], s["seqs"], s["received"], before_boundary)
 
 
 def test_sigterm_leaves_hold_and_a_complete_record(flown):
