@@ -280,6 +280,8 @@ class Mission(StartupMixin):
                     break
                 self.decision_s.append(time.perf_counter() - t_ask)
                 entry["decision_ms"] = self.decision_s[-1] * 1e3
+                if self.worker.last_act_s is not None:  # act() alone, in its thread: wall and CPU
+                    entry["act_ms"], entry["act_cpu_ms"] = (x * 1e3 for x in self.worker.last_act_s)
                 entry["asked_policy"] = True
                 if cmd is None:
                     entry["late"] = True

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
+import time
 from typing import Any
 
 from policies.api import SlotObservation
@@ -32,6 +33,9 @@ class PolicyWorker:
         """the decision still running after its deadline passed, if any"""
         self._background_error: Exception | None = None
         """what the policy's ``background()`` raised (the next decision raises it)"""
+        self.last_act_s: tuple[float, float] | None = None
+        """(wall, CPU) seconds of the last finished ``act()``, timed inside its thread: the CPU
+        is the policy's own compute, the wall minus it is waiting for a core or the GIL"""
 
     async def decide(self, history: list[SlotObservation], timeout_s: float) -> Any | None:
         """The policy's command for ``history``; None when it is not done within ``timeout_s``
@@ -44,12 +48,15 @@ class PolicyWorker:
             loop = asyncio.get_running_loop()
             future = loop.create_future()
             snapshot = list(history)
+            self.last_act_s = None
 
             def work() -> None:
+                t_wall, t_cpu = time.perf_counter(), time.thread_time()
                 try:
                     result, error = self.policy.act(snapshot), None
                 except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
                     result, error = None, exc
+                self.last_act_s = (time.perf_counter() - t_wall, time.thread_time() - t_cpu)
                 loop.call_soon_threadsafe(_settle, future, result, error)
 
             threading.Thread(target=work, name="policy", daemon=True).start()

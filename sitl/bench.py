@@ -287,13 +287,14 @@ def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", 
         if flight.exists() else []
     f2s = np.array([s["frame_to_setpoint_ms"] for s in slots if s.get("frame_to_setpoint_ms") is not None])
     dec = np.array([s["decision_ms"] for s in slots if s.get("decision_ms") is not None])
+    act_cpu = np.array([s["act_cpu_ms"] for s in slots if s.get("act_cpu_ms") is not None])
     ratio = None
     if len(seen) >= 5:
         (w0, v0), (w1, v1) = seen[1], seen[-1]
         ratio = (v1 - v0) / (w1 - w0) if w1 > w0 else None
     comp_log = report / "companion.log"
     lost = "offboard lost" in comp_log.read_text(errors="replace") if comp_log.exists() else True
-    return {"speed": speed, "wall_s": wall_s, "result": result, "slots": len(slots), "f2s_ms": f2s, "dec_ms": dec,
+    return {"speed": speed, "wall_s": wall_s, "result": result, "slots": len(slots), "f2s_ms": f2s, "dec_ms": dec, "act_cpu_ms": act_cpu,
             "rss_mib": rss, "cpu_s": cpu, "sim_wall_ratio": ratio, "report": str(report), "offboard_held": not lost}
 
 
@@ -311,6 +312,10 @@ def bench_closed_loop(quick: bool = False, **_) -> list[dict]:
     if m["dec_ms"].size:
         rows.append(row("companion", "policy decision in the loop, p99", float(np.percentile(m["dec_ms"], 99)), "ms",
                         5.0, higher_is_better=False))
+    if m["act_cpu_ms"].size:
+        rows.append(row("companion", "policy act() CPU time in the loop, p99", float(np.percentile(m["act_cpu_ms"], 99)),
+                        "ms", higher_is_better=False,
+                        note="its thread's CPU: the decision's own compute, without the waits for a core or the GIL"))
     rows.append(row("companion", "resident memory (peak RSS)", m["rss_mib"]["companion"] or None, "MiB",
                     higher_is_better=False, note="incl. MAVSDK core and numpy"))
     rows.append(row("companion", "CPU per slot (whole process, user+sys)",

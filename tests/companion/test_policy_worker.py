@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
+import time
 
 import pytest
 
@@ -77,3 +78,31 @@ def test_what_act_or_background_raises_comes_out_of_decide():
 
     with pytest.raises(ZeroDivisionError, match="act failed"):
         asyncio.run(ask())
+
+
+def test_the_decision_is_timed_in_its_thread_wall_and_cpu_apart():
+    """``last_act_s``: a policy that waits (a sleep, or a core it does not get) shows wall time
+    without CPU time; one that computes shows CPU time; a late call has none until it ends."""
+
+    class Sleeps:
+        def act(self, history):
+            threading.Event().wait(0.2)
+            return "slept"
+
+    class Computes:
+        def act(self, history):
+            t0 = time.thread_time()
+            while time.thread_time() - t0 < 0.05:
+                pass
+            return "computed"
+
+    async def run(policy, timeout_s):
+        w = PolicyWorker(policy)
+        return await w.decide([1], timeout_s=timeout_s), w.last_act_s, w
+
+    out, (wall, cpu), _ = asyncio.run(run(Sleeps(), 2.0))
+    assert out == "slept" and wall >= 0.2 and cpu < 0.1
+    out, (wall, cpu), _ = asyncio.run(run(Computes(), 2.0))
+    assert out == "computed" and cpu >= 0.05 and wall >= cpu
+    out, timing, _ = asyncio.run(run(Sleeps(), 0.01))
+    assert out is None and timing is None  # late: not timed yet
