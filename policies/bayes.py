@@ -376,8 +376,8 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
 
     def _look(self, info, at: np.ndarray) -> Command:
         """Look (hover, found) where the vehicle will stop (``at``), or brake first."""
-        speed = float(np.hypot(*self.vehicle.vel))  # (the ideal move: the last command's)
-        if not self.vehicle.instant and speed > self.params.look_brake_fraction * self.ctx.speed_m_s:
+        # (the ideal move: the last command's speed)
+        if not self.vehicle.instant and self.vehicle.faster_than(self.params.look_brake_fraction * self.ctx.speed_m_s):
             return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True
         self._look_at = (float(at[0]), float(at[1]))

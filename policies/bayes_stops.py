@@ -18,6 +18,11 @@ import numpy as np
 
 from sitl.world.kinematics import STEP_S
 
+SPEED_TIE_M_S = 1e-6
+"""a vehicle this close to the braking speed is at it (not faster): one that flies on at a
+speed it was commanded before comes out at it to within rounding, and which side of it the
+rounding fell on decided whether a look needed a braking slot"""
+
 
 class VehicleModel:
     DT_S = STEP_S
@@ -41,9 +46,53 @@ class VehicleModel:
         return self.accel is None
 
     def fly(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """(displacement, velocity at the end) after commanding ``cmd`` for ``t_s`` from ``v0``
-        (plain floats: a few hundred steps a decision, where numpy's per-call cost would be
-        milliseconds)."""
+        """(displacement, velocity at the end) after commanding ``cmd`` for ``t_s`` from ``v0``:
+        the SITL vehicle's steps (``fly_stepwise``) summed in closed form. The error to the
+        command, e = cmd - v, keeps its direction: while |e| k exceeds the acceleration limit a
+        step takes a dt off |e| (the saturated steps), after that each step scales e by 1 - k dt,
+        so the trapezoid sums of both phases are an arithmetic and a geometric series (a
+        decision asks for a few hundred slots of flight, which step by step in Python was a
+        fifth of its time)."""
+        ce, cn = float(cmd[0]), float(cmd[1])
+        if self.ideal:
+            return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
+        n = max(1, int(round(t_s / self.DT_S)))
+        dt = t_s / n
+        k = 1.0 / max(self.tau, dt)
+        a = self.accel
+        ee, en = ce - float(v0[0]), cn - float(v0[1])
+        e0 = math.hypot(ee, en)
+        step = a * dt  # |e| lost per saturated step
+        m = 0
+        if e0 * k > a:
+            m = min(n, max(1, math.ceil((e0 - a / k) / step)))
+            while m > 1 and (e0 - (m - 1) * step) * k <= a:  # the float boundary, as the steps see it
+                m -= 1
+            while m < n and (e0 - m * step) * k > a:
+                m += 1
+        # saturated steps: |e_i| = e0 - i step, so sum_i (|e_i| + |e_i+1|) / 2 = m e0 - step m^2 / 2
+        if m:
+            ue, un = ee / e0, en / e0
+            mag = m * e0 - 0.5 * step * m * m
+            de, dn = dt * (m * ce - ue * mag), dt * (m * cn - un * mag)
+            left = e0 - m * step
+            ee, en = ue * left, un * left
+        else:
+            de = dn = 0.0
+        rest = n - m
+        if rest:  # linear steps: e_j = e_m r^j, sum_j (e_j + e_j+1) / 2 = e_m (1 + r) / 2 sum_j r^j
+            r = 1.0 - k * dt
+            rl = r ** rest
+            geo = rest if r == 1.0 else (1.0 - rl) / (1.0 - r)
+            half = 0.5 * (1.0 + r) * geo
+            de += dt * (rest * ce - ee * half)
+            dn += dt * (rest * cn - en * half)
+            ee, en = ee * rl, en * rl
+        return np.array([de, dn]), np.array([ce - ee, cn - en])
+
+    def fly_stepwise(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """``fly`` step by step, as the SITL vehicle steps (the reference the closed form is
+        tested against)."""
         ce, cn = float(cmd[0]), float(cmd[1])
         if self.ideal:
             return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
@@ -83,7 +132,7 @@ class VehicleModel:
         best, best_cost = cruise_m_s, math.inf
         for s in np.linspace(cruise_m_s, 0.0, 9):
             d1, v1 = self.fly(self.vel, u * s, slot)
-            fast = math.hypot(v1[0], v1[1]) > brake_speed_m_s
+            fast = math.hypot(v1[0], v1[1]) > brake_speed_m_s + SPEED_TIE_M_S
             end = here + d1 + self.fly(v1, np.zeros(2), (2 if fast else 1) * slot)[0]
             if s == cruise_m_s and float((end - here) @ u) < float((tgt - here) @ u):
                 return s  # too far yet to stop there
@@ -92,9 +141,13 @@ class VehicleModel:
                 best, best_cost = float(s), cost
         return best
 
+    def faster_than(self, speed_m_s: float) -> bool:
+        """Whether the vehicle at the last report is faster than ``speed_m_s`` (by more than
+        ``SPEED_TIE_M_S``)."""
+        return math.hypot(self.vel[0], self.vel[1]) > speed_m_s + SPEED_TIE_M_S
+
     def hover_end(self, brake_speed_m_s: float) -> np.ndarray:
         """Displacement from the last report to where a look ends: a hover slot, or two when the
         vehicle is faster than ``brake_speed_m_s`` (a braking slot first)."""
-        speed = math.hypot(self.vel[0], self.vel[1])
-        slots = 1 if speed <= brake_speed_m_s else 2
+        slots = 2 if self.faster_than(brake_speed_m_s) else 1
         return self.fly(self.vel, np.zeros(2), slots * self.slot_s)[0]

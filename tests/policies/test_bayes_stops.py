@@ -32,6 +32,41 @@ def test_the_model_flies_like_the_sitl_vehicle():
         np.testing.assert_allclose(v, state.vel_enu_m_s[0, :2], atol=1e-6)
 
 
+def test_the_closed_form_flies_the_steps_of_the_velocity_loop():
+    model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
+    rng = np.random.default_rng(3)
+    # the saturation boundary exactly on a step (20 m/s from a hover: 70 saturated steps),
+    # a reversal, no error at all, an error below the limit, and random cases
+    cases = [([0.0, 0.0], [20.0, 0.0]), ([20.0, 0.0], [-20.0, 0.0]), ([5.0, 5.0], [5.0, 5.0]),
+             ([2.0, 0.0], [0.0, 0.0])]
+    cases += [(rng.uniform(-22, 22, 2) * rng.choice([1.0, 0.1]), rng.uniform(-20, 20, 2)) for _ in range(300)]
+    for v0, cmd in cases:
+        for t_s in (0.05, 1.0, 2.0, 4.0):
+            d, v = model.fly(np.array(v0), np.array(cmd), t_s)
+            d_ref, v_ref = model.fly_stepwise(np.array(v0), np.array(cmd), t_s)
+            np.testing.assert_allclose(d, d_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-9)
+
+
+def test_a_vehicle_flying_on_at_the_braking_speed_is_not_faster_than_it():
+    # commanded 10 m/s (the braking speed at 20 m/s cruise) slot after slot, the model's
+    # velocity is 10 m/s to within rounding, on either side of it; a look from there needs no
+    # braking slot, whichever side the rounding fell on
+    model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
+    cmd = np.array([9.672637899844073, -2.537730493669509])  # |cmd| = 10 m/s, a bearing of a search
+    model.advance(cmd * 2.0, slots=3)
+    model.advance(cmd, slots=6)
+    assert math.hypot(*model.vel) == pytest.approx(10.0, abs=1e-9)
+    for vel in (model.vel, cmd * (1.0 - 1e-12), cmd * (1.0 + 1e-12)):
+        model.vel = vel
+        assert not model.faster_than(10.0)
+        one_slot = model.fly(model.vel, np.zeros(2), 2.0)[0]
+        np.testing.assert_array_equal(model.hover_end(10.0), one_slot)
+    model.vel = cmd * 1.001  # 1 cm/s over it: faster, a braking slot first
+    assert model.faster_than(10.0)
+    np.testing.assert_array_equal(model.hover_end(10.0), model.fly(model.vel, np.zeros(2), 4.0)[0])
+
+
 def test_a_look_from_cruise_is_judged_about_40_m_ahead_and_the_ideal_move_stops_at_once():
     model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
     model.advance(np.array([20.0, 0.0]), slots=3)
