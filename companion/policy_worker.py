@@ -33,6 +33,9 @@ class PolicyWorker:
         """the decision still running after its deadline passed, if any"""
         self._background_error: Exception | None = None
         """what the policy's ``background()`` raised (the next decision raises it)"""
+        self.abandoned = 0
+        """decisions that finished after the event loop had closed (a mission that ended while
+        one was late): nobody was waiting for them, and they are dropped"""
         self.last_act_s: tuple[float, float] | None = None
         """(wall, CPU) seconds of the last finished ``act()``, timed inside its thread: the CPU
         is the policy's own compute, the wall minus it is waiting for a core or the GIL"""
@@ -57,7 +60,10 @@ class PolicyWorker:
                 except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
                     result, error = None, exc
                 self.last_act_s = (time.perf_counter() - t_wall, time.thread_time() - t_cpu)
-                loop.call_soon_threadsafe(_settle, future, result, error)
+                try:
+                    loop.call_soon_threadsafe(_settle, future, result, error)
+                except RuntimeError:  # the loop is closed: the mission ended with this decision out
+                    self.abandoned += 1
 
             threading.Thread(target=work, name="policy", daemon=True).start()
         self._pending = None

@@ -106,3 +106,26 @@ def test_the_decision_is_timed_in_its_thread_wall_and_cpu_apart():
     assert out == "computed" and cpu >= 0.05 and wall >= cpu
     out, timing, _ = asyncio.run(run(Sleeps(), 0.01))
     assert out is None and timing is None  # late: not timed yet
+
+
+def test_a_decision_that_finishes_after_the_loop_closed_is_dropped_quietly():
+    # a mission can end (its event loop closed) while a late decision is still computing; the
+    # thread must not die on the closed loop when the policy finally answers
+    pol = _Slow()
+    worker = PolicyWorker(pol)
+    raised: list[BaseException] = []
+    old_hook = threading.excepthook
+    threading.excepthook = lambda args: raised.append(args.exc_value)
+    try:
+        async def run():
+            assert await worker.decide([1], timeout_s=0.05) is None  # late, still computing
+
+        asyncio.run(run())  # the loop closes with the decision out
+        pol.release.set()
+        for _ in range(200):
+            if worker.abandoned:
+                break
+            time.sleep(0.01)
+    finally:
+        threading.excepthook = old_hook
+    assert worker.abandoned == 1 and raised == [] and pol.calls == 1
