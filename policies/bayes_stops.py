@@ -45,6 +45,12 @@ class VehicleModel:
     def ideal(self) -> bool:
         return self.accel is None
 
+    def _steps(self, t_s: float) -> tuple[int, float, float]:
+        """(steps, step length s, the loop's gain 1/s) of ``t_s`` of flight at the SITL's step."""
+        n = max(1, int(round(t_s / self.DT_S)))
+        dt = t_s / n
+        return n, dt, 1.0 / max(self.tau, dt)
+
     def fly(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """(displacement, velocity at the end) after commanding ``cmd`` for ``t_s`` from ``v0``:
         the SITL vehicle's steps (``fly_stepwise``) summed in closed form. The error to the
@@ -56,9 +62,7 @@ class VehicleModel:
         ce, cn = float(cmd[0]), float(cmd[1])
         if self.ideal:
             return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
-        n = max(1, int(round(t_s / self.DT_S)))
-        dt = t_s / n
-        k = 1.0 / max(self.tau, dt)
+        n, dt, k = self._steps(t_s)
         a = self.accel
         ee, en = ce - float(v0[0]), cn - float(v0[1])
         e0 = math.hypot(ee, en)
@@ -96,9 +100,7 @@ class VehicleModel:
         ce, cn = float(cmd[0]), float(cmd[1])
         if self.ideal:
             return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
-        n = max(1, int(round(t_s / self.DT_S)))
-        dt = t_s / n
-        k = 1.0 / max(self.tau, dt)
+        n, dt, k = self._steps(t_s)
         a = self.accel
         ve, vn = float(v0[0]), float(v0[1])
         de = dn = 0.0
