@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.record import read_record, slot_values
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -114,13 +116,10 @@ def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: 
         flight = Path(tmp) / "flight"
         if not (flight / "flight.jsonl").exists():
             return {"policy": policy, "error": f"no flight record (exit {out.returncode}): {out.stderr[-400:]}"}
-        slots = [json.loads(ln) for ln in (flight / "flight.jsonl").read_text().splitlines()]
-        slots = [s for s in slots if s.get("type") == "slot"]
+        _, slots = read_record(flight)
         summary = json.loads((flight / "summary.json").read_text()) if (flight / "summary.json").exists() else {}
-        dec = [s["decision_ms"] for s in slots if s.get("decision_ms") is not None]
-        lat = [s["frame_to_setpoint_ms"] for s in slots if s.get("frame_to_setpoint_ms") is not None]
-        act = [s["act_ms"] for s in slots if s.get("act_ms") is not None]
-        cpu = [s["act_cpu_ms"] for s in slots if s.get("act_cpu_ms") is not None]
+        dec, lat, act, cpu = (slot_values(slots, k) for k in ("decision_ms", "frame_to_setpoint_ms", "act_ms",
+                                                               "act_cpu_ms"))
         return {"policy": policy, "link_seed": link_seed, "slots": len(slots), "wall_s": wall,
                 "found": summary.get("found"),
                 "loop_decision_ms_median": _pct(dec, 50), "loop_decision_ms_p99": _pct(dec, 99),

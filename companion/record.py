@@ -119,6 +119,11 @@ def read_record(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], list[di
     return header, slots
 
 
+def slot_values(slots: list[dict[str, Any]], key: str) -> list[float]:
+    """The slots' ``key`` (a per-slot figure such as ``decision_ms``), where a slot has one."""
+    return [s[key] for s in slots if s.get(key) is not None]
+
+
 def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any]) -> None:
     coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt or 0.0):.1f}" for lat, lon, alt, _ in track)
     placemark = ""

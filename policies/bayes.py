@@ -376,7 +376,7 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
 
     def _look(self, info, at: np.ndarray) -> Command:
         """Look (hover, found) where the vehicle will stop (``at``), or brake first."""
-        # (the ideal move: the last command's speed)
+        # (with the ideal move the vehicle's velocity is the last command)
         if not self.vehicle.instant and self.vehicle.faster_than(self.params.look_brake_fraction * self.ctx.speed_m_s):
             return Command((0.0, 0.0), None, False, {**info, "brake": True})
         self.looking = True

@@ -24,6 +24,11 @@ speed it was commanded before comes out at it to within rounding, and which side
 rounding fell on decided whether a look needed a braking slot"""
 
 
+
+def _faster(vel, speed_m_s: float) -> bool:
+    """Whether ``vel`` (east, north) is faster than ``speed_m_s`` by more than ``SPEED_TIE_M_S``."""
+    return math.hypot(vel[0], vel[1]) > speed_m_s + SPEED_TIE_M_S
+
 class VehicleModel:
     DT_S = STEP_S
 
@@ -53,7 +58,7 @@ class VehicleModel:
 
     def fly(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """(displacement, velocity at the end) after commanding ``cmd`` for ``t_s`` from ``v0``:
-        the SITL vehicle's steps (``fly_stepwise``) summed in closed form. The error to the
+        the SITL vehicle's steps (``sitl.world.kinematics.step``) summed in closed form. The error to the
         command, e = cmd - v, keeps its direction: while |e| k exceeds the acceleration limit a
         step takes a dt off |e| (the saturated steps), after that each step scales e by 1 - k dt,
         so the trapezoid sums of both phases are an arithmetic and a geometric series (a
@@ -94,27 +99,6 @@ class VehicleModel:
             ee, en = ee * rl, en * rl
         return np.array([de, dn]), np.array([ce - ee, cn - en])
 
-    def fly_stepwise(self, v0: np.ndarray, cmd: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """``fly`` step by step, as the SITL vehicle steps (the reference the closed form is
-        tested against)."""
-        ce, cn = float(cmd[0]), float(cmd[1])
-        if self.ideal:
-            return np.array([ce * t_s, cn * t_s]), np.array([ce, cn])
-        n, dt, k = self._steps(t_s)
-        a = self.accel
-        ve, vn = float(v0[0]), float(v0[1])
-        de = dn = 0.0
-        for _ in range(n):
-            we, wn = (ce - ve) * k, (cn - vn) * k
-            norm = math.hypot(we, wn)
-            if norm > a:
-                we, wn = we * a / norm, wn * a / norm
-            ne, nn = ve + we * dt, vn + wn * dt
-            de += 0.5 * (ve + ne) * dt
-            dn += 0.5 * (vn + nn) * dt
-            ve, vn = ne, nn
-        return np.array([de, dn]), np.array([ve, vn])
-
     def advance(self, cmd: np.ndarray, slots: int = 1) -> None:
         """The last command flown for ``slots`` slots: the velocity at the next report (with
         the ideal move, the command itself)."""
@@ -134,7 +118,7 @@ class VehicleModel:
         best, best_cost = cruise_m_s, math.inf
         for s in np.linspace(cruise_m_s, 0.0, 9):
             d1, v1 = self.fly(self.vel, u * s, slot)
-            fast = math.hypot(v1[0], v1[1]) > brake_speed_m_s + SPEED_TIE_M_S
+            fast = _faster(v1, brake_speed_m_s)
             end = here + d1 + self.fly(v1, np.zeros(2), (2 if fast else 1) * slot)[0]
             if s == cruise_m_s and float((end - here) @ u) < float((tgt - here) @ u):
                 return s  # too far yet to stop there
@@ -146,7 +130,7 @@ class VehicleModel:
     def faster_than(self, speed_m_s: float) -> bool:
         """Whether the vehicle at the last report is faster than ``speed_m_s`` (by more than
         ``SPEED_TIE_M_S``)."""
-        return math.hypot(self.vel[0], self.vel[1]) > speed_m_s + SPEED_TIE_M_S
+        return _faster(self.vel, speed_m_s)
 
     def hover_end(self, brake_speed_m_s: float) -> np.ndarray:
         """Displacement from the last report to where a look ends: a hover slot, or two when the

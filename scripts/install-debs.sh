@@ -23,20 +23,19 @@ export DEBIAN_FRONTEND=noninteractive
 # Another apt (unattended-upgrades on a freshly booted machine, a second make) may hold the
 # package locks: wait for it, up to about five minutes, rather than fail the whole setup.
 apt_wait() {
-  local log tries=0
+  local log tries=0 rc=0
   log=$(mktemp)
   until "${SUDO[@]}" apt-get -o DPkg::Lock::Timeout=60 "$@" 2>"$log"; do
-    if grep -qi "lock" "$log" && ((++tries < 10)); then
-      echo "==> apt is busy (another package manager holds its lock); waiting 30 s, try $tries of 9" >&2
-      sleep 30
-    else
-      cat "$log" >&2
-      rm -f "$log"
-      return 1
+    if ! grep -qi "lock" "$log" || ((++tries >= 10)); then
+      rc=1
+      break
     fi
+    echo "==> apt is busy (another package manager holds its lock); waiting 30 s, try $tries of 9" >&2
+    sleep 30
   done
   cat "$log" >&2
   rm -f "$log"
+  return $rc
 }
 apt_wait update -qq
 apt_wait install -y -qq --no-install-recommends "${missing[@]}"

@@ -34,18 +34,27 @@ def test_the_model_flies_like_the_sitl_vehicle():
 
 def test_the_closed_form_flies_the_steps_of_the_velocity_loop():
     model = VehicleModel(_Multicopter.facts(), slot_s=2.0)
+    p = kin.MulticopterParams()
     rng = np.random.default_rng(3)
     # the saturation boundary exactly on a step (20 m/s from a hover: 70 saturated steps),
-    # a reversal, no error at all, an error below the limit, and random cases
+    # a reversal, no error at all, an error below the limit, and random cases (commands within
+    # the SITL's 20 m/s speed limit, which the model does not apply)
     cases = [([0.0, 0.0], [20.0, 0.0]), ([20.0, 0.0], [-20.0, 0.0]), ([5.0, 5.0], [5.0, 5.0]),
              ([2.0, 0.0], [0.0, 0.0])]
-    cases += [(rng.uniform(-22, 22, 2) * rng.choice([1.0, 0.1]), rng.uniform(-20, 20, 2)) for _ in range(300)]
-    for v0, cmd in cases:
-        for t_s in (0.05, 1.0, 2.0, 4.0):
-            d, v = model.fly(np.array(v0), np.array(cmd), t_s)
-            d_ref, v_ref = model.fly_stepwise(np.array(v0), np.array(cmd), t_s)
-            np.testing.assert_allclose(d, d_ref, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-9)
+    cases += [(rng.uniform(-22, 22, 2) * rng.choice([1.0, 0.1]), rng.uniform(-14, 14, 2)) for _ in range(300)]
+    v0 = np.array([c[0] for c in cases])
+    cmd = np.array([c[1] for c in cases])
+    for t_s in (0.05, 1.0, 2.0, 4.0):
+        # every case at once through the SITL vehicle's own steps, the reference
+        state = kin.MulticopterState(np.column_stack([np.zeros((len(cases), 2)), np.full(len(cases), 300.0)]),
+                                     np.column_stack([v0, np.zeros(len(cases))]),
+                                     np.full(len(cases), 1e6), np.full(len(cases), 1e6))
+        for _ in range(int(round(t_s / kin.STEP_S))):
+            state = kin.step(state, cmd, kin.STEP_S, p, alt_sp_m=300.0)
+        for i in range(len(cases)):
+            d, v = model.fly(v0[i], cmd[i], t_s)
+            np.testing.assert_allclose(d, state.pos_enu_m[i, :2], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(v, state.vel_enu_m_s[i, :2], rtol=0, atol=1e-9)
 
 
 def test_a_vehicle_flying_on_at_the_braking_speed_is_not_faster_than_it():
