@@ -102,7 +102,7 @@ class Mission(StartupMixin):
         self.stop_event.set()
 
     def _on_reading(self, reading: Reading) -> None:
-        self.pending.append((reading, self.vehicle.state.t_boot_s))
+        self.pending.append((reading, self.vehicle.state.clock_at(reading.t_wall_s)))
         self._wake.set()
 
     def _on_mode(self, mode: str) -> None:

@@ -28,6 +28,11 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 CALL_TIMEOUT_S = 5.0
+CLOCK_OFFSET_SAMPLES = 20
+"""how many of the latest clock samples the vehicle clock's offset is taken from (the least
+delayed of them): 2 s of LOCAL_POSITION_NED at 10 Hz"""
+CLOCK_EXTRAPOLATE_WALL_S = 0.5
+"""the most wall time the vehicle clock is carried on past its latest sample"""
 
 
 class VehicleError(RuntimeError):
@@ -73,12 +78,42 @@ class VehicleState:
 
     def clock_rate(self) -> float:
         """Vehicle seconds per wall second (the SITL speed factor), 1.0 until measured."""
+        rate = self._measured_rate()
+        return 1.0 if rate is None else rate
+
+    def _measured_rate(self) -> float | None:
         if len(self.clock_samples) < 2:
-            return 1.0
-        (w0, v0), (w1, v1) = self.clock_samples[0], self.clock_samples[-1]
+            return None
+        samples = self.clock_samples
+        (w0, v0), (w1, v1) = samples[0], samples[-1]
         if w1 - w0 < 0.5 or v1 <= v0:
-            return 1.0
-        return (v1 - v0) / (w1 - w0)
+            return None
+        rate = (v1 - v0) / (w1 - w0)
+        # between the least delayed sample of each end's quarter: an end sample that came late
+        # (a burst after a stall) would tilt the rate
+        q = max(1, len(samples) // 4)
+        wa, va = max(samples[:q], key=lambda p: p[1] - rate * p[0])
+        wb, vb = max(samples[-q:], key=lambda p: p[1] - rate * p[0])
+        return (vb - va) / (wb - wa) if wb - wa >= 0.25 and vb > va else rate
+
+    def clock_at(self, wall_s: float) -> float | None:
+        """The vehicle clock at a wall instant (``time.monotonic()``), for stamping what arrives
+        by another path, such as a LoRa report on the serial port.
+
+        The latest sample alone can be stale: a sample reaches us some delay after the vehicle sent
+        it, and when the telemetry's delivery stalls while the serial port's does not, a report
+        stamped with ``t_boot_s`` looks older than it is (by a whole second of simulated time when
+        the telemetry stalled for 83 ms at a speed factor of 12). So the clock is the measured rate
+        times the wall time, offset by the least delayed of the latest samples: delays only make
+        samples look late, so the estimate is behind the vehicle, if at all, save for the rate's error.
+        It is carried at most CLOCK_EXTRAPOLATE_WALL_S past the latest sample; ``t_boot_s`` until
+        the rate is measured."""
+        rate = self._measured_rate()
+        if rate is None:
+            return self.t_boot_s
+        recent = self.clock_samples[-CLOCK_OFFSET_SAMPLES:]
+        offset = max(v - rate * w for w, v in recent)
+        return offset + rate * min(wall_s, recent[-1][0] + CLOCK_EXTRAPOLATE_WALL_S)
 
 
 class Vehicle:
