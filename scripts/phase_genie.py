@@ -20,6 +20,7 @@ on the same searches (with its standard error).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -91,7 +92,7 @@ def fly(scenario: str, genies: list[str], episodes: int, seed: int, progress=Non
     base = make_task(scenario)
     makers = {"oracle": OraclePolicy, "bayes": lambda: BayesPolicy(seed=0)}
     for g in genies:
-        makers[g] = lambda kw=parse_genie(g): PhaseGenie(seed=0, **kw)
+        makers[g] = functools.partial(PhaseGenie, seed=0, **parse_genie(g))
     slots: dict[str, list[int]] = {n: [] for n in makers}
     for i in range(episodes):
         task = episode_task(base, seed, i)
