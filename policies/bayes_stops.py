@@ -24,10 +24,10 @@ speed it was commanded before comes out at it to within rounding, and which side
 rounding fell on decided whether a look needed a braking slot"""
 
 
-
 def _faster(vel, speed_m_s: float) -> bool:
     """Whether ``vel`` (east, north) is faster than ``speed_m_s`` by more than ``SPEED_TIE_M_S``."""
     return math.hypot(vel[0], vel[1]) > speed_m_s + SPEED_TIE_M_S
+
 
 class VehicleModel:
     DT_S = STEP_S

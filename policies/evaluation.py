@@ -22,6 +22,7 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -47,14 +48,18 @@ def episode_task(base: Task, seed: int, i: int) -> Task:
 def evaluate_scenario(policies: Sequence[str], scenario: str, episodes: int, seed: int = 0,
                       loss_probability: float | None = None, start_mode: str = "bearing",
                       policy_kwargs: dict[str, dict] | None = None,
-                      progress: Callable[[int], None] | None = None, dynamics: str = "ideal"
+                      progress: Callable[[int], None] | None = None, dynamics: str = "ideal",
+                      prebuilt: dict[str, Any] | None = None,
                       ) -> tuple[Task, dict[str, PolicyRun], PolicyRun]:
     """Fly every policy (and the oracle) on ``episodes`` seeded searches of ``scenario``
-    (``dynamics``: the slot move, see :func:`policies.rollout.run_episode`)."""
+    (``dynamics``: the slot move, see :func:`policies.rollout.run_episode`). ``prebuilt``: policy
+    objects to fly under the names given (variants the registry does not know), reset per search
+    like the registry's."""
     opts = {} if loss_probability is None else {"loss_probability": loss_probability}
     base = make_task(scenario, **opts)
     names = list(dict.fromkeys(["oracle", *policies]))
-    built = {n: make(n, **(policy_kwargs or {}).get(n, {})) for n in names}
+    prebuilt = prebuilt or {}
+    built = {n: prebuilt[n] if n in prebuilt else make(n, **(policy_kwargs or {}).get(n, {})) for n in names}
     runs = {n: PolicyRun(n, scenario) for n in names}
     for i in range(episodes):
         task = episode_task(base, seed, i)

@@ -20,7 +20,6 @@ on the same searches (with its standard error).
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
 import sys
@@ -29,10 +28,8 @@ import numpy as np
 
 from policies.api import Command, SearchContext, SlotObservation
 from policies.bayes import BayesPolicy
-from policies.evaluation import episode_task
+from policies.evaluation import evaluate_scenario
 from policies.oracle import OraclePolicy
-from policies.rollout import run_episode
-from policies.tasks import make_task
 
 
 class PhaseGenie(BayesPolicy):
@@ -86,21 +83,15 @@ def parse_genie(text: str) -> dict:
     return {"approach_m": d}
 
 
-def fly(scenario: str, genies: list[str], episodes: int, seed: int, progress=None) -> dict[str, np.ndarray]:
-    """Slots of every search (``max_slots + 1`` where not found) per variant: the oracle, bayes
-    and each genie, on the evaluation's searches (episode i: seed + i, a random start bearing)."""
-    base = make_task(scenario)
-    makers = {"oracle": OraclePolicy, "bayes": lambda: BayesPolicy(seed=0)}
-    for g in genies:
-        makers[g] = functools.partial(PhaseGenie, seed=0, **parse_genie(g))
-    slots: dict[str, list[int]] = {n: [] for n in makers}
-    for i in range(episodes):
-        task = episode_task(base, seed, i)
-        for name, make in makers.items():
-            slots[name].append(run_episode(make(), task, seed=seed + i, start_mode="bearing").slots)
-            if progress:
-                progress(1)
-    return {n: np.array(v) for n, v in slots.items()}
+def fly(scenario: str, genies: list[str], episodes: int, seed: int, progress=None
+        ) -> tuple[dict[str, np.ndarray], int]:
+    """Slots of every search (``max_slots + 1`` where not found) per variant, the oracle, bayes
+    and each genie, on the evaluation's own searches (``evaluate_scenario``), and the budget."""
+    genie = {g: PhaseGenie(seed=0, **parse_genie(g)) for g in genies}
+    base, runs, oracle = evaluate_scenario(["bayes", *genies], scenario, episodes, seed=seed, progress=progress,
+                                           prebuilt=genie)
+    slots = {"oracle": oracle, **runs}
+    return {n: np.array([e.slots for e in r.episodes]) for n, r in slots.items()}, base.max_slots
 
 
 def summarise(slots: dict[str, np.ndarray], budget: int) -> list[dict]:
@@ -155,8 +146,7 @@ def main(argv: list[str] | None = None) -> int:
 
         bar = tqdm(total=args.episodes * (len(genies) + 2), unit="search", desc=args.scenario, file=sys.stderr)
     try:
-        slots = fly(args.scenario, genies, args.episodes, args.seed, bar.update if bar else None)
-        budget = make_task(args.scenario).max_slots
+        slots, budget = fly(args.scenario, genies, args.episodes, args.seed, bar.update if bar else None)
     except (KeyError, ValueError) as e:
         print(f"phase_genie: {e}", file=sys.stderr)
         return 2
