@@ -226,8 +226,12 @@ class PlannerParams:
     """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
     info_replan_slots: int = 6
     """info: slots between two choices of leg"""
-    info_progress: float = 0.02
-    """info: value (nats) of one step of expected distance to the person closed by a leg"""
+    info_progress: float = 0.05
+    """info: value (nats) of one step of expected distance to the person closed by a leg.
+    0.05 against 0.02 in the canyon (paired, 200 searches each, Δ mean slots): -3.4 +- 1.2 and
+    -4.0 +- 1.5 on two seed sets of the evaluation's geometry, -3.0 +- 1.5 and -2.0 +- 1.1 on
+    ten other geometries (40 each), -0.8 +- 1.2 with 30 % of the beacons lost, -0.1 +- 1.5 with
+    the SITL's kinematics (docs/RESULTS.md, twenty-fourth round)"""
     info_progress_flat: float | None = 0.005
     """info: the same over flat ground (the test of ``first_leg_fraction``); None:
     ``info_progress`` there too. On a plain the bearing comes only from the power's slope

@@ -87,13 +87,18 @@ def test_after_a_failed_look_the_refined_grid_is_still_prepared_in_the_backgroun
     failed look refines to (a replay of the history, tens of milliseconds) is not built in
     act, and the search is the same as without background()."""
     task = episode_task(make_task("canyon"), 0, 32)
-    plain, bg = BayesPolicy(seed=0), _InTheBackground(seed=0)
+    # (the far field's weight of a step closed as when this search was picked for its failed
+    # looks and refinements; the mechanism does not depend on it)
+    plain, bg = BayesPolicy(seed=0, info_progress=0.02), _InTheBackground(seed=0, info_progress=0.02)
     kw = dict(seed=32, start_mode="scenario", dynamics="multicopter")
     a = run_episode(plain, task, **kw)
     b = run_episode(bg, task, **kw)
     bg._thread.join()
     np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
-    assert plain.looks == bg.looks and len(bg.looks) >= 2  # failed looks were made
+    # failed looks were made, the same ones; background() also counts the search's last look
+    # (the one that found the person), which no act after it reads
+    assert len(plain.looks) >= 2 and bg.looks[:len(plain.looks)] == plain.looks
+    assert len(bg.looks) - len(plain.looks) in (0, 1)
     assert bg.from_fine >= 2 and bg.built_in_act == 0, (bg.from_fine, bg.built_in_act)
 
 

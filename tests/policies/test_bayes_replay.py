@@ -57,9 +57,10 @@ def test_over_flat_ground_refined_grids_interpolate_as_before():
 
 def _fixed_start_search_58(**opts):
     """Canyon search 58 (seed 0) from the paper's fixed start: a refined grid sure of places
-    that looks found nobody at, dropped and built again from the same evidence."""
+    that looks found nobody at, dropped and built again from the same evidence (with the far
+    field's weight of a step closed it was picked under, ``info_progress`` 0.02)."""
     task = episode_task(make_task("canyon"), 0, 58)
-    pol = BayesPolicy(seed=0, **opts)
+    pol = BayesPolicy(seed=0, **{"info_progress": 0.02, **opts})
     res = run_episode(pol, task, seed=58, start_mode="scenario", max_slots=250)
     return res, pol
 
