@@ -48,8 +48,8 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    is dropped.
 
 The far-field headings of step 4 live in :mod:`policies.bayes_far`, the grids in
-:mod:`policies.bayes_grid`, their refinement in :mod:`policies.bayes_refine`, the knobs in
-:mod:`policies.bayes_params`.
+:mod:`policies.bayes_grid` (their cell layout and box sums in :mod:`policies.bayes_cells`), their
+refinement in :mod:`policies.bayes_refine`, the knobs in :mod:`policies.bayes_params`.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
 while a look is declared it is the look point. No ground truth is used.
@@ -64,8 +64,9 @@ import time
 import numpy as np
 
 from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
+from policies.bayes_cells import box_sum, square_grid
 from policies.bayes_far import FarFieldPlanner
-from policies.bayes_grid import LikelihoodGrid, box_sum, square_grid
+from policies.bayes_grid import LikelihoodGrid
 from policies.bayes_params import BayesParams, PlannerParams
 from policies.bayes_refine import RefinedGrids
 from policies.bayes_stops import VehicleModel

@@ -95,10 +95,7 @@ def test_after_a_failed_look_the_refined_grid_is_still_prepared_in_the_backgroun
     b = run_episode(bg, task, **kw)
     bg._thread.join()
     np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
-    # failed looks were made, the same ones; background() also counts the search's last look
-    # (the one that found the person), which no act after it reads
-    assert len(plain.looks) >= 2 and bg.looks[:len(plain.looks)] == plain.looks
-    assert len(bg.looks) - len(plain.looks) in (0, 1)
+    assert plain.looks == bg.looks and len(bg.looks) >= 2  # failed looks were made
     assert bg.from_fine >= 2 and bg.built_in_act == 0, (bg.from_fine, bg.built_in_act)
 
 
