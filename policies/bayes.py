@@ -13,8 +13,10 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    camera under the drone or a rescuer confirming), that look failed: the cells within the
    found radius of it are down-weighted (x ``miss_factor``). This is the only feedback used
    besides the reports. Without it (the companion today) the place is only not looked at again.
-2. It computes the posterior mass within the found radius around every cell, ``P_look``.
-3. If the drone stands where ``P_look`` is at least ``look_threshold`` and within
+2. ``P_look`` is the posterior mass within the found radius: of a look from the point where
+   one from here would be judged, and around every cell's centre, each cell counted by its
+   share of the disc (``look_disc``; :mod:`policies.bayes_cells`).
+3. If the look from here has ``P_look`` at least ``look_threshold`` and within
    ``look_ratio`` of the best cell's, it hovers and declares found (a look).
 4. While the 95 % radius is above ``near_field_m`` it flies legs chosen for what they will
    tell (``far_mode="info"``). On flat ground the first of them is flown straight for
@@ -64,7 +66,7 @@ import time
 import numpy as np
 
 from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
-from policies.bayes_cells import box_sum, square_grid
+from policies.bayes_cells import box_sum, disc_kernel, disc_points, disc_share, disc_sum, square_grid
 from policies.bayes_far import FarFieldPlanner
 from policies.bayes_grid import LikelihoodGrid
 from policies.bayes_params import BayesParams, PlannerParams
@@ -117,7 +119,7 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
-        self.coarse.prepare_terrain(*ctx.start_enu_m)  # the first report: from the start, rays traced now
+        self.coarse.prepare_report(*ctx.start_enu_m)  # the first report: from the start, rays traced now
         self._place_prior: tuple[float, float, float] | None = None
         """(lowest ground m, scale m, weight) of the low-ground prior, every grid's (``low_ground_prior``)"""
         if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
@@ -151,6 +153,8 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         """the look declared is already counted (``_register_look``, by ``background()``)"""
         self.target: int | None = None
         self._post: np.ndarray | None = None
+        self._mean_est: tuple[np.ndarray, LikelihoodGrid, Estimate] | None = None
+        """(posterior, grid, its mean and 95 % radius): ``_estimate_on``'s last answer"""
         self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.far_target: np.ndarray | None = None
         self.far_age = 0
@@ -292,24 +296,27 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
             if not early and not self._refines_before_absorbing() and self._maybe_refine():
                 self._post = self.grid.position_posterior()  # (_maybe_refine reads self._post: the 95 % radius)
         post = self._post
-        p_look = self._p_look(post)
         brake_speed = pp.look_brake_fraction * ctx.speed_m_s
         stop = here + self.vehicle.hover_end(brake_speed)  # where a look from here is judged
-        i_here = self._cell_of(stop)
-        best = int(np.argmax(p_look))
-        info = {"p_look_here": float(p_look[i_here]) if i_here is not None else 0.0,
-                "p_look_best": float(p_look[best]), "cell_m": self.grid.cell_m, "reverts": self.reverts}
+        info = {"cell_m": self.grid.cell_m, "reverts": self.reverts}
         fine = self._can_look_from(self.grid.cell_m)
         looked_here = any(math.dist(lk, stop) < pp.look_spacing * ctx.found_radius_m for lk in self.looks)
-        if fine and not looked_here and i_here is not None and p_look[i_here] >= pp.look_threshold and \
-                p_look[i_here] >= pp.look_ratio * p_look[best]:
-            return self._look(info, stop)
+        p_look = None  # (computed where a look or the near field needs it)
+        if fine and not looked_here and self._cell_of(stop) is not None:
+            p_here = info["p_look_here"] = self._p_look_at(post, stop)
+            if p_here >= pp.look_threshold:
+                p_look = self._p_look(post)
+                info["p_look_best"] = float(p_look.max())
+                if p_here >= pp.look_ratio * info["p_look_best"]:
+                    return self._look(info, stop)
         est = self._estimate_at(None, None)
         if est.radius95_m > pp.near_field_m:
             vel = self._far_heading(post, here) * ctx.speed_m_s
             info["mode"] = "far"
             info["target_en_m"] = [float(self.far_target[0]), float(self.far_target[1])]
             return Command((float(vel[0]), float(vel[1])), None, False, info)
+        if p_look is None:
+            p_look = self._p_look(post)
         dist_c = np.hypot(self.grid.e - here[0], self.grid.n - here[1])
         score = p_look / (np.ceil(dist_c / (ctx.speed_m_s * ctx.slot_s)) + 1.0)
         score[self._looked(self.grid)] = 0.0  # a place already looked at is not a target again
@@ -356,7 +363,11 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         return self._estimate_on(self._post, e, n)
 
     def _estimate_on(self, w: np.ndarray, e: float | None, n: float | None) -> Estimate:
-        """Mean (or the point (e, n)) and 95 % radius of ``w``, a posterior over the grid in use."""
+        """Mean (or the point (e, n)) and 95 % radius of ``w``, a posterior over the grid in use
+        (the mean's kept for the next ask about the same posterior: a slot asks two or three times)."""
+        mean = e is None
+        if mean and self._mean_est is not None and self._mean_est[0] is w and self._mean_est[1] is self.grid:
+            return self._mean_est[2]
         if e is None:
             e = float((w * self.grid.e).sum())
             n = float((w * self.grid.n).sum())
@@ -364,7 +375,10 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         order = np.argsort(d)
         c = np.cumsum(w[order])
         r95 = float(d[order][min(np.searchsorted(c, 0.95), d.size - 1)]) + 0.5 * self.grid.cell_m
-        return Estimate(e, n, r95)
+        est = Estimate(e, n, r95)
+        if mean:
+            self._mean_est = (w, self.grid, est)
+        return est
 
     # -- internals -------------------------------------------------------------------------------
     def _make_grid(self, center, half_span, cell, temper: float | None = None) -> LikelihoodGrid:
@@ -428,11 +442,25 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         return min(top, gp.temper_flat * f ** -gp.temper_flat_loss_exponent)
 
     def _p_look(self, post: np.ndarray) -> np.ndarray:
+        """``P_look`` around every cell's centre: the mass within the found radius (``look_disc``),
+        or within a box of whole cells about the disc's size."""
+        if self.params.look_disc:
+            kernel = disc_kernel(float(self.grid.cell_m), float(self.ctx.found_radius_m))
+            return disc_sum(post.reshape(self.grid.shape), kernel).ravel()
         half = int(round((1.77 * self.ctx.found_radius_m / self.grid.cell_m - 1.0) / 2.0))
         if half == 0:
             frac = min(1.0, math.pi * self.ctx.found_radius_m ** 2 / self.grid.cell_m ** 2)
             return post * frac
         return box_sum(post.reshape(self.grid.shape), half).ravel()
+
+    def _p_look_at(self, post: np.ndarray, at: np.ndarray) -> float:
+        """Posterior mass within the found radius of the point ``at`` (a look from there)."""
+        g, r = self.grid, self.ctx.found_radius_m
+        if not self.params.look_disc:
+            return float(self._p_look(post)[self._cell_of(at)])
+        near = np.flatnonzero((np.abs(g.e - at[0]) < r + g.cell_m) & (np.abs(g.n - at[1]) < r + g.cell_m))
+        share = disc_share(g.e[near], g.n[near], g.cell_m, at[0], at[1], r, disc_points(g.cell_m, r))
+        return float((post[near] * share).sum())
 
     def _cell_of(self, pos: np.ndarray) -> int | None:
         g = self.grid

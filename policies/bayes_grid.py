@@ -41,15 +41,17 @@ import math
 
 import numpy as np
 
+from policies.bayes_cells import disc_share
 from policies.bayes_field import FlownGroundField
 from policies.bayes_params import BayesParams
 from sitl.world.terrain import knife_edge_loss_db
 
 PREPARED_RAYS_M = 5.0
-"""how far a report may be from the point its rays were traced for ahead (``prepare_terrain``):
+"""how far a report may be from the point its terms were prepared for ahead (``prepare_report``):
 the rays start at the ground and end 300 m up, so a few metres at the drone's end move a ray by
 a fraction of a metre where walls stand, well inside the first Fresnel zone (about 8 m 100 m from
-the ground end of a 1 km ray at 433 MHz)"""
+the ground end of a 1 km ray at 433 MHz), and the path loss over the 300 m or more to any cell
+by under 0.15 dB"""
 
 LN10 = math.log(10.0)
 
@@ -77,8 +79,8 @@ class LikelihoodGrid:
         self.floor_dbm = floor_dbm
         self.terrain = terrain if params.use_terrain else None
         self.wavelength_m = float(wavelength_m)
-        self._terrain_ready: tuple[float, float, tuple[np.ndarray, np.ndarray]] | None = None
-        """(east, north, ``_terrain_excess`` there) traced ahead of a report (``prepare_terrain``)"""
+        self._report_ready: tuple[float, float, tuple] | None = None
+        """(east, north, ``_report_terms`` there) prepared ahead of a report (``prepare_report``)"""
         self._fan = None
         """the map's prepared rays from this grid's sample points (``Terrain.fresnel_fan``), if it offers them"""
         self._make_fan = getattr(self.terrain, "fresnel_fan", None)
@@ -161,21 +163,57 @@ class LikelihoodGrid:
         for i in range(len(pe)):
             self.absorb_one(float(pe[i]), float(pn[i]), float(prx[i]), bool(received[i]))
 
-    def prepare_terrain(self, pe: float, pn: float) -> None:
-        """Trace now the terrain rays of a report expected from (east, north): the search's
-        first report, from the start, which ``reset`` knows before it arrives. A report taken
-        within ``PREPARED_RAYS_M`` of that point uses them (a few metres move a ray's drone end
-        by a fraction of the first Fresnel zone); any other traces its own."""
+    def prepare_report(self, pe: float, pn: float) -> None:
+        """Work out now all of a report expected from (east, north) that does not depend on
+        its value (``_report_terms``: its terrain rays, path losses and predictions): the
+        search's first report, from the start, which ``reset`` knows before it arrives, while
+        this grid has absorbed nothing. The next report, if taken within ``PREPARED_RAYS_M``
+        of that point, uses them; any other works out its own."""
+        if self.prev_pos is not None:
+            raise ValueError("prepare_report: only ahead of a grid's first report")
+        self._report_ready = (float(pe), float(pn), self._report_terms(pe, pn))
+
+    def _report_terms(self, pe: float, pn: float) -> tuple:
+        """What a report from (east, north) is scored and filtered with before its value is
+        known: (the shadowing state carried to there, 10 n log10 d, the LoS and NLoS
+        predictions, variances and spreads, the log LoS and NLoS priors, the chance of a
+        lost beacon); the grid itself is left as it is (``absorb_one`` takes them)."""
+        p = self.p
+        d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
+        logd = 0.5 * np.log10(d2)
+        a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
         terr = self._terrain_excess(pe, pn)
-        self._terrain_ready = None if terr is None else (float(pe), float(pn), terr)
+        if terr is not None:
+            excess, los_frac = terr
+            pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
+        else:
+            excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
+        a_n = self._nlos_loss(a_l, logd, excess)
+        s_l, s_n = self._sigmas(d2)
+        s_l = s_l * self.scales  # (S, 1, C)
+        s_n = s_n * self.scales
+        # the shadowing state carried to the new position: AR(1) along the drone's path
+        mz, p0z, pzz = self.mz, self.p0z, self.pzz
+        if self.prev_pos is not None:
+            step = math.hypot(pe - self.prev_pos[0], pn - self.prev_pos[1])
+            rho = math.exp(-step / p.decorrelation_m)
+            mz, p0z, pzz = mz * rho, p0z * rho, rho ** 2 * pzz + (1.0 - rho ** 2)
+        f2 = p.fading_db ** 2
+        pred, var, sig = [], [], []
+        for a, sg in ((a_l, s_l), (a_n, s_n)):
+            pred.append(self.m0 - a + sg * mz)
+            var.append(self.p00 + 2.0 * sg * p0z + sg ** 2 * pzz + f2)
+            sig.append(sg)
+        # detection against the floor, both classes (logistic approximation of Phi)
+        phi = [1.0 / (1.0 + np.exp(np.clip(1.702 * (pr - self.floor_dbm) / np.sqrt(v), -50.0, 50.0)))
+               for pr, v in zip(pred, var, strict=True)]
+        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
+        return (mz, p0z, pzz), a_l, pred, var, sig, (np.log(pl), np.log1p(-pl)), p_lost
 
     def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
         if self.terrain is None:
             return None
-        ready, self._terrain_ready = self._terrain_ready, None
-        if ready is not None and math.hypot(pe - ready[0], pn - ready[1]) <= PREPARED_RAYS_M:
-            return ready[2]
         # the map's heights share the flight altitude's datum (as in the simulator); with one
         # sample per cell a clear path's nu is used only as "in view" (its cell's NLoS loss is
         # then the unseen default), so the fan may skip the paths it proves clear
@@ -257,42 +295,15 @@ class LikelihoodGrid:
         s_n = p.sigma_nlos_db[1] + (p.sigma_nlos_db[0] - p.sigma_nlos_db[1]) * decay
         return s_l, s_n
 
-    def _predict(self, pe: float, pn: float) -> None:
-        """Carry the shadowing state to the new position: AR(1) along the drone's path."""
-        if self.prev_pos is not None:
-            step = math.hypot(pe - self.prev_pos[0], pn - self.prev_pos[1])
-            rho = math.exp(-step / self.p.decorrelation_m)
-            self.mz *= rho
-            self.p0z *= rho
-            self.pzz = rho ** 2 * self.pzz + (1.0 - rho ** 2)
-        self.prev_pos = (pe, pn)
-
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
-        d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
-        logd = 0.5 * np.log10(d2)
-        a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
-        terr = self._terrain_excess(pe, pn)
-        if terr is not None:
-            excess, los_frac = terr
-            pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
+        ready, self._report_ready = self._report_ready, None
+        if ready is not None and math.hypot(pe - ready[0], pn - ready[1]) <= PREPARED_RAYS_M:
+            terms = ready[2]
         else:
-            excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
-        a_n = self._nlos_loss(a_l, logd, excess)
-        s_l, s_n = self._sigmas(d2)
-        s_l = s_l * self.scales  # (S, 1, C)
-        s_n = s_n * self.scales
-        self._predict(pe, pn)
-        f2 = p.fading_db ** 2
-        pred, var, sig = [], [], []
-        for a, sg in ((a_l, s_l), (a_n, s_n)):
-            pred.append(self.m0 - a + sg * self.mz)
-            var.append(self.p00 + 2.0 * sg * self.p0z + sg ** 2 * self.pzz + f2)
-            sig.append(sg)
-        # detection against the floor, both classes (logistic approximation of Phi)
-        phi = [1.0 / (1.0 + np.exp(np.clip(1.702 * (pr - self.floor_dbm) / np.sqrt(v), -50.0, 50.0)))
-               for pr, v in zip(pred, var, strict=True)]
-        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
+            terms = self._report_terms(pe, pn)
+        (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost = terms
+        self.prev_pos = (pe, pn)
         self.replayed += 1
         fld = self.field
         if fld is not None and fld.full:
@@ -306,7 +317,7 @@ class LikelihoodGrid:
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
-        for j, lpi in enumerate((np.log(pl), np.log1p(-pl))):
+        for j, lpi in enumerate(log_pl):
             nu = prx - pred[j]
             nus.append(nu)
             lt.append(lpi - 0.5 * np.log(var[j]) - half * np.log1p(nu ** 2 / (p.t_dof * var[j])))
@@ -385,10 +396,7 @@ class LikelihoodGrid:
         cand = np.flatnonzero(np.hypot(self.e - east_m, self.n - north_m) <= reach)
         if not cand.size:
             return
-        sub = (np.arange(5) - 2.0) / 5.0 * self.cell_m
-        se = self.e[cand, None, None] + sub[None, None, :]
-        sn = self.n[cand, None, None] + sub[None, :, None]
-        frac = (np.hypot(se - east_m, sn - north_m) <= radius_m).mean(axis=(1, 2))
+        frac = disc_share(self.e[cand], self.n[cand], self.cell_m, east_m, north_m, radius_m)
         keep = 1.0 - frac * (1.0 - math.exp(log_factor))
         self.log_miss[cand] += np.log(np.maximum(keep, 1e-12))
 

@@ -194,6 +194,10 @@ class PlannerParams:
     """posterior mass within the found radius that justifies a look here"""
     look_ratio: float = 0.7
     """... provided it is at least this fraction of the best cell's"""
+    look_disc: bool = True
+    """P_look as the mass within the found radius (each cell's share in the disc), around
+    each cell's centre and around the point a look here is judged at; False: a box of
+    whole cells about as large as the disc, around the cell under that point"""
     look_spacing: float = 0.8
     """a place within this many found radii of a look made is not looked at again, nor a target"""
     miss_factor: float = 1e-3

@@ -397,9 +397,10 @@ def test_a_refined_grid_sure_of_a_place_where_looks_failed_is_dropped():
 
 
 def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
-    """reset traces the rays of the report expected from the start (the first decision of a
-    canyon search then skips them); a report from there, or within PREPARED_RAYS_M, scores as
-    if traced at its own place; one from elsewhere traces its own; the prepared rays serve once."""
+    """reset works out the report expected from the start but its value, its rays among them
+    (the first decision of a canyon search then skips them); a report from there, or within
+    PREPARED_RAYS_M, scores as if worked out at its own place; one from elsewhere works out its
+    own; what was prepared serves once, and only ahead of a grid's first report."""
     from policies import bayes_grid
 
     task = make_task("canyon")
@@ -408,8 +409,8 @@ def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
     prepared, cold = BayesPolicy(seed=0), BayesPolicy(seed=0)
     prepared.reset(ctx)
     cold.reset(ctx)
-    cold.coarse._terrain_ready = None
-    assert prepared.coarse._terrain_ready is not None
+    cold.coarse._report_ready = None
+    assert prepared.coarse._report_ready is not None
     calls = []
     fan = prepared.coarse._fan
     real_nu = fan.nu
@@ -418,7 +419,9 @@ def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
     assert calls == []  # the rays came from reset
     cold.coarse.absorb_one(float(start[0]), float(start[1]), -112.0, True)
     np.testing.assert_array_equal(prepared.coarse.score, cold.coarse.score)
-    assert prepared.coarse._terrain_ready is None
+    for name in ("m0", "mz", "p00", "p0z", "pzz"):  # the filter's state too
+        np.testing.assert_array_equal(getattr(prepared.coarse, name), getattr(cold.coarse, name))
+    assert prepared.coarse._report_ready is None
     prepared.coarse.absorb_one(float(start[0]) + 40.0, float(start[1]), -111.0, True)
     assert len(calls) == 1  # once used, a later report traces its own
 
@@ -426,7 +429,7 @@ def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
         pol = BayesPolicy(seed=0)
         pol.reset(ctx)
         if not prepared_rays:
-            pol.coarse._terrain_ready = None
+            pol.coarse._report_ready = None
         return pol
 
     # a few metres off the start: the start's rays, and a posterior as good as the exact one's
@@ -444,6 +447,9 @@ def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
     for pol in (far, cold3):
         pol.coarse.absorb_one(float(start[0]) + 3.0 * bayes_grid.PREPARED_RAYS_M, float(start[1]), -112.0, True)
     np.testing.assert_array_equal(far.coarse.score, cold3.coarse.score)
+    np.testing.assert_array_equal(far.coarse.m0, cold3.coarse.m0)
+    with pytest.raises(ValueError, match="first report"):
+        far.coarse.prepare_report(float(start[0]), float(start[1]))
 
 
 def test_a_refined_grid_too_fine_for_more_samples_skips_the_relief_probes(monkeypatch):
