@@ -197,7 +197,10 @@ class PlannerParams:
     look_disc: bool = True
     """P_look as the mass within the found radius (each cell's share in the disc), around
     each cell's centre and around the point a look here is judged at; False: a box of
-    whole cells about as large as the disc, around the cell under that point"""
+    whole cells about as large as the disc, around the cell under that point (with 41 m cells
+    1.9 x the disc). Paired, 200 canyon searches with the SITL's kinematics: -1.7 +- 0.6 slots
+    (-0.4 +- 0.5 on searches 200-399); even with the ideal move, with 30 % lost, on ten other
+    geometries and on the plain (docs/RESULTS.md, twenty-fifth round)"""
     look_spacing: float = 0.8
     """a place within this many found radii of a look made is not looked at again, nor a target"""
     miss_factor: float = 1e-3
