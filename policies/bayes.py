@@ -50,7 +50,7 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
    is dropped.
 
 The far-field headings of step 4 live in :mod:`policies.bayes_far`, the grids in
-:mod:`policies.bayes_grid` (their cell layout and box sums in :mod:`policies.bayes_cells`), their
+:mod:`policies.bayes_grid` (their cell layout and look discs in :mod:`policies.bayes_cells`), their
 refinement in :mod:`policies.bayes_refine`, the knobs in :mod:`policies.bayes_params`.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
@@ -119,7 +119,7 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
-        self.coarse.prepare_report(*ctx.start_enu_m)  # the first report: from the start, rays traced now
+        self.coarse.prepare_report(*ctx.start_enu_m)  # the first report, from the start: all but its value now
         self._place_prior: tuple[float, float, float] | None = None
         """(lowest ground m, scale m, weight) of the low-ground prior, every grid's (``low_ground_prior``)"""
         if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
@@ -301,11 +301,14 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         info = {"cell_m": self.grid.cell_m, "reverts": self.reverts}
         fine = self._can_look_from(self.grid.cell_m)
         looked_here = any(math.dist(lk, stop) < pp.look_spacing * ctx.found_radius_m for lk in self.looks)
-        p_look = None  # (computed where a look or the near field needs it)
-        if fine and not looked_here and self._cell_of(stop) is not None:
-            p_here = info["p_look_here"] = self._p_look_at(post, stop)
+        # (the disc's P_look over the grid is computed where a look or the near field needs it)
+        p_look = None if pp.look_disc else self._p_look(post)
+        i_stop = self._cell_of(stop)
+        if fine and not looked_here and i_stop is not None:
+            p_here = info["p_look_here"] = self._p_look_at(post, stop) if p_look is None else float(p_look[i_stop])
             if p_here >= pp.look_threshold:
-                p_look = self._p_look(post)
+                if p_look is None:
+                    p_look = self._p_look(post)
                 info["p_look_best"] = float(p_look.max())
                 if p_here >= pp.look_ratio * info["p_look_best"]:
                     return self._look(info, stop)
@@ -454,10 +457,9 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         return box_sum(post.reshape(self.grid.shape), half).ravel()
 
     def _p_look_at(self, post: np.ndarray, at: np.ndarray) -> float:
-        """Posterior mass within the found radius of the point ``at`` (a look from there)."""
+        """Posterior mass within the found radius of the point ``at`` (a look from there),
+        each cell near it counted by its share of the disc (``look_disc``)."""
         g, r = self.grid, self.ctx.found_radius_m
-        if not self.params.look_disc:
-            return float(self._p_look(post)[self._cell_of(at)])
         near = np.flatnonzero((np.abs(g.e - at[0]) < r + g.cell_m) & (np.abs(g.n - at[1]) < r + g.cell_m))
         share = disc_share(g.e[near], g.n[near], g.cell_m, at[0], at[1], r, disc_points(g.cell_m, r))
         return float((post[near] * share).sum())

@@ -73,7 +73,7 @@ def test_a_look_counts_only_the_part_of_a_cell_inside_the_found_radius():
     share = float((np.hypot(*(pts - here).T) <= R).mean())
     assert 0.2 < share < 0.5
     assert disc._p_look_at(post, here) == pytest.approx(share, abs=0.03)
-    assert box._p_look_at(post, here) == pytest.approx(1.0)
+    assert box._p_look(post)[i] == pytest.approx(1.0)
     # over a cell's centre the grid's P_look and the point's agree
     assert disc._p_look(post)[i] == pytest.approx(disc._p_look_at(post, here), abs=0.03)
     # a few metres off the centre the point's own share changes, the box's does not
@@ -81,7 +81,7 @@ def test_a_look_counts_only_the_part_of_a_cell_inside_the_found_radius():
     share_off = float((np.hypot(*(pts - off).T) <= R).mean())
     assert share_off - share > 0.15
     assert disc._p_look_at(post, off) == pytest.approx(share_off, abs=0.03)
-    assert box._p_look_at(post, off) == pytest.approx(1.0)
+    assert box._cell_of(off) == i and box._p_look(post)[box._cell_of(off)] == pytest.approx(1.0)
 
 
 def test_the_kept_estimate_follows_every_new_posterior():
@@ -103,4 +103,5 @@ def test_the_kept_estimate_follows_every_new_posterior():
 
     res = run_episode(Checked(seed=0), task, seed=3, start_mode="bearing", dynamics="ideal")
     assert res.found
-    assert True in checked and False in checked  # on the whole-area grid and on refined ones
+    on_whole_area = sum(checked)
+    assert on_whole_area > 0 and len(checked) - on_whole_area > 0  # both kinds of grid were checked
