@@ -3,7 +3,8 @@
 The localiser (:mod:`policies.bayes_grid`) keeps the posterior over the person's cell
 jointly with the path-loss exponent, with P0 and the correlated shadowing integrated out
 by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
-cell's own LoS / NLoS verdict and knife-edge loss for every report. The reports are
+cell's own LoS / NLoS verdict and knife-edge loss for every report, from sample points in the
+cell weighed by the low-ground prior at their ground (``los_low_ground``). The reports are
 tempered: weighed by ``temper`` over relief, and over flat ground by ``temper_flat`` while
 every beacon is heard, rising towards ``temper`` as beacons are lost
 (``temper_flat_loss_exponent``). The planner, every slot:
@@ -119,11 +120,13 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         self.coarse = self.grid
         """the whole search area, kept up to date under any finer grid (a slot behind until
         ``background``): the check that a refined grid has not lost the person"""
-        self.coarse.prepare_report(*ctx.start_enu_m)  # the first report, from the start: all but its value now
         self._place_prior: tuple[float, float, float] | None = None
         """(lowest ground m, scale m, weight) of the low-ground prior, every grid's (``low_ground_prior``)"""
         if gp.low_ground_prior > 0.0 and self.coarse.terrain is not None and not self.coarse.flat_terrain:
             self._place_prior = self.coarse.start_place_prior(gp.low_ground_prior, gp.low_ground_scale_m)
+            if gp.los_low_ground:
+                self.coarse.weigh_samples(*self._place_prior)
+        self.coarse.prepare_report(*ctx.start_enu_m)  # the first report, from the start: all but its value now
         self._coarse_pending = []
         self._refine_ready: tuple[tuple, np.ndarray, LikelihoodGrid | None] | None = None
         """the posterior of the grid that decides refinement before the slot's report (the

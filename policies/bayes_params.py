@@ -137,6 +137,26 @@ class BayesParams:
     did not cost where it was wrong. 0.8 was no better (+3.9 +- 2.6 against 0.5 on five geometries), a
     25 m scale worse. From the paper's fixed start +2.5 +- 2.3. Over flat ground it changes
     nothing (docs/RESULTS.md, nineteenth round)"""
+    predict_subcells: bool = True
+    """the planner's predicted reports (``predictive_at``) take a cell's LoS share and hidden
+    loss from its LoS sample points (``predict_samples`` of them), as its reports are scored,
+    not from the ray from its centre. With ``los_low_ground`` (and ``predict_rays_max``), against
+    neither (paired, Δ mean slots): canyon -2.0 +- 1.0 and -2.7 +- 1.1 on two seed sets of 200,
+    -1.9 +- 1.2 on ten other geometries (400), -3.8 +- 1.4 with 30 % of the beacons lost, -3.1
+    +- 1.5 with the SITL's kinematics; flat ground unchanged. Each alone did not gain
+    (docs/RESULTS.md, twenty-sixth round). The first decision over relief takes about 2 ms more"""
+    predict_samples: int = 4
+    """with ``predict_subcells``: at most this many of a cell's LoS sample points, its heaviest
+    (0: all; all gave about the same searches for 2.5 x the first decision's time)"""
+    predict_rays_max: int = 6000
+    """with ``predict_subcells``: at most about this many rays a prediction, so a wide posterior
+    (many distinct cells, the first decisions) gets fewer points a cell (at least one; 0: no
+    cap). With the cap the first decision takes 5.4 ms offline at p99, against 9.3 without it
+    and 3.3 from the centres (docs/RESULTS.md, twenty-sixth round)"""
+    los_low_ground: bool = True
+    """over relief with ``low_ground_prior``: a cell's LoS share and hidden loss weigh its
+    sample points by that prior's density at their ground (in a canyon cell the floor's
+    verdict more than the rim's, where the prior puts the person), not equally"""
     low_ground_scale_m: float = 50.0
     """the height above the area's lowest ground over which the low-ground term falls by e"""
     max_cells: int = 1600
@@ -163,6 +183,9 @@ class BayesParams:
         x = self.terrain_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")
+        x = self.predict_samples
+        if isinstance(x, bool) or not isinstance(x, int) or x < 0:
+            raise ValueError(f"BayesParams.predict_samples: a whole number >= 0 expected (0: all), got {x!r}")
         x = self.terrain_steep_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_steep_subcells_max: a whole number >= 1 expected, got {x!r}")

@@ -103,6 +103,13 @@ class FresnelFan:
             self._last = (*key, nu.copy(), exact_clear)
         return nu
 
+    def nu_of(self, paths: np.ndarray, rx_east_m: np.ndarray, rx_north_m: np.ndarray) -> np.ndarray:
+        """Exact nu of the paths ``paths`` (indices into the transmitters, (M,)), each to its own
+        receiver (``rx_east_m``, ``rx_north_m``: (M,)): the same figures ``nu`` gives those
+        paths, for many receivers at once without a fan of their own."""
+        paths = np.asarray(paths, dtype=np.intp)
+        return self._nu(np.asarray(rx_east_m, dtype=float), np.asarray(rx_north_m, dtype=float), paths)
+
     def _build_ladder(self):
         """The ladder of bands of sample distance from each transmitter, [r_j, 2 r_j), from just
         under ``geometric_from_m`` (the nearest sample) to beyond the farthest a path's share

@@ -31,6 +31,8 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"temper_flat": "0.25"}, "temper_flat"),
                                       ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent"),
                                       ({"terrain_subcells_max": 0}, "terrain_subcells_max"),
+                                      ({"predict_samples": -1}, "predict_samples"),
+                                      ({"predict_samples": 2.5}, "predict_samples"),
                                       ({"terrain_subcells_max": 2.5}, "terrain_subcells_max"),
                                       ({"terrain_subcell_m": 0.0}, "terrain_subcell_m"),
                                       ({"terrain_steep_m": -5.0}, "terrain_steep_m"),

@@ -109,6 +109,17 @@ def test_fan_takes_one_receiver_per_path_and_clamps_at_the_map_edge():
         assert per_path[i] == pytest.approx(float(fan.nu(rx[i, 0], rx[i, 1])[i]), abs=1e-9)
 
 
+def test_fan_answers_chosen_paths_each_to_its_own_receiver_as_the_whole_fan_does():
+    sc, t, cells, rng = _canyon_cells(60, seed=4)
+    fan = t.fresnel_fan(cells, 300.0, 0.692)
+    pts = rng.uniform(-3000, 3000, (5, 2))
+    paths = np.array([3, 7, 7, 41, 0, 59])  # repeats allowed, any order
+    got = fan.nu_of(np.tile(paths, len(pts)), np.repeat(pts[:, 0], paths.size), np.repeat(pts[:, 1], paths.size))
+    want = np.concatenate([fan.nu(q[0], q[1])[paths] for q in pts])
+    np.testing.assert_array_equal(got, want)  # the same float32 code: to the bit
+    assert np.any(want > 0) and np.any(want <= 0)  # blocked and clear paths among them
+
+
 def test_fan_answers_a_hovering_drone_from_its_cache_without_sharing_the_array():
     sc, t, cells, _ = _canyon_cells(40, seed=2)
     fan = t.fresnel_fan(cells, 300.0, 0.692)
