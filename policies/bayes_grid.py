@@ -44,6 +44,7 @@ import numpy as np
 from policies.bayes_cells import disc_share
 from policies.bayes_field import FlownGroundField
 from policies.bayes_params import BayesParams
+from policies.bayes_samples import CellSamples
 from sitl.world.terrain import knife_edge_loss_db
 
 PREPARED_RAYS_M = 5.0
@@ -56,7 +57,7 @@ by under 0.15 dB"""
 LN10 = math.log(10.0)
 
 
-class LikelihoodGrid:
+class LikelihoodGrid(CellSamples):
     """Scores and filter states over (sigma scale, exponent, cell) for one set of cells.
 
     Each report is LoS or NLoS (NLoS: steeper, plus the knife-edge loss); the class is
@@ -264,63 +265,6 @@ class LikelihoodGrid:
             heights_m = self.cell_heights_m(self._place_probes())
         dens = 1.0 + weight * np.exp(-(heights_m - lowest_m) / scale_m).mean(axis=1)
         self.log_place = np.log(dens)
-
-    def _sampled_excess(self, pts: np.ndarray, uniq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(knife-edge loss of the hidden part, dB; LoS share) of the cells ``uniq`` seen from
-        each of ``pts`` (P, 2), from their LoS sample points as ``_terrain_excess`` scores a
-        report (at most ``predict_samples`` a cell): (P, U) arrays."""
-        k = self.p.predict_samples
-        if self.p.predict_rays_max > 0:  # a wide posterior (many distinct cells) gets fewer points a cell
-            k = max(1, min(k or 10 ** 6, self.p.predict_rays_max // max(len(uniq) * len(pts), 1)))
-        rows, w, starts = self._predict_rows(uniq, k)
-        if self._fan is not None:  # the grid's own fan from these points, each path to every point
-            nu = self._fan.nu_of(np.tile(rows, len(pts)), np.repeat(pts[:, 0], len(rows)),
-                                 np.repeat(pts[:, 1], len(rows))).reshape(len(pts), -1)
-        else:
-            nu = np.array([self._general_nu(self.tx_cells[rows], q[0], q[1]) for q in pts])
-        loss = np.minimum(knife_edge_loss_db(nu), self.p.terrain_max_excess_db)
-        frac = np.add.reduceat(w * (nu <= 0.0), starts, axis=1)
-        return self._hidden_excess(frac, np.add.reduceat(w * loss, starts, axis=1)), np.minimum(frac, 1.0)
-
-    def _hidden_excess(self, frac: np.ndarray, loss_w: np.ndarray) -> np.ndarray:
-        """The knife-edge loss of a cell's hidden part from its samples' weighted LoS share
-        ``frac`` and weighted loss ``loss_w``; a cell all in view carries the unseen default."""
-        return np.where(frac < 1.0 - 1e-9, loss_w / np.maximum(1.0 - frac, 1e-9), self.p.terrain_unseen_excess_db)
-
-    def _predict_rows(self, uniq: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The LoS sample rows of the cells ``uniq`` (each cell's together), their weights
-        within their cell, and where each cell's rows start: at most ``predict_samples`` a
-        cell, its heaviest, their weights renormalised (0: every sample)."""
-        if self._pred_rows is None:
-            self._pred_rows = {}
-        if k not in self._pred_rows:
-            w = self.sub_w if self.sub_w is not None else 1.0 / self.sub_n[self.sub_owner]
-            order = np.lexsort((-w, self.sub_owner))  # by cell, heaviest first
-            rank = np.arange(order.size) - np.searchsorted(self.sub_owner[order], self.sub_owner[order], side="left")
-            keep = order[(rank < k) if k > 0 else slice(None)]
-            keep = keep[np.argsort(self.sub_owner[keep], kind="stable")]
-            kw = w[keep] / np.bincount(self.sub_owner[keep], weights=w[keep], minlength=self.e.size)[self.sub_owner[keep]]
-            self._pred_rows[k] = (keep, kw, self.sub_owner[keep])
-        keep, kw, owner = self._pred_rows[k]
-        lo = np.searchsorted(owner, uniq, side="left")
-        hi = np.searchsorted(owner, uniq, side="right")
-        idx = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi, strict=True)])
-        return keep[idx], kw[idx], np.concatenate([[0], np.cumsum(hi - lo)[:-1]])
-
-    def weigh_samples(self, lowest_m: float, scale_m: float, weight: float) -> None:
-        """Weigh each cell's LoS sample points by the low-ground prior's density at their
-        ground (``set_place_prior``'s terms), so a cell's LoS share and hidden loss are those
-        of where in it the person is likelier: in a canyon cell, the floor's more than the rim's.
-        Before the grid's first report."""
-        if self.terrain is None:
-            return
-        if self.replayed:
-            raise RuntimeError("weigh_samples: the grid has already absorbed reports")
-        h = self.tx_cells[:, 2] - 1.0
-        w = 1.0 + weight * np.exp(-(h - lowest_m) / scale_m)
-        self.sub_w = w / np.bincount(self.sub_owner, weights=w, minlength=self.e.size)[self.sub_owner]
-        self._report_ready = None
-        self._pred_rows = None
 
     def start_place_prior(self, share: float, scale_m: float) -> tuple[float, float, float]:
         """The whole-area grid's low-ground prior (``low_ground_prior``): its terms (lowest
