@@ -128,6 +128,8 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
             if gp.los_low_ground:
                 self.coarse.weigh_samples(*self._place_prior)
         self.coarse.prepare_report(*ctx.start_enu_m)  # the first report, from the start: all but its value now
+        if self.coarse.terrain is not None and gp.predict_subcells:
+            self.coarse.prepare_predictions()  # (the first leg's predictions gather from it)
         self._coarse_pending = []
         self._refine_ready: tuple[tuple, np.ndarray, LikelihoodGrid | None] | None = None
         """the posterior of the grid that decides refinement before the slot's report (the

@@ -125,9 +125,8 @@ class LikelihoodGrid(CellSamples):
             """LoS sample points per cell"""
             self.sub_w: np.ndarray | None = None
             """each LoS sample point's share of its cell (``weigh_samples``; None: equal shares)"""
-            self._pred_rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
-            """the sample points the planner predicts from (``_predict_rows``), by points a cell:
-            rows, shares, cells"""
+            self._pred_rows: tuple[np.ndarray, ...] | None = None
+            """the sample points the planner predicts from, ordered (``prepare_predictions``)"""
             self.sub_k2 = int(kc[0] ** 2) if np.all(kc == kc[0]) else None
             """the sample points per cell when every cell has as many, else None"""
             # the same question every slot from the same points: prepared once where the map

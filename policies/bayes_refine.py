@@ -128,6 +128,8 @@ class RefinedGrids:
                             temper=self.coarse.temper * self.fine_temper_scale)
         if self._place_prior is not None and gp.los_low_ground:
             g.weigh_samples(*self._place_prior)
+        if g.terrain is not None and gp.predict_subcells:
+            g.prepare_predictions()
         if replay:
             k = self.grid.replayed  # the reports the grid in use has absorbed, scored on the fine cells
             g.absorb(np.array(self.hist_e[:k]), np.array(self.hist_n[:k]), np.array(self.hist_prx[:k]),

@@ -39,24 +39,27 @@ class CellSamples:
 
     def _predict_rows(self, uniq: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The LoS sample rows of the cells ``uniq`` (each cell's together), their weights
-        within their cell, and where each cell's rows start: at most ``predict_samples`` a
-        cell, its heaviest, their weights renormalised (0: every sample)."""
+        within their cell, and where each cell's rows start: at most ``k`` a cell, its
+        heaviest, their weights renormalised (0: every sample). Only the rows asked for are
+        touched (the order is prepared once a grid, ``prepare_predictions``)."""
+        order, lo, count, w_sorted = self.prepare_predictions()
+        counts = count[uniq] if k <= 0 else np.minimum(count[uniq], k)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        idx = np.repeat(lo[uniq] - starts, counts) + np.arange(int(counts.sum()))  # each cell's rows, in order
+        w = w_sorted[idx]
+        return order[idx], w / np.repeat(np.add.reduceat(w, starts), counts), starts
+
+    def prepare_predictions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The grid's LoS sample rows by cell, heaviest first within a cell, where each cell's
+        start and how many it has, and their weights in that order: made once a grid (after
+        ``weigh_samples``), so a prediction gathers only its own cells' rows."""
         if self._pred_rows is None:
-            self._pred_rows = {}
-        if k not in self._pred_rows:
             w = self.sub_w if self.sub_w is not None else 1.0 / self.sub_n[self.sub_owner]
             order = np.lexsort((-w, self.sub_owner))  # by cell, heaviest first
-            rank = np.arange(order.size) - np.searchsorted(self.sub_owner[order], self.sub_owner[order], side="left")
-            keep = order[(rank < k) if k > 0 else slice(None)]
-            keep = keep[np.argsort(self.sub_owner[keep], kind="stable")]
-            kw = w[keep] / np.bincount(self.sub_owner[keep], weights=w[keep], minlength=self.e.size)[self.sub_owner[keep]]
-            self._pred_rows[k] = (keep, kw, self.sub_owner[keep])
-        keep, kw, owner = self._pred_rows[k]
-        lo = np.searchsorted(owner, uniq, side="left")
-        counts = np.searchsorted(owner, uniq, side="right") - lo
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        idx = np.repeat(lo - starts, counts) + np.arange(int(counts.sum()))  # each cell's rows, in order
-        return keep[idx], kw[idx], starts
+            owner = self.sub_owner[order]
+            self._pred_rows = (order, np.searchsorted(owner, np.arange(self.e.size), side="left"),
+                               np.bincount(owner, minlength=self.e.size), w[order])
+        return self._pred_rows
 
     def weigh_samples(self, lowest_m: float, scale_m: float, weight: float) -> None:
         """Weigh each cell's LoS sample points by the low-ground prior's density at their
