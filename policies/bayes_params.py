@@ -44,10 +44,18 @@ class BayesParams:
     """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
     terrain_flat_m: float = 20.0
     """terrain whose relief over the grid is below this gets one LoS sample per cell"""
-    terrain_subcell_m: float = 75.0
+    terrain_subcell_m: float = 22.0
     """LoS is sampled at points about this far apart inside a cell, up to
-    ``terrain_subcells_max`` a side: at 75 m a 150 m cell of the canyon's whole-area grid
-    2 x 2 times, a refined cell once"""
+    ``terrain_subcells_max`` a side: a 150 m cell of the canyon's whole-area grid 2 x 2 times
+    (the cap), and so every refined cell of 33 m or more. At 75 (with ``terrain_steep_subcell_m``
+    37.5) a refined cell under 56 m was sampled once, at its centre, and the canyon's floor
+    (40-50 m wide) is narrower than such a cell: of the 48 m cells it runs through, 32 of 61
+    had no sample on it, and a cell over the person could be judged from a wall. Paired
+    against 75 / 37.5 (Δ mean slots): canyon -1.1 +- 0.5 and -1.4 +- 0.6 on two seed sets of
+    200 (median 44 -> 43, 45 -> 43), -1.2 +- 0.5 on ten other geometries (400), -1.2 +- 0.7
+    with 30 % of the beacons lost, -0.8 +- 0.6 with the SITL's kinematics; the whole-area grid
+    and flat ground unchanged (docs/RESULTS.md, twenty-seventh round). A near-field report
+    costs up to 4 x the rays it did"""
     terrain_subcells_max: int = 2
     """most LoS sample points a cell side; the rays grow with its square. 4 (with
     ``terrain_subcell_m`` = 37.5: a 150 m cell 4 x 4 times, a 70 m one 2 x 2) sees the canyon's
@@ -68,10 +76,10 @@ class BayesParams:
     30 % lost, 2.5 from the fixed start). The seventeenth round took it back after slow
     closed-loop flights, which turned out to share one fading sequence (the LoRa link was
     seeded by the scenario); on six independent link seeds the loop agrees with offline
-    (docs/RESULTS.md, eighteenth round). A refined cell under 56 m is sampled once either
-    way; no plain cell is steep"""
-    terrain_steep_subcell_m: float = 37.5
-    """LoS sample spacing in a steep cell (``terrain_steep_m``)"""
+    (docs/RESULTS.md, eighteenth round). No plain cell is steep"""
+    terrain_steep_subcell_m: float = 20.0
+    """LoS sample spacing in a steep cell (``terrain_steep_m``): a whole-area cell 4 x 4 times
+    (the cap), a refined one of 70 m or more too (37.5 before the twenty-seventh round)"""
     terrain_steep_subcells_max: int = 4
     """most LoS sample points a side of a steep cell"""
     t_dof: float = 4.0
