@@ -160,7 +160,8 @@ class BayesParams:
     """with ``predict_subcells``: at most about this many rays a prediction, so a wide posterior
     (many distinct cells, the first decisions) gets fewer points a cell (at least one; 0: no
     cap). With the cap the first decision takes 5.4 ms offline at p99, against 9.3 without it
-    and 3.3 from the centres (docs/RESULTS.md, twenty-sixth round)"""
+    and 3.3 from the centres (docs/RESULTS.md, twenty-sixth round); the sample order prepared
+    once a grid (``prepare_predictions``, twenty-seventh round) took 1.7 ms more off its median"""
     los_low_ground: bool = True
     """over relief with ``low_ground_prior``: a cell's LoS share and hidden loss weigh its
     sample points by that prior's density at their ground (in a canyon cell the floor's

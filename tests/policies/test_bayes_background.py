@@ -59,9 +59,10 @@ class _InTheBackground(BayesPolicy):
         return cmd
 
 
-_PICKED = dict(los_low_ground=False, predict_subcells=False)
+_PICKED = dict(los_low_ground=False, predict_subcells=False, terrain_subcell_m=75.0, terrain_steep_subcell_m=37.5)
 """the cells' LoS samples as when these searches were picked (before the twenty-sixth round):
-equal shares, and the planner's predictions from each cell's centre"""
+equal shares, the planner's predictions from each cell's centre, and a refined cell under
+56 m sampled once (before the twenty-seventh)"""
 
 
 def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_behind():

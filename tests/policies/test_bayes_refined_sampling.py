@@ -34,7 +34,7 @@ def _floor_cells(g) -> tuple[int, int]:
 
 @pytest.mark.parametrize("cell_m", [33.0, 48.0])
 def test_a_refined_cell_is_sampled_two_by_two_and_most_floor_cells_see_the_floor(cell_m):
-    coarse, fine = _grids(cell_m)
+    _, fine = _grids(cell_m)
     assert set(np.unique(fine.sub_n)) == {4.0}
     floor, sampled = _floor_cells(fine)
     assert floor > 40

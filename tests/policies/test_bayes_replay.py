@@ -13,9 +13,10 @@ from policies.evaluation import episode_task
 from policies.rollout import run_episode
 from policies.tasks import make_task
 
-_PICKED = dict(los_low_ground=False, predict_subcells=False)
+_PICKED = dict(los_low_ground=False, predict_subcells=False, terrain_subcell_m=75.0, terrain_steep_subcell_m=37.5)
 """the cells' LoS samples as when these searches were picked (before the twenty-sixth round):
-equal shares, and the planner's predictions from each cell's centre"""
+equal shares, the planner's predictions from each cell's centre, and a refined cell under
+56 m sampled once (before the twenty-seventh)"""
 
 
 def _first_refinement(replay: bool):
