@@ -95,40 +95,7 @@ class LikelihoodGrid(CellSamples):
         """the weight of each report's log-likelihood in this grid's posterior (``params.temper``
         unless given; the policy sets it over flat ground, ``BayesPolicy._flat_tempering``)"""
         if self.terrain is not None:
-            # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
-            # the floor hidden and the rim in view, not the verdict at its centre
-            kc = np.full(self.e.size, self._subcells(params.terrain_subcell_m, params.terrain_subcells_max))
-            if self.flat_terrain:
-                kc[:] = 1  # nothing in the area tall enough to hide part of a cell
-            elif params.terrain_steep_m is not None:
-                # rough cells (a canyon's walls, a rough plateau seen at grazing angles) are
-                # partly hidden: more samples make their share in view and hidden loss sharper
-                k_steep = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
-                if k_steep != kc[0]:  # (cells too small for more samples skip the relief probes)
-                    kc[self.cell_relief_m() > params.terrain_steep_m] = k_steep
-            se, sn, owner = [], [], []
-            for k in np.unique(kc):
-                idx = np.flatnonzero(kc == k)
-                off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
-                oe, on = np.meshgrid(off, off)
-                se.append((self.e[idx, None] + oe.ravel()[None, :]).ravel())
-                sn.append((self.n[idx, None] + on.ravel()[None, :]).ravel())
-                owner.append(np.repeat(idx, k * k))
-            se, sn, owner = np.concatenate(se), np.concatenate(sn), np.concatenate(owner)
-            order = np.argsort(owner, kind="stable")  # each cell's samples together, in cell order
-            se, sn, owner = se[order], sn[order], owner[order]
-            ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
-            self.tx_cells = np.column_stack([se, sn, ground + 1.0])
-            self.sub_owner = owner
-            """the cell of each row of ``tx_cells`` (its LoS sample points, each cell's together)"""
-            self.sub_n = (kc * kc).astype(float)
-            """LoS sample points per cell"""
-            self.sub_w: np.ndarray | None = None
-            """each LoS sample point's share of its cell (``weigh_samples``; None: equal shares)"""
-            self._pred_rows: tuple[np.ndarray, ...] | None = None
-            """the sample points the planner predicts from, ordered (``prepare_predictions``)"""
-            self.sub_k2 = int(kc[0] ** 2) if np.all(kc == kc[0]) else None
-            """the sample points per cell when every cell has as many, else None"""
+            self._place_samples(params)
             # the same question every slot from the same points: prepared once where the map
             # offers it (a map with only height_at / fresnel_nu is asked the general way)
             if self._make_fan is not None:
@@ -240,10 +207,6 @@ class LikelihoodGrid(CellSamples):
         # samples missed: its NLoS component then carries a typical wall's loss
         excess = np.where(frac < 1.0, loss / hidden, self.p.terrain_unseen_excess_db)
         return excess, frac
-
-    def _subcells(self, spacing_m: float, most: int) -> int:
-        """LoS sample points a side of one of this grid's cells at this spacing."""
-        return int(np.clip(round(self.cell_m / spacing_m), 1, most))
 
     def cell_heights_m(self, probes: int) -> np.ndarray:
         """The map's ground at ``probes`` x ``probes`` points inside each cell, (C, probes²)."""

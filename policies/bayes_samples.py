@@ -1,18 +1,63 @@
-"""The LoS sample points of a :class:`policies.bayes_grid.LikelihoodGrid`'s cells: their weights
+"""The LoS sample points of a :class:`policies.bayes_grid.LikelihoodGrid`'s cells: where they
+are (``_place_samples``: k x k a cell, more where its ground is steep), their weights
 by the low-ground prior (``los_low_ground``) and the LoS share and hidden loss the planner's
 predicted reports take from them (``predict_subcells``). A mixin: it reads the grid's
-``terrain``, ``tx_cells``, ``sub_owner``, ``sub_n``, ``sub_w``, ``_fan``, ``_general_nu``, ``replayed``
-and parameters ``p``."""
+``e``, ``n``, ``cell_m``, ``flat_terrain``, ``terrain``, ``cell_relief_m``, ``_fan``, ``_general_nu``,
+``replayed`` and parameters ``p``, and sets ``tx_cells``, ``sub_owner``, ``sub_n``, ``sub_w``."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from policies.bayes_params import BayesParams
 from sitl.world.terrain import knife_edge_loss_db
 
 
 class CellSamples:
-    """Weighing and predicting from a grid's LoS sample points (see the module)."""
+    """Placing, weighing and predicting from a grid's LoS sample points (see the module)."""
+
+    def _place_samples(self, params: BayesParams) -> None:
+        """Each cell's LoS sample points (``tx_cells``, each cell's rows together, with
+        ``sub_owner``, ``sub_n``, ``sub_k2``; ``sub_w`` None: equal shares): k x k a cell at
+        ``terrain_subcell_m``, more where its ground is steep, one over flat ground."""
+        # k x k sample points per cell: in a canyon the LoS of a 150 m cell is a fraction,
+        # the floor hidden and the rim in view, not the verdict at its centre
+        kc = np.full(self.e.size, self._subcells(params.terrain_subcell_m, params.terrain_subcells_max))
+        if self.flat_terrain:
+            kc[:] = 1  # nothing in the area tall enough to hide part of a cell
+        elif params.terrain_steep_m is not None:
+            # rough cells (a canyon's walls, a rough plateau seen at grazing angles) are
+            # partly hidden: more samples make their share in view and hidden loss sharper
+            k_steep = self._subcells(params.terrain_steep_subcell_m, params.terrain_steep_subcells_max)
+            if k_steep != kc[0]:  # (cells too small for more samples skip the relief probes)
+                kc[self.cell_relief_m() > params.terrain_steep_m] = k_steep
+        se, sn, owner = [], [], []
+        for k in np.unique(kc):
+            idx = np.flatnonzero(kc == k)
+            off = (np.arange(k) - (k - 1) / 2.0) / k * self.cell_m
+            oe, on = np.meshgrid(off, off)
+            se.append((self.e[idx, None] + oe.ravel()[None, :]).ravel())
+            sn.append((self.n[idx, None] + on.ravel()[None, :]).ravel())
+            owner.append(np.repeat(idx, k * k))
+        se, sn, owner = np.concatenate(se), np.concatenate(sn), np.concatenate(owner)
+        order = np.argsort(owner, kind="stable")  # each cell's samples together, in cell order
+        se, sn, owner = se[order], sn[order], owner[order]
+        ground = np.asarray(self.terrain.height_at(se, sn), dtype=float)
+        self.tx_cells = np.column_stack([se, sn, ground + 1.0])
+        self.sub_owner = owner
+        """the cell of each row of ``tx_cells`` (its LoS sample points, each cell's together)"""
+        self.sub_n = (kc * kc).astype(float)
+        """LoS sample points per cell"""
+        self.sub_w: np.ndarray | None = None
+        """each LoS sample point's share of its cell (``weigh_samples``; None: equal shares)"""
+        self._pred_rows: tuple[np.ndarray, ...] | None = None
+        """the sample points the planner predicts from, ordered (``prepare_predictions``)"""
+        self.sub_k2 = int(kc[0] ** 2) if np.all(kc == kc[0]) else None
+        """the sample points per cell when every cell has as many, else None"""
+
+    def _subcells(self, spacing_m: float, most: int) -> int:
+        """LoS sample points a side of one of this grid's cells at this spacing."""
+        return int(np.clip(round(self.cell_m / spacing_m), 1, most))
 
     def _sampled_excess(self, pts: np.ndarray, uniq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(knife-edge loss of the hidden part, dB; LoS share) of the cells ``uniq`` seen from
