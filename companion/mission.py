@@ -30,7 +30,6 @@ from companion.policy_loader import (
     load_policy,
     make_context,
     parse_policy_options,
-    reset_policy,
 )
 from companion.policy_worker import PolicyWorker
 from companion.record import FlightRecord
@@ -234,7 +233,7 @@ class Mission(StartupMixin):
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
         facts = self.vehicle_facts
-        reset_policy(self.policy, make_context(cfg, (pos[0], pos[1]), facts), cfg.seed)
+        await self.worker.reset(make_context(cfg, (pos[0], pos[1]), facts), cfg.seed)
         if self.record is not None:
             self.record.header(config=dataclasses.asdict(cfg), context=context_record(
                 make_context(cfg, (pos[0], pos[1]), facts)), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,

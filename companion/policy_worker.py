@@ -1,6 +1,12 @@
 """Asking the policy off the event loop: each decision in a daemon thread with a deadline, and
 the policy's ``background()`` (where it has one) once the slot's setpoint is out.
 
+The policy is reset in a thread of its own too, which has ended by the first decision: with
+glibc each thread allocates from an arena, an ended thread's arena goes to the next thread
+started, and the first decision then reuses the memory the reset touched. Reset in the event
+loop's thread, the first decision's thread got a fresh arena and spent about 5 ms of CPU
+(1,300 page faults) mapping it, half its time (``docs/RESULTS.md``, twenty-eighth round).
+
 A decision that misses its deadline keeps running: the next slot waits on the same call
 instead of starting a second one beside it. What ``act()`` raises is raised by ``decide``;
 what ``background()`` raises is raised by the next ``decide``. Daemon threads: a policy that
@@ -14,7 +20,8 @@ import threading
 import time
 from typing import Any
 
-from policies.api import SlotObservation
+from companion.policy_loader import reset_policy
+from policies.api import SearchContext, SlotObservation
 
 
 def _settle(future: asyncio.Future, result: Any, error: BaseException | None) -> None:
@@ -39,6 +46,29 @@ class PolicyWorker:
         self.last_act_s: tuple[float, float] | None = None
         """(wall, CPU) seconds of the last finished ``act()``, timed inside its thread: the CPU
         is the policy's own compute, the wall minus it is waiting for a core or the GIL"""
+
+    async def reset(self, ctx: SearchContext, seed: int) -> None:
+        """Reset the policy for a search (``reset_policy``) in a thread started and ended for
+        it, as each decision runs in one (see the module's note); raises what the reset raised."""
+        loop = asyncio.get_running_loop()
+        future = loop.create_future()
+
+        def work() -> None:
+            try:
+                reset_policy(self.policy, ctx, seed)
+                error = None
+            except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
+                error = exc
+            loop.call_soon_threadsafe(_settle, future, None, error)
+
+        thread = threading.Thread(target=work, name="policy-reset", daemon=True)
+        thread.start()
+        try:
+            await future
+        finally:
+            # it has only to return: ended, its arena free, before the first decision's thread
+            # starts (joined here, not from an executor thread, which would take that arena)
+            thread.join(5.0)
 
     async def decide(self, history: list[SlotObservation], timeout_s: float) -> Any | None:
         """The policy's command for ``history``; None when it is not done within ``timeout_s``

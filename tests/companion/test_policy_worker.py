@@ -129,3 +129,48 @@ def test_a_decision_that_finishes_after_the_loop_closed_is_dropped_quietly():
     finally:
         threading.excepthook = old_hook
     assert worker.abandoned == 1 and raised == [] and pol.calls == 1
+
+
+def test_reset_runs_in_a_thread_of_its_own_that_has_ended_when_it_returns():
+    """The first decision's thread reuses the memory the reset touched only if the reset ran
+    in another thread that has ended (glibc hands an ended thread's arena to the next one)."""
+    seen = {}
+
+    class Resets:
+        def reset(self, ctx, seed=None):
+            seen["thread"] = threading.current_thread()
+            seen["args"] = (ctx, seed)
+
+        def act(self, history):
+            seen["act_thread"] = threading.current_thread()
+            return "cmd"
+
+    worker = PolicyWorker(Resets())
+
+    async def run():
+        await worker.reset("ctx", 7)
+        assert not seen["thread"].is_alive()  # ended before the first decision starts
+        return await worker.decide([1], timeout_s=2.0)
+
+    assert asyncio.run(run()) == "cmd"
+    assert seen["args"] == ("ctx", 7)
+    assert seen["thread"] is not threading.main_thread() and seen["thread"].name == "policy-reset"
+    assert seen["act_thread"] is not seen["thread"]
+
+
+def test_what_reset_raises_comes_out_of_reset_and_a_seedless_reset_is_called_without_one():
+    class Bad:
+        def reset(self, ctx, seed=None):
+            raise ValueError("bad context")
+
+    with pytest.raises(ValueError, match="bad context"):
+        asyncio.run(PolicyWorker(Bad()).reset("ctx", 1))
+
+    got = []
+
+    class NoSeed:
+        def reset(self, ctx):
+            got.append(ctx)
+
+    asyncio.run(PolicyWorker(NoSeed()).reset("ctx", 1))
+    assert got == ["ctx"]
