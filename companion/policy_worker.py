@@ -63,12 +63,10 @@ class PolicyWorker:
 
         thread = threading.Thread(target=work, name="policy-reset", daemon=True)
         thread.start()
-        try:
-            await future
-        finally:
-            # it has only to return: ended, its arena free, before the first decision's thread
-            # starts (joined here, not from an executor thread, which would take that arena)
-            thread.join(5.0)
+        await future  # (cancelled, the mission stopping: the daemon thread is left to finish)
+        # it has only to return: ended, its arena free, before the first decision's thread
+        # starts (joined here, not from an executor thread, which would take that arena)
+        thread.join(1.0)
 
     async def decide(self, history: list[SlotObservation], timeout_s: float) -> Any | None:
         """The policy's command for ``history``; None when it is not done within ``timeout_s``
