@@ -123,6 +123,8 @@ def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: 
         return {"policy": policy, "link_seed": link_seed, "slots": len(slots), "wall_s": wall,
                 "found": summary.get("found"),
                 "loop_decision_ms_median": _pct(dec, 50), "loop_decision_ms_p99": _pct(dec, 99),
+                "loop_first_decision_ms": dec[0] if dec else None,
+                "loop_decision_ms_max_after_first": max(dec[1:]) if len(dec) > 1 else None,
                 "loop_act_ms_p99": _pct(act, 99), "loop_act_cpu_ms_p99": _pct(cpu, 99),
                 "frame_to_setpoint_ms_median": _pct(lat, 50), "frame_to_setpoint_ms_p99": _pct(lat, 99),
                 "max_rss_mb": summary.get("max_rss_mb"), "reason": mission.get("companion_reason")}
@@ -175,19 +177,22 @@ def main(argv: list[str] | None = None) -> int:
               f"{_fmt(r['background_ms_p99'], '.3f'):>8}")
     if loops:
         print(f"\nclosed loop: python -m sitl mission {args.scenario} --speed {args.speed:g} (SITL + companion)")
-        print(f"{'policy':<8} {'link':>4} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'act p99':>8} "
-              f"{'cpu p99':>8} {'f->sp med':>10} {'f->sp p99':>10} {'RSS MB':>7} {'wall s':>7}")
+        print(f"{'policy':<8} {'link':>4} {'slots':>5} {'found':>5} {'dec med':>8} {'dec p99':>8} {'1st dec':>8} "
+              f"{'max rest':>8} {'act p99':>8} {'cpu p99':>8} {'f->sp med':>10} {'f->sp p99':>10} {'RSS MB':>7} "
+              f"{'wall s':>7}")
         for r in loops:
             if "error" in r:
                 print(f"{r['policy']:<8} error: {r['error'][:100]}")
                 continue
             link = "-" if r.get("link_seed") is None else str(r["link_seed"])
             print(f"{r['policy']:<8} {link:>4} {r['slots']:>5d} {str(r['found']):>5} {_fmt(r['loop_decision_ms_median']):>8} "
-                  f"{_fmt(r['loop_decision_ms_p99']):>8} {_fmt(r['loop_act_ms_p99']):>8} "
+                  f"{_fmt(r['loop_decision_ms_p99']):>8} {_fmt(r['loop_first_decision_ms']):>8} "
+                  f"{_fmt(r['loop_decision_ms_max_after_first']):>8} {_fmt(r['loop_act_ms_p99']):>8} "
                   f"{_fmt(r['loop_act_cpu_ms_p99']):>8} {_fmt(r['frame_to_setpoint_ms_median']):>10} "
                   f"{_fmt(r['frame_to_setpoint_ms_p99']):>10} {_fmt(r['max_rss_mb'], '.0f'):>7} {r['wall_s']:>7.1f}"
                   f"  {(r.get('reason') or '')[:60]}")
-        print("(dec = policy decision in the loop, in a worker thread, as the event loop waits for it; act = act() "
+        print("(dec = policy decision in the loop, in a worker thread, as the event loop waits for it; 1st dec = the "
+              "flight's first, max rest = the slowest of the others; act = act() "
               "alone, timed in that thread, wall; cpu = its thread's CPU time, the policy's own compute; f->sp = "
               "report frame read from the pty to the velocity setpoint handed to MAVSDK)")
     return 0
