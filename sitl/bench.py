@@ -6,8 +6,8 @@ decision time per slot (median, p99), the training time of the shipped weights (
 their model cards), the companion in a real closed-loop mission (frame-to-setpoint latency,
 decision time, resident memory, CPU per slot) together with the SITL's achieved
 simulated/wall time ratio with MAVSDK in the loop, the firmware under simavr (simulated/wall
-time per board), and the paper's search table over seeded episodes next to the paper's own
-numbers. It prints two tables and writes one JSON file (``--out``).
+time per board), and the paper's search table over seeded episodes (its canyon and plains,
+and the valley no policy was tuned on) next to the paper's own numbers. It prints two tables and writes one JSON file (``--out``).
 
 Shared machines are noisy: throughputs are per second of this process's CPU time (what one
 free core gives); latencies (decision times, frame-to-setpoint) are wall time and include the
