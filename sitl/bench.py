@@ -7,7 +7,8 @@ their model cards), the companion in a real closed-loop mission (frame-to-setpoi
 decision time, resident memory, CPU per slot) together with the SITL's achieved
 simulated/wall time ratio with MAVSDK in the loop, the firmware under simavr (simulated/wall
 time per board), and the paper's search table over seeded episodes (its canyon and plains,
-and the valley no policy was tuned on) next to the paper's own numbers. It prints two tables and writes one JSON file (``--out``).
+and the valley no policy was tuned on) next to the paper's own numbers. It prints two tables
+and writes one JSON file (``--out``).
 
 Shared machines are noisy: throughputs are per second of this process's CPU time (what one
 free core gives); latencies (decision times, frame-to-setpoint) are wall time and include the
