@@ -41,28 +41,37 @@ class PolicyWorker:
         self._background_error: Exception | None = None
         """what the policy's ``background()`` raised (the next decision raises it)"""
         self.abandoned = 0
-        """decisions that finished after the event loop had closed (a mission that ended while
-        one was late): nobody was waiting for them, and they are dropped"""
+        """decisions (or a reset) that finished after the event loop had closed (a mission that
+        ended while one was late): nobody was waiting for them, and they are dropped"""
         self.last_act_s: tuple[float, float] | None = None
         """(wall, CPU) seconds of the last finished ``act()``, timed inside its thread: the CPU
         is the policy's own compute, the wall minus it is waiting for a core or the GIL"""
 
-    async def reset(self, ctx: SearchContext, seed: int) -> None:
-        """Reset the policy for a search (``reset_policy``) in a thread started and ended for
-        it, as each decision runs in one (see the module's note); raises what the reset raised."""
+    def _start(self, call: Any, name: str) -> tuple[asyncio.Future, threading.Thread]:
+        """``call()`` in a daemon thread started for it: a future of the running loop that its
+        result or exception settles, and the thread. A call that ends after the loop has closed
+        (the mission ended with it out) is counted in ``abandoned`` and dropped."""
         loop = asyncio.get_running_loop()
         future = loop.create_future()
 
         def work() -> None:
             try:
-                reset_policy(self.policy, ctx, seed)
-                error = None
+                result, error = call(), None
             except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
-                error = exc
-            loop.call_soon_threadsafe(_settle, future, None, error)
+                result, error = None, exc
+            try:
+                loop.call_soon_threadsafe(_settle, future, result, error)
+            except RuntimeError:  # the loop is closed
+                self.abandoned += 1
 
-        thread = threading.Thread(target=work, name="policy-reset", daemon=True)
+        thread = threading.Thread(target=work, name=name, daemon=True)
         thread.start()
+        return future, thread
+
+    async def reset(self, ctx: SearchContext, seed: int) -> None:
+        """Reset the policy for a search (``reset_policy``) in a thread started and ended for
+        it, as each decision runs in one (see the module's note); raises what the reset raised."""
+        future, thread = self._start(lambda: reset_policy(self.policy, ctx, seed), "policy-reset")
         await future  # (cancelled, the mission stopping: the daemon thread is left to finish)
         # it has only to return: ended, its arena free, before the first decision's thread
         # starts (joined here, not from an executor thread, which would take that arena)
@@ -76,24 +85,17 @@ class PolicyWorker:
             raise exc
         future = self._pending
         if future is None or future.done():
-            loop = asyncio.get_running_loop()
-            future = loop.create_future()
             snapshot = list(history)
             self.last_act_s = None
 
-            def work() -> None:
+            def act() -> Any:
                 t_wall, t_cpu = time.perf_counter(), time.thread_time()
                 try:
-                    result, error = self.policy.act(snapshot), None
-                except Exception as exc:  # noqa: BLE001 - handed to the loop, raised there
-                    result, error = None, exc
-                self.last_act_s = (time.perf_counter() - t_wall, time.thread_time() - t_cpu)
-                try:
-                    loop.call_soon_threadsafe(_settle, future, result, error)
-                except RuntimeError:  # the loop is closed: the mission ended with this decision out
-                    self.abandoned += 1
+                    return self.policy.act(snapshot)
+                finally:
+                    self.last_act_s = (time.perf_counter() - t_wall, time.thread_time() - t_cpu)
 
-            threading.Thread(target=work, name="policy", daemon=True).start()
+            future, _ = self._start(act, "policy")
         self._pending = None
         try:
             return await asyncio.wait_for(asyncio.shield(future), timeout=timeout_s)

@@ -9,6 +9,7 @@ import dataclasses
 import threading
 
 import numpy as np
+from bayes_testlib import PICKED
 
 from policies.bayes import BayesPolicy
 from policies.evaluation import episode_task
@@ -59,12 +60,6 @@ class _InTheBackground(BayesPolicy):
         return cmd
 
 
-_PICKED = dict(los_low_ground=False, predict_subcells=False, terrain_subcell_m=75.0, terrain_steep_subcell_m=37.5)
-"""the cells' LoS samples as when these searches were picked (before the twenty-sixth round):
-equal shares, the planner's predictions from each cell's centre, and a refined cell under
-56 m sampled once (before the twenty-seventh)"""
-
-
 def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_behind():
     task = episode_task(make_task("canyon"), 0, 1)
     plain, bg = BayesPolicy(seed=0), _InTheBackground(seed=0)
@@ -95,7 +90,7 @@ def test_after_a_failed_look_the_refined_grid_is_still_prepared_in_the_backgroun
     task = episode_task(make_task("canyon"), 0, 32)
     # (the far field's weight of a step closed and the cells' LoS samples as when this search
     # was picked for its failed looks and refinements; the mechanism does not depend on them)
-    picked = dict(info_progress=0.02, **_PICKED)
+    picked = dict(info_progress=0.02, **PICKED)
     plain, bg = BayesPolicy(seed=0, **picked), _InTheBackground(seed=0, **picked)
     kw = dict(seed=32, start_mode="scenario", dynamics="multicopter")
     a = run_episode(plain, task, **kw)
@@ -110,7 +105,7 @@ def test_in_the_far_field_the_slots_own_report_does_not_change_its_command():
     """far_from_slot_before: while the whole-area grid decides in the far field, the heading
     comes from the posterior as of the slot before; off, the same report changes it."""
     task = episode_task(make_task("canyon"), 0, 1)
-    flown = BayesPolicy(seed=0, **_PICKED)
+    flown = BayesPolicy(seed=0, **PICKED)
     seen: list[list] = []
     orig = flown.act
     flown.act = lambda history: (seen.append(list(history)), orig(history))[1]
@@ -120,7 +115,7 @@ def test_in_the_far_field_the_slots_own_report_does_not_change_its_command():
     commands = {}
     for option in (True, False):
         for shift in (0.0, 25.0):
-            pol = BayesPolicy(seed=0, far_from_slot_before=option, info_replan_slots=1, **_PICKED)
+            pol = BayesPolicy(seed=0, far_from_slot_before=option, info_replan_slots=1, **PICKED)
             pol.reset(flown.ctx, seed=0)
             for k in range(1, len(history)):
                 pol.act(history[:k])

@@ -7,23 +7,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from bayes_testlib import PICKED
 
 from policies.bayes import BayesPolicy
 from policies.evaluation import episode_task
 from policies.rollout import run_episode
 from policies.tasks import make_task
 
-_PICKED = dict(los_low_ground=False, predict_subcells=False, terrain_subcell_m=75.0, terrain_steep_subcell_m=37.5)
-"""the cells' LoS samples as when these searches were picked (before the twenty-sixth round):
-equal shares, the planner's predictions from each cell's centre, and a refined cell under
-56 m sampled once (before the twenty-seventh)"""
-
 
 def _first_refinement(replay: bool):
     """(slot, estimate error m, the refined grid's reports, reports so far) at the first
     refinement of canyon search 7 (seed 0), with the LoS samples it was picked under."""
     task = episode_task(make_task("canyon"), 0, 7)
-    pol = BayesPolicy(seed=0, refine_replay=replay, **_PICKED)
+    pol = BayesPolicy(seed=0, refine_replay=replay, **PICKED)
     seen: list = []
     orig = pol.act
 
@@ -64,9 +60,9 @@ def _fixed_start_search_58(**opts):
     """Canyon search 58 (seed 0) from the paper's fixed start: a refined grid sure of places
     that looks found nobody at, dropped and built again from the same evidence (with the far
     field's weight of a step closed and the LoS samples it was picked under, ``info_progress``
-    0.02 and ``_PICKED``)."""
+    0.02 and ``PICKED``)."""
     task = episode_task(make_task("canyon"), 0, 58)
-    pol = BayesPolicy(seed=0, **{"info_progress": 0.02, **_PICKED, **opts})
+    pol = BayesPolicy(seed=0, **{"info_progress": 0.02, **PICKED, **opts})
     res = run_episode(pol, task, seed=58, start_mode="scenario", max_slots=250)
     return res, pol
 

@@ -454,8 +454,9 @@ def test_the_first_reports_rays_are_traced_at_reset_and_score_alike():
 
 def test_a_refined_grid_too_fine_for_more_samples_skips_the_relief_probes(monkeypatch):
     """With terrain_steep_m, a grid whose cells are too small for more LoS samples than the
-    rest (at the defaults 33-50 m, 2 x 2 either way, or under 30 m) is sampled alike without probing each cell's relief
-    (40,000 height lookups for a 25 x 25 refined grid); a coarser one still probes."""
+    rest (at the defaults 33-50 m, 2 x 2 either way, or under 30 m) is sampled alike without
+    probing each cell's relief (40,000 height lookups for a 25 x 25 refined grid); a coarser
+    one still probes."""
     from policies.bayes_grid import LikelihoodGrid
 
     task = make_task("canyon")

@@ -1,0 +1,6 @@
+"""What the bayes tests that follow particular searches share."""
+
+PICKED = dict(los_low_ground=False, predict_subcells=False, terrain_subcell_m=75.0, terrain_steep_subcell_m=37.5)
+"""bayes's options as when those searches were picked for their events: the cells' LoS samples
+in equal shares and the planner's predictions from each cell's centre (before the twenty-sixth
+round), and a refined cell under 56 m sampled once (before the twenty-seventh)"""
