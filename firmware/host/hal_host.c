@@ -53,6 +53,10 @@ void host_advance_us(uint64_t dt_us)
 
 void host_uart_push(const uint8_t *data, size_t len)
 {
+    if (!g_host.uart_rx_on) {
+        g_host.uart_rx_lost += len; /* receiver off: nothing latches the bytes */
+        return;
+    }
     /* drop what the firmware already read, so long tests never fill the queue */
     memmove(g_host.uart_rx, g_host.uart_rx + g_host.uart_rx_pos, g_host.uart_rx_len - g_host.uart_rx_pos);
     g_host.uart_rx_len -= g_host.uart_rx_pos;
@@ -72,6 +76,7 @@ void host_uart_push_str(const char *s)
 
 void hal_init(void)
 {
+    g_host.uart_rx_on = false; /* as hal_avr.c: transmitter only */
 }
 
 void hal_spi_select(void)
@@ -117,6 +122,12 @@ void hal_uart_flush(void)
 {
 }
 
+void hal_uart_rx_enable(bool on)
+{
+    g_host.uart_rx_on = on;
+    g_host.uart_rx_pos = g_host.uart_rx_len; /* either switch discards unread bytes */
+}
+
 bool hal_uart_read(uint8_t *byte)
 {
     if (g_host.uart_rx_pos >= g_host.uart_rx_len) {
@@ -134,7 +145,8 @@ uint16_t hal_uart_rx_overruns(void)
 void hal_sleep(void)
 {
     g_host.sleeps++;
-    if (g_host.dio0_edges > 0u) {
+    if (g_host.dio0_edges > 0u || (g_host.uart_rx_on && g_host.uart_rx_pos < g_host.uart_rx_len)) {
+        g_host.sleeps_refused++; /* as hal_avr.c: a latched edge or an unread byte */
         return;
     }
     host_advance_us(1000u);

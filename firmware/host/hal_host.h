@@ -3,11 +3,15 @@
  *
  * SPI traffic goes to an sxm_t chip model and is logged byte by byte (with select and
  * deselect markers) so tests can assert the exact bus sequence. Time only moves when
- * the test says so, or by 1 ms per hal_sleep() call. The UART is two byte queues.
+ * the test says so, or by 1 ms per hal_sleep() call that sleeps. The UART is two byte
+ * queues. Like hal_avr.c, the receiver starts off (host_reset = after hal_init): bytes
+ * pushed while it is off are lost, and while it is on hal_sleep() returns at once, without
+ * time passing, as long as a pushed byte has not been read.
  */
 #ifndef HAL_HOST_H
 #define HAL_HOST_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -35,11 +39,14 @@ typedef struct {
     uint8_t uart_rx[HOST_UART_MAX];
     size_t uart_rx_len;
     size_t uart_rx_pos;
+    bool uart_rx_on;                    /* hal_uart_rx_enable() state */
+    size_t uart_rx_lost;                /* bytes pushed while the receiver was off */
     uint8_t uart_tx[HOST_UART_MAX];
     size_t uart_tx_len;
     host_tx_t tx[HOST_TX_MAX];          /* packets the chip model transmitted */
     size_t n_tx;
     unsigned sleeps;
+    unsigned sleeps_refused;            /* hal_sleep() calls that returned at once */
 } host_board_t;
 
 extern host_board_t g_host;

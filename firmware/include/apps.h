@@ -8,8 +8,11 @@
  *          frame written on the USART TX (companion) and sent over LoRa (ground gateway).
  *          GPS NMEA arrives on the USART RX at the same baud rate: the ATmega328P has one
  *          USART, and each direction has exactly one peer, so no soft UART is needed.
+ *          flgw_app_init switches the USART receiver on; it is the only program that does.
  *   glgw - ground gateway: continuous RX; each valid REPORT becomes a RELAYED_REPORT with
  *          the ground link's own RSSI/SNR, written on the USART TX (USB to the host).
+ * The node and the glgw read no UART input, so their receiver stays off (hal.h): a stray
+ * byte on RXD cannot keep them awake.
  */
 #ifndef APPS_H
 #define APPS_H

@@ -16,7 +16,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* Board bring-up: tick timer (1 ms), SPI master, INT0 on DIO0 rising edge, USART, sei. */
+/* Board bring-up: tick timer (1 ms), SPI master, INT0 on DIO0 rising edge, USART transmitter,
+ * sei. The USART receiver stays off (see hal_uart_rx_enable). */
 void hal_init(void);
 
 /* SPI: one transaction is select, N transfers, deselect. NSS is active low. */
@@ -35,13 +36,19 @@ uint32_t hal_millis(void);
 size_t hal_uart_write(const uint8_t *data, size_t len);
 /* Sleep until every queued byte has left the shift register. */
 void hal_uart_flush(void);
-/* UART receive: non-blocking; false when no byte is waiting. */
+/* UART receiver, off after hal_init. Only a program that reads the UART switches it on (the
+ * flgw: GPS NMEA). Off, RXD is a plain input with its pull-up: a byte on the line (noise, a
+ * debug adapter, the USB host) neither wakes the CPU nor stays in the receive ring, where it
+ * would keep hal_sleep from ever sleeping. Either switch discards bytes not read yet. */
+void hal_uart_rx_enable(bool on);
+/* UART receive: non-blocking; false when no byte is waiting (always, with the receiver off). */
 bool hal_uart_read(uint8_t *byte);
 /* Bytes dropped because the receive ring was full (never reset). */
 uint16_t hal_uart_rx_overruns(void);
 
 /* Sleep (CPU idle) until the next interrupt: the 1 ms tick, DIO0 or a UART byte.
- * Returns at once when a DIO0 edge is already latched. */
+ * Returns at once when a DIO0 edge is already latched or, with the receiver on, a received
+ * byte is waiting: a program that switches the receiver on must drain it with hal_uart_read. */
 void hal_sleep(void);
 
 #endif /* HAL_H */

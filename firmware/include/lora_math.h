@@ -35,7 +35,8 @@ int16_t lora_snr_q4(uint8_t pkt_snr_value);
  * (in quarter dB) when the SNR is negative. */
 int16_t lora_rssi_q4(uint8_t pkt_rssi_value, uint8_t pkt_snr_value);
 
-/* Whole-dB packet RSSI: -164 + PktRssiValue (+ SNR/4 rounded toward -inf when SNR < 0). */
+/* Whole-dB packet RSSI, SPEC §3: -164 + PktRssiValue, plus floor((snr_q + 2) / 4) (the SNR
+ * rounded to whole dB, halves towards +inf) when snr_q < 0. wire_rssi_dbm() is this function. */
 int16_t lora_rssi_dbm(uint8_t pkt_rssi_value, uint8_t pkt_snr_value);
 
 #endif /* LORA_MATH_H */

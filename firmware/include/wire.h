@@ -80,7 +80,7 @@ uint16_t wire_crc16(const uint8_t *data, size_t len);
 uint8_t wire_crc8(const uint8_t *data, size_t len);
 
 /* Packet RSSI in whole dBm from the SX1278 registers, 433 MHz port (SPEC rounding:
- * -164 + PktRssi, plus floor((snr_q + 2) / 4) when snr_q < 0). */
+ * -164 + PktRssi, plus floor((snr_q + 2) / 4) when snr_q < 0); calls lora_rssi_dbm(). */
 int16_t wire_rssi_dbm(uint8_t pkt_rssi_value, uint8_t pkt_snr_value);
 
 /* Encoders write the whole frame and set *out_len; WIRE_ERR_BAD_FIELD for a report the

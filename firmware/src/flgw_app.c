@@ -20,6 +20,7 @@ void flgw_app_init(flgw_app_t *app, uint32_t slot_ms)
     app->slot_ms = slot_ms;
     app->radio = RADIO_DOWN;
     app->retry_ms = hal_millis();
+    hal_uart_rx_enable(true); /* GPS NMEA on RXD; drain_gps() reads it every step */
 }
 
 static void radio_up(flgw_app_t *app, uint32_t now_ms)

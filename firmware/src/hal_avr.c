@@ -3,7 +3,10 @@
  *
  * Pins: SX1278 NSS on PB2 (also the SPI SS pin, so it must be an output for master
  * mode), MOSI PB3, MISO PB4, SCK PB5, DIO0 on PD2/INT0 (rising edge). USART0 at
- * UART_BAUD 8N1 with U2X; RX and TX are interrupt driven through small rings.
+ * UART_BAUD 8N1 with U2X; RX and TX are interrupt driven through small rings. The
+ * receiver is on only where hal_uart_rx_enable(true) asked for it (the flgw's GPS);
+ * elsewhere RXD (PD0) is an input with its pull-up, as the datasheet advises for an
+ * unused pin (a floating input draws current while the CPU idles).
  * Timer0 in CTC mode gives the 1 ms tick. Sleep is IDLE so the tick, SPI and USART
  * keep running (POWER_SAVE would stop a synchronously clocked timer).
  */
@@ -100,7 +103,10 @@ void hal_init(void)
     UBRR0H = (uint8_t)(UBRR_U2X >> 8);
     UBRR0L = (uint8_t)UBRR_U2X;
     UCSR0C = (uint8_t)((1u << UCSZ01) | (1u << UCSZ00));
-    UCSR0B = (uint8_t)((1u << RXEN0) | (1u << TXEN0) | (1u << RXCIE0));
+    UCSR0B = (uint8_t)(1u << TXEN0);
+    /* Receiver off (hal_uart_rx_enable): RXD an input, pulled up. */
+    DDRD &= (uint8_t)~(1u << PD0);
+    PORTD |= (uint8_t)(1u << PD0);
 
     set_sleep_mode(SLEEP_MODE_IDLE);
     sei();
@@ -166,6 +172,23 @@ void hal_uart_flush(void)
 {
     while (g_tx_tail != g_tx_head) {
         hal_sleep();
+    }
+}
+
+void hal_uart_rx_enable(bool on)
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        if (on) {
+            PORTD &= (uint8_t)~(1u << PD0); /* the peer drives RXD: no pull-up, as always on the flgw */
+            g_rx_tail = g_rx_head;
+            UCSR0B |= (uint8_t)((1u << RXEN0) | (1u << RXCIE0));
+        } else {
+            /* Disabling the receiver also flushes its hardware buffer. */
+            UCSR0B &= (uint8_t)~((1u << RXEN0) | (1u << RXCIE0));
+            g_rx_tail = g_rx_head;
+            PORTD |= (uint8_t)(1u << PD0);
+        }
     }
 }
 

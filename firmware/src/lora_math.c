@@ -92,7 +92,10 @@ int16_t lora_rssi_q4(uint8_t pkt_rssi_value, uint8_t pkt_snr_value)
 
 int16_t lora_rssi_dbm(uint8_t pkt_rssi_value, uint8_t pkt_snr_value)
 {
-    int16_t q4 = lora_rssi_q4(pkt_rssi_value, pkt_snr_value);
-    /* Floor division by 4 for negative values too. */
-    return (int16_t)((q4 >= 0) ? (q4 / 4) : -((-q4 + 3) / 4));
+    /* SPEC §3: -164 + PktRssi, plus floor((q + 2) / 4) when q < 0. With q4 = 4 * (-164 + PktRssi)
+     * + (q < 0 ? q : 0) that is floor((q4 + 2) / 4) in every case (for q >= 0, q4 + 2 = 4k + 2):
+     * the quarter-dB RSSI rounded to whole dB, halves towards +inf. Floor division without a
+     * signed shift; q4 + 2 lies in -782 .. 366. */
+    int16_t t = (int16_t)(lora_rssi_q4(pkt_rssi_value, pkt_snr_value) + 2);
+    return (int16_t)((t >= 0) ? (t / 4) : -((-t + 3) / 4));
 }

@@ -27,7 +27,8 @@ static int hex_value(char c)
     return -1;
 }
 
-/* Unsigned decimal "123.45" into value * 10^decimals (truncating extra digits). */
+/* Unsigned decimal "123.45" into value * 10^decimals (truncating extra digits). False for
+ * a field that is not such a number or whose scaled value does not fit in 32 bits. */
 static bool parse_fixed(const char *s, uint8_t decimals, uint32_t *out)
 {
     uint32_t v = 0;
@@ -58,6 +59,9 @@ static bool parse_fixed(const char *s, uint8_t decimals, uint32_t *out)
         }
     }
     while (frac < decimals) {
+        if (v > UINT32_MAX / 10u) {
+            return false; /* would wrap modulo 2^32 into a small, plausible value */
+        }
         v *= 10u;
         frac++;
     }
@@ -114,11 +118,13 @@ bool nmea_parse_coord(const char *value, char hemisphere, int32_t *out_e7)
     return true;
 }
 
-/* "hhmmss.sss" into ms since midnight. */
+/* "hhmmss.sss" (exactly six digits before the optional fraction) into ms since midnight. */
 static bool parse_time(const char *s, uint32_t *out_ms)
 {
     uint32_t v = 0;
-    if (strlen(s) < 6u || !parse_fixed(s, 3u, &v)) {
+    const char *dot = strchr(s, '.');
+    size_t int_len = (dot != NULL) ? (size_t)(dot - s) : strlen(s);
+    if (int_len != 6u || !parse_fixed(s, 3u, &v)) {
         return false;
     }
     uint32_t ms = v % 1000u;

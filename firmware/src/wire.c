@@ -3,11 +3,12 @@
 
 #include <string.h>
 
+#include "lora_math.h"
+
 #define CRC16_POLY 0x1021u
 #define CRC16_INIT 0xFFFFu
 #define CRC8_POLY 0x07u
 #define CRC8_INIT 0xFFu
-#define RSSI_OFFSET_LF_DBM (-164)
 
 /* Payload offsets of the REPORT (little-endian, packed). */
 #define OFF_NODE_ID 0u
@@ -52,14 +53,7 @@ uint8_t wire_crc8(const uint8_t *data, size_t len)
 
 int16_t wire_rssi_dbm(uint8_t pkt_rssi_value, uint8_t pkt_snr_value)
 {
-    int16_t rssi = (int16_t)(RSSI_OFFSET_LF_DBM + (int16_t)pkt_rssi_value);
-    int16_t snr_q = (int16_t)(int8_t)pkt_snr_value;
-    if (snr_q < 0) {
-        /* floor((q + 2) / 4) for q + 2 <= 1, written without a signed shift */
-        int16_t t = (int16_t)(snr_q + 2);
-        rssi = (int16_t)(rssi + ((t >= 0) ? (t / 4) : -((-t + 3) / 4)));
-    }
-    return rssi;
+    return lora_rssi_dbm(pkt_rssi_value, pkt_snr_value); /* one implementation of SPEC §3 */
 }
 
 static void put_u16(uint8_t *p, uint16_t v)

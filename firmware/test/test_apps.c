@@ -209,8 +209,89 @@ static void test_flgw_robust(void)
           "report equals golden report_basic");
 }
 
+/* A byte on RXD (a floating line, a debug adapter, the USB host) must not keep the node or
+ * the glgw awake. They read no UART input, so their receiver stays off; the flgw switches it
+ * on and drains it every step. Each board runs as its main() does: hal_init, init, loop. */
+static void test_uart_rx_only_where_read(void)
+{
+    static const char gga[] = "GPGGA,123519.00,4807.0380000,N,01131.0000000,E,1,08,0.9,545.4,M,,M,,";
+    uint8_t sum = 0;
+    for (const char *c = gga; *c != '\0'; c++) {
+        sum ^= (uint8_t)*c;
+    }
+    char line[sizeof(gga) + 8u];
+    snprintf(line, sizeof(line), "$%s*%02X\r\n", gga, sum);
+
+    node_app_t node;
+    host_reset();
+    hal_init();
+    node_app_init(&node, 7u, 2000u);
+    CHECK(!g_host.uart_rx_on, "node: USART receiver off");
+    for (int i = 0; i < 100; i++) {
+        LOOP(node_app_step(&node));
+    }
+    host_uart_push_str("A");
+    host_uart_push_str(line);
+    uint64_t t0 = g_host.now_us;
+    unsigned refused0 = g_host.sleeps_refused;
+    for (int i = 0; i < 5000; i++) {
+        LOOP(node_app_step(&node));
+    }
+    /* 5000 loops: each sleeps 1 ms, except the few that take a TxDone edge */
+    CHECK(g_host.now_us - t0 >= 4990000ull, "node slept %llu us of 5000 loops after bytes on RXD",
+          (unsigned long long)(g_host.now_us - t0));
+    CHECK(g_host.sleeps_refused - refused0 <= 5u, "node: %u sleeps refused", g_host.sleeps_refused - refused0);
+    CHECK_EQ_INT(node.beacons_sent, 3, "node beacons on (t = 2, 2002, 4002 ms)");
+    CHECK_EQ_INT(g_host.uart_tx_len, 0, "node writes nothing on the UART");
+
+    glgw_app_t gl;
+    host_reset();
+    hal_init();
+    glgw_app_init(&gl);
+    CHECK(!g_host.uart_rx_on, "glgw: USART receiver off");
+    LOOP(glgw_app_step(&gl));
+    host_uart_push_str("A");
+    t0 = g_host.now_us;
+    refused0 = g_host.sleeps_refused;
+    for (int i = 0; i < 1000; i++) {
+        LOOP(glgw_app_step(&gl));
+    }
+    CHECK_EQ_INT(g_host.now_us - t0, 1000000ull, "glgw sleeps 1 ms per loop after a byte on RXD");
+    CHECK_EQ_INT(g_host.sleeps_refused - refused0, 0, "glgw: sleeps refused");
+    /* still relays: the golden GL events' first packet */
+    size_t before = g_host.uart_tx_len;
+    const gv_gl_event_t *e = &GV_GLGW_EVENTS[0];
+    CHECK(sxm_inject_rx(&g_host.chip, e->packet, (uint8_t)e->packet_len, e->pkt_rssi, e->pkt_snr_reg, true),
+          "glgw in RX");
+    LOOP(glgw_app_step(&gl));
+    CHECK(g_host.uart_tx_len - before == e->out_len && memcmp(g_host.uart_tx + before, e->out, e->out_len) == 0,
+          "glgw relays as before");
+
+    /* The flgw, unchanged: receiver on, GPS bytes read and parsed, and it sleeps again. */
+    flgw_app_t fl;
+    host_reset();
+    hal_init();
+    flgw_app_init(&fl, 2000u);
+    CHECK(g_host.uart_rx_on, "flgw: USART receiver on");
+    flgw_until_rx(&fl);
+    host_uart_push_str("A");
+    host_uart_push_str(line);
+    t0 = g_host.now_us;
+    refused0 = g_host.sleeps_refused;
+    for (int i = 0; i < 1000; i++) {
+        LOOP(flgw_app_step(&fl));
+    }
+    CHECK_EQ_INT(fl.nmea.n_sentences, 1, "flgw parsed the GGA");
+    CHECK(fl.nmea.fix.valid && fl.nmea.fix.alt_msl_mm == 545400, "flgw fix from the GGA (alt %ld mm)",
+          (long)fl.nmea.fix.alt_msl_mm);
+    CHECK_EQ_INT(g_host.uart_rx_pos, g_host.uart_rx_len, "flgw drained the receiver");
+    CHECK_EQ_INT(g_host.now_us - t0, 1000000ull, "flgw sleeps 1 ms per loop once drained");
+    CHECK_EQ_INT(g_host.uart_rx_lost, 0, "flgw lost no byte");
+}
+
 void suite_apps(void)
 {
+    test_uart_rx_only_where_read();
     test_node();
     test_flgw_sequence();
     test_glgw_sequence();

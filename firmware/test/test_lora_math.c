@@ -36,8 +36,45 @@ void suite_lora_math(void)
         const gv_rssi_t *v = &GV_RSSI[i];
         CHECK(wire_rssi_dbm(v->pkt_rssi, v->pkt_snr_reg) == v->rssi_dbm, "rssi(%u,%u) = %d, want %d", v->pkt_rssi,
               v->pkt_snr_reg, wire_rssi_dbm(v->pkt_rssi, v->pkt_snr_reg), v->rssi_dbm);
+        CHECK(lora_rssi_dbm(v->pkt_rssi, v->pkt_snr_reg) == v->rssi_dbm, "lora_rssi_dbm(%u,%u) = %d, want %d",
+              v->pkt_rssi, v->pkt_snr_reg, lora_rssi_dbm(v->pkt_rssi, v->pkt_snr_reg), v->rssi_dbm);
         CHECK(lora_snr_q4(v->pkt_snr_reg) == v->snr_q, "snr(%u) = %d, want %d", v->pkt_snr_reg,
               lora_snr_q4(v->pkt_snr_reg), v->snr_q);
     }
     CHECK(GV_COUNT(GV_RSSI) >= 10u, "golden RSSI cases present (%zu)", GV_COUNT(GV_RSSI));
+
+    /* SPEC §3's examples: the SNR correction rounds halves towards +inf (PktRssi 100 = -64 dBm). */
+    CHECK_EQ_INT(lora_rssi_dbm(100, (uint8_t)-2), -64, "q = -2 adds +0");
+    CHECK_EQ_INT(lora_rssi_dbm(100, (uint8_t)-3), -65, "q = -3 adds -1");
+    CHECK_EQ_INT(lora_rssi_dbm(100, (uint8_t)-6), -65, "q = -6 adds -1");
+    CHECK_EQ_INT(lora_rssi_dbm(100, (uint8_t)-7), -66, "q = -7 adds -2");
+    CHECK_EQ_INT(lora_rssi_dbm(100, 40), -64, "q >= 0 adds nothing");
+
+    /* Every register pair: lora_rssi_dbm and wire_rssi_dbm both equal SPEC §3 written as the
+     * SPEC writes it in C, -164 + PktRssi + ((int16_t)(q + 2) >> 2) for q < 0 (gcc shifts
+     * arithmetically), and cover exactly -196 .. +91. */
+    unsigned lora_bad = 0;
+    unsigned wire_bad = 0;
+    int lo = 1000;
+    int hi = -1000;
+    for (unsigned r = 0; r < 256u; r++) {
+        for (unsigned reg = 0; reg < 256u; reg++) {
+            int16_t q = (int16_t)(int8_t)reg;
+            int16_t want = (int16_t)(-164 + (int16_t)r + ((q < 0) ? ((int16_t)(q + 2) >> 2) : 0));
+            int16_t got = lora_rssi_dbm((uint8_t)r, (uint8_t)reg);
+            if (got != want) {
+                if (lora_bad++ == 0u) {
+                    CHECK(0, "first lora_rssi_dbm mismatch: (%u, q %d) = %d, want %d", r, q, got, want);
+                }
+            }
+            if (wire_rssi_dbm((uint8_t)r, (uint8_t)reg) != want) {
+                wire_bad++;
+            }
+            lo = (want < lo) ? want : lo;
+            hi = (want > hi) ? want : hi;
+        }
+    }
+    CHECK_EQ_INT(lora_bad, 0, "lora_rssi_dbm mismatches over 65536 register pairs");
+    CHECK_EQ_INT(wire_bad, 0, "wire_rssi_dbm mismatches over 65536 register pairs");
+    CHECK(lo == -196 && hi == 91, "RSSI range %d .. %d, SPEC -196 .. +91", lo, hi);
 }

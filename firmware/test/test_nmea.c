@@ -191,8 +191,104 @@ static void test_golden_fixes(void)
     CHECK(GV_COUNT(GV_NMEA_FIX) >= 3u, "golden NMEA fixes present");
 }
 
+static nmea_result_t feed_body(nmea_parser_t *p, const char *body)
+{
+    char s[128];
+    make_sentence(s, sizeof(s), body);
+    return feed_str(p, s);
+}
+
+/* Numbers too large for 32 bits once scaled (altitude to mm, HDOP x100, time to ms) are
+ * rejected, not wrapped modulo 2^32 into small plausible values. */
+static void test_overflow(void)
+{
+    nmea_parser_t p;
+    nmea_init(&p);
+    /* 4294968.0 m = 4294968000 mm wrapped to 704 mm */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,120000.00,4530.00000,N,00630.00000,E,1,08,0.9,4294968.0,M,0.0,M,,"),
+                 NMEA_ERR_FORMAT, "altitude 4294968.0 m");
+    CHECK(!p.fix.valid && p.fix.alt_msl_mm == 0, "no fix from it (alt %ld)", (long)p.fix.alt_msl_mm);
+    /* HDOP 42949673 = 4294967300 x100 wrapped to 4, under the 0xFFFF limit */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,120000.00,4530.00000,N,00630.00000,E,1,08,42949673,500.0,M,0.0,M,,"),
+                 NMEA_ERR_FORMAT, "HDOP 42949673");
+    CHECK(!p.fix.valid && p.fix.hdop_x100 == 0, "no fix from it (hdop %u)", p.fix.hdop_x100);
+    /* time 12884902 (not hhmmss) = 12884902000 ms wrapped to 112 */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,12884902,4530.00000,N,00630.00000,E,1,08,0.9,500.0,M,0.0,M,,"),
+                 NMEA_ERR_FORMAT, "time 12884902");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,12884902,,,,,0,00,99.99,,,,,,"), NMEA_GGA, "no-fix GGA, bad time");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 0, "a bad time field leaves the time alone");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,12884902,V,,,,,,,141226,,,N"), NMEA_RMC, "void RMC, bad time");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 0, "still no time");
+    /* the time field is exactly hhmmss before the fraction */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,0123456.00,4530.00000,N,00630.00000,E,1,08,0.9,500.0,M,0.0,M,,"),
+                 NMEA_ERR_FORMAT, "7-digit time");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,12345.00,4530.00000,N,00630.00000,E,1,08,0.9,500.0,M,0.0,M,,"),
+                 NMEA_ERR_FORMAT, "5-digit time");
+    CHECK_EQ_INT(p.n_bad_format, 5, "bad fields counted");
+    /* the limits themselves still parse */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,235960.999,4530.0,N,00630.0,E,1,08,655.35,2147483.647,M,0.0,M,,"),
+                 NMEA_GGA, "largest altitude and HDOP");
+    CHECK(p.fix.valid && p.fix.alt_msl_mm == 2147483647l && p.fix.hdop_x100 == 65535u &&
+              p.fix.time_of_day_ms == 86400999ul,
+          "alt %ld hdop %u time %lu", (long)p.fix.alt_msl_mm, p.fix.hdop_x100, (unsigned long)p.fix.time_of_day_ms);
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,120000,4530.00000,N,00630.00000,E,1,08,1,-2147483.647,M,0.0,M,,"), NMEA_GGA,
+                 "lowest altitude, integer HDOP, time without fraction");
+    CHECK(p.fix.alt_msl_mm == -2147483647l && p.fix.hdop_x100 == 100u && p.fix.time_of_day_ms == 43200000ul,
+          "alt %ld hdop %u", (long)p.fix.alt_msl_mm, p.fix.hdop_x100);
+
+    /* Seeded random altitudes, 1..10 integer digits and 0..4 decimals, either sign: accepted
+     * exactly when the value in mm (extra decimals truncated) fits an int32, and then exact. */
+    uint32_t x = 2024u;
+    unsigned wrong = 0;
+    unsigned accepted = 0;
+    for (int k = 0; k < 4000; k++) {
+        char alt[24];
+        char body[120];
+        size_t n = 0;
+        x = x * 1103515245u + 12345u;
+        unsigned int_digits = 1u + (x >> 16) % 10u;
+        x = x * 1103515245u + 12345u;
+        unsigned decimals = (x >> 16) % 5u;
+        bool neg = ((x >> 24) & 1u) != 0u;
+        unsigned long long mm = 0;
+        if (neg) {
+            alt[n++] = '-';
+        }
+        for (unsigned i = 0; i < int_digits + decimals; i++) {
+            x = x * 1103515245u + 12345u;
+            unsigned d = (x >> 16) % 10u;
+            if (i == int_digits) {
+                alt[n++] = '.';
+            }
+            alt[n++] = (char)('0' + d);
+            if (i < int_digits + 3u) {
+                mm = mm * 10u + d;
+            }
+        }
+        alt[n] = '\0';
+        for (unsigned i = decimals; i < 3u; i++) {
+            mm *= 10u;
+        }
+        bool fits = mm <= 0x7FFFFFFFull;
+        nmea_parser_t q;
+        nmea_init(&q);
+        snprintf(body, sizeof(body), "GPGGA,120000,4530.0,N,00630.0,E,1,08,0.9,%s,M,,M,,", alt);
+        nmea_result_t r = feed_body(&q, body);
+        long long want = neg ? -(long long)mm : (long long)mm;
+        bool ok = fits ? (r == NMEA_GGA && q.fix.alt_msl_mm == want) : (r == NMEA_ERR_FORMAT && !q.fix.valid);
+        if (!ok && wrong++ == 0u) {
+            CHECK(0, "altitude '%s': result %d alt %ld, want %s %lld", alt, r, (long)q.fix.alt_msl_mm,
+                  fits ? "accepted" : "rejected", want);
+        }
+        accepted += fits ? 1u : 0u;
+    }
+    CHECK_EQ_INT(wrong, 0, "random altitudes parsed wrongly");
+    CHECK(accepted > 1000u && accepted < 3000u, "both outcomes exercised (%u of 4000 fit)", accepted);
+}
+
 void suite_nmea(void)
 {
+    test_overflow();
     test_golden_fixes();
     test_classic();
     test_validity();

@@ -51,6 +51,34 @@ def test_node_beacons_once_per_slot_and_sleeps_between(lorasim) -> None:
     assert st["resets"] == 0 and st["crashed"] == 0
 
 
+def test_bytes_on_rxd_do_not_keep_node_or_glgw_awake(lorasim) -> None:
+    """Only the flgw reads its USART. A byte on the node's or the glgw's RXD (a floating line, a
+    debug adapter, the USB host) must neither stop them sleeping nor stop their work."""
+    sim = lorasim("node", "glgw")
+    run_collect(sim, 3_000_000)
+    before = {b: sim.stat(b) for b in ("node", "glgw")}
+    stray = b"A" + gps(47.397742, 8.545594, 788.0, 45296.78) + bytes(range(256))
+    for board in ("node", "glgw"):
+        sim.uart(board, stray)
+    tx, uart = run_collect(sim, 13_000_000)
+    for board in ("node", "glgw"):
+        st, st0 = sim.stat(board), before[board]
+        slept = (st["sleep_us"] - st0["sleep_us"]) / (st["t_us"] - st0["t_us"])  # simulated cycles
+        assert slept > 0.95, (board, slept, st)
+        assert st["uart_pending"] == 0 and st["uart_dropped"] == 0, st  # the bytes reached the USART pin
+        assert st["resets"] == 0 and st["crashed"] == 0, st
+    assert uart == [], "neither board writes anything in reply"
+    starts = [t.start_us for t in tx if t.board == "node"]
+    assert len(starts) == 5 and all(abs(d - SLOT_US) <= 1000 for d in np.diff(starts)), starts
+    assert [decode_beacon(t.data).seq for t in tx] == list(range(2, 7)), "the node beacons on"
+    # the glgw still relays
+    fix = GpsFix.from_geodetic(47.397742, 8.545594, 788.0, 45296.78)
+    report = FlGatewayTwin().on_beacon(encode_beacon(Beacon(7, 1234)), 67, 34, fix)
+    assert sim.rx("glgw", report, 50, -32 & 0xFF)
+    _, uart = run_collect(sim, sim.now_us + 100_000)
+    assert uart_bytes(uart, "glgw") == GlGatewayTwin().on_packet(report, 50, -32)
+
+
 FL_CASES = [
     # lat, lon, alt_m, tod_s, gps valid, beacon, PktRssiValue, PktSnrValue (int8)
     (47.397742, 8.545594, 788.0, 45296.78, True, Beacon(7, 1234), 67, 34),
