@@ -196,7 +196,12 @@ def _run_sim(args, scenario, companion_url, gcs_url, pipeline, stopper, lora) ->
         return 2
     ap = Autopilot(params, wind_en_m_s=wind, gust_sigma_m_s=args.gust_sigma_m_s,
                    rng=np.random.default_rng(np.random.SeedSequence([scenario.seed, WIND_STREAM_KEY])))
-    tm = TelemetryBuilder(ap, Home(scenario.home_lat_deg, scenario.home_lon_deg), time.time())
+    # one clock start for the vehicle and the gateway's GPS (SPEC §5), taken after every channel
+    # map is built (LoraSink's, GroundTruth's), so the build time cannot offset one from the other
+    unix_start_s = time.time()
+    tm = TelemetryBuilder(ap, Home(scenario.home_lat_deg, scenario.home_lon_deg), unix_start_s)
+    if lora is not None:
+        lora.set_gps_clock(unix_start_s)
     links = [Link("companion", companion_url)] + ([Link("gcs", gcs_url)] if gcs_url else [])
 
     def on_slot(slot: int) -> None:

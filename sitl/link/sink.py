@@ -49,7 +49,8 @@ class LoraSink:
         seed = scenario.seed if seed is None else int(seed)
         station = scenario.build_station_channel() if mode == "ground" else None
         if utc_time_of_day_at_t0_s is None:
-            # the vehicle's SYSTEM_TIME starts at the wall clock, so GPS time of day does too
+            # the wall clock now; ``sitl run`` with a simulated vehicle then calls set_gps_clock()
+            # with the vehicle's own clock start (external follow mode has no clock of ours)
             utc_time_of_day_at_t0_s = time.time() % 86_400.0
         self.link = LoraLink(
             scenario.build_channel(), np.random.default_rng(np.random.SeedSequence([seed, LINK_STREAM_KEY])),
@@ -66,6 +67,12 @@ class LoraSink:
             self.port.close()
             raise
         self.scheduler = SerialScheduler(self.port.write, self.recorder.write if self.recorder else None)
+
+    def set_gps_clock(self, unix_time_at_t0_s: float) -> None:
+        """Run the gateway's GPS clock on the vehicle's: SPEC §5 makes it the simulated clock plus
+        the UTC time of day at t = 0, and the vehicle stamps SYSTEM_TIME and GPS_RAW_INT with
+        ``unix_time_at_t0_s`` + simulated time, so both must start from this one value."""
+        self.link.utc_t0_s = float(unix_time_at_t0_s) % 86_400.0
 
     @property
     def pty_path(self) -> str:

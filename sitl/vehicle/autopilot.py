@@ -91,6 +91,7 @@ class Autopilot:
         self._fence_breached = False
         self._battery_warned = 0
         self._rtl_returning = False
+        self._rtl_descending = False
         self._rtl_alt_m = 0.0
 
     # ----- state the telemetry reads -------------------------------------------------------
@@ -160,6 +161,11 @@ class Autopilot:
             return DENIED
         self.armed, self._armed_at_s, self._took_off, self._landed_at_s = True, self.t_s, False, None
         self._say(mav.MAV_SEVERITY_INFO, "Armed")
+        if self.mode is FlightMode.TAKEOFF:
+            # PX4: a vehicle put in Takeoff while disarmed climbs to MIS_TAKEOFF_ALT once armed; the
+            # parameter is read now, as a change made between the mode switch and the arm counts
+            self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
+            self._hold_enu_m = self.pos_enu_m.copy()
         return ACCEPTED
 
     def disarm(self, force: bool = False, reason: str = "by command") -> int:
@@ -199,7 +205,7 @@ class Autopilot:
             self._say(mav.MAV_SEVERITY_WARNING, f"{mode.px4_name} denied: disarmed")
             return DENIED
         if mode is FlightMode.TAKEOFF:
-            return self.takeoff() if self.armed else (self._enter(mode) or ACCEPTED)
+            return self.takeoff() if self.armed else (self._enter(mode) or ACCEPTED)  # arm() starts the climb
         self._enter(mode)
         return ACCEPTED
 
@@ -228,21 +234,36 @@ class Autopilot:
 
     def on_setpoint(self, frame: int, type_mask: int, pos_ned_m, vel_ned_m_s, yaw_rad: float,
                     yaw_rate_rad_s: float) -> bool:
-        """Take one SET_POSITION_TARGET_LOCAL_NED; False when this vehicle cannot follow it."""
+        """Take one SET_POSITION_TARGET_LOCAL_NED; False when this vehicle cannot follow it.
+
+        A NaN or infinite component counts as ignored, whatever the type mask says: PX4 copies the
+        fields into its trajectory setpoint, where NaN means "this axis is not controlled", so an
+        uncontrolled axis stops (velocity 0) or holds its altitude, and a NaN yaw keeps the heading.
+        Frames follow common.xml: BODY_NED is LOCAL_NED for positions and body (FRD, by yaw) for
+        velocities; BODY_OFFSET_NED is a body offset from the current position.
+        """
         if frame not in _FRAMES:
             return False
-        pos = tuple(None if type_mask & bit else float(v) for bit, v in
+
+        def used(ignored: bool, v: float) -> float | None:
+            v = float(v)
+            return None if ignored or not math.isfinite(v) else v
+
+        pos = tuple(used(type_mask & bit, v) for bit, v in
                     zip((_IGNORE_X, _IGNORE_Y, _IGNORE_Z), pos_ned_m, strict=True))
-        vel = tuple(None if type_mask & bit else float(v) for bit, v in
+        vel = tuple(used(type_mask & bit, v) for bit, v in
                     zip((_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ), vel_ned_m_s, strict=True))
         if all(v is None for v in pos + vel):
             return False  # acceleration/attitude-only setpoints are not flown by this vehicle
         if frame in (mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
             c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-            if vel[0] is not None and vel[1] is not None:
-                vel = (c * vel[0] - s * vel[1], s * vel[0] + c * vel[1], vel[2])
-            if pos[0] is not None and pos[1] is not None:
-                pos = (c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2])
+            if vel[0] is not None or vel[1] is not None:
+                # an ignored body component is 0 along that body axis (forward only: no sideways)
+                fwd, right = vel[0] or 0.0, vel[1] or 0.0
+                vel = (c * fwd - s * right, s * fwd + c * right, vel[2])
+        if frame == mav.MAV_FRAME_BODY_OFFSET_NED and pos[0] is not None and pos[1] is not None:
+            c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+            pos = (c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2])
         if frame in (mav.MAV_FRAME_LOCAL_OFFSET_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
             here = (self.pos_enu_m[1], self.pos_enu_m[0], -self.pos_enu_m[2])
             pos = tuple(None if p is None else p + h for p, h in zip(pos, here, strict=True))
@@ -250,8 +271,8 @@ class Autopilot:
             pos = (pos[0], pos[1], -float(self.pos_enu_m[2]))  # hold the altitude it had
         elif pos[2] is None and vel[2] is None:
             pos = (pos[0], pos[1], self._setpoint.pos_ned_m[2])
-        self._setpoint = Setpoint(pos, vel, None if type_mask & _IGNORE_YAW else float(yaw_rad),
-                                  None if type_mask & _IGNORE_YAW_RATE else float(yaw_rate_rad_s))
+        self._setpoint = Setpoint(pos, vel, used(type_mask & _IGNORE_YAW, yaw_rad),
+                                  used(type_mask & _IGNORE_YAW_RATE, yaw_rate_rad_s))
         gap_s = self.t_s - self._sp_last_s
         if gap_s > self.params["COM_OF_LOSS_T"]:
             self._sp_stream_start_s = self.t_s
@@ -264,11 +285,17 @@ class Autopilot:
     def _enter(self, mode: FlightMode) -> None:
         if mode is not self.mode:
             self._say(mav.MAV_SEVERITY_INFO, f"Mode {mode.px4_name}")
+            self._rtl_descending = False  # a new RTL starts with its climb and return again
         self.mode = mode
         self._failsafe_due = None
         self._hold_enu_m = self.pos_enu_m.copy()
 
     def _rtl_phase(self) -> str:
+        """climb, return, descend: a sequence, as PX4's RTL is. Once the descent has begun it stays
+        latched, so drift off home (gusts, the arrival's overshoot) is corrected on the way down
+        instead of sending the vehicle back up to the return altitude."""
+        if self._rtl_descending:
+            return "descend"
         dist_m = float(np.hypot(*self.pos_enu_m[:2]))
         if dist_m > 1.0 and self.pos_enu_m[2] < self.params["RTL_RETURN_ALT"] - 1.0 and not self._rtl_returning:
             return "climb"
@@ -313,6 +340,7 @@ class Autopilot:
             if phase == "return":
                 self._rtl_returning = True
                 return self._hold_xy((0.0, 0.0), self.params["MPC_XY_CRUISE"]), ("alt", self._rtl_alt_m)
+            self._rtl_descending = True
             return self._hold_xy((0.0, 0.0)), ("vz", self._land_vz())
         if mode is FlightMode.OFFBOARD and self._setpoint is not None:
             sp = self._setpoint
@@ -370,7 +398,7 @@ class Autopilot:
         if self.armed:
             self._failsafes()
         if self.mode is not FlightMode.RTL:
-            self._rtl_returning = False
+            self._rtl_returning = self._rtl_descending = False
             self._rtl_alt_m = self.params["RTL_RETURN_ALT"]
         elif not self._rtl_returning:
             self._rtl_alt_m = max(self.params["RTL_RETURN_ALT"], float(self.pos_enu_m[2]))

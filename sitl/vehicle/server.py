@@ -4,6 +4,10 @@
 in fixed physics steps, streams telemetry on every link at simulated-time rates, answers
 COMMAND_LONG/COMMAND_INT with honest COMMAND_ACKs, serves the PARAM protocol and calls the
 slot hook (LoRa world + record) once per slot.
+
+Whatever arrives on a link is a stranger's datagram: a command whose parameters cannot be used
+is answered DENIED, and a message that still makes its handler fail is logged and counted in
+``bad_messages``, never allowed to end ``run()`` (one bad packet must not take the vehicle down).
 """
 
 from __future__ import annotations
@@ -40,6 +44,19 @@ of jumping ahead: a stalled vehicle must not fast-forward past setpoints still i
 
 class LinkError(ValueError):
     """A MAVLink URL that cannot be used."""
+
+
+class BadCommandParam(ValueError):
+    """A command parameter this vehicle cannot use (NaN, infinite, not one of the allowed values)."""
+
+
+def _int_param(value: float, what: str) -> int:
+    """A command parameter that stands for an integer: MAVLink sends it as a float, which may be
+    NaN ("unset", as MAVSDK fills unused params) or out of any integer's range. Rounded to the
+    nearest, as PX4's lroundf does."""
+    if not math.isfinite(value) or abs(value) > 2**31:
+        raise BadCommandParam(f"{what} = {value!r} is not an integer")
+    return int(round(value))
 
 
 def normalise_url(url: str, allow_remote: bool = False) -> str:
@@ -104,6 +121,8 @@ class VehicleServer:
         self._next_slot = 0
         self.slipped_s = 0.0
         """Simulated seconds given up because the process could not keep up with ``speed``."""
+        self.bad_messages = 0
+        """Received messages whose handling failed; each was logged and dropped."""
 
     def stop(self) -> None:
         self._stop = True
@@ -135,6 +154,8 @@ class VehicleServer:
                 self._receive(0.0)
             wait_s = max(0.0, (self.ap.t_s + PHYSICS_DT_S - target_s) / self.speed)
             self._receive(min(wait_s, 0.02))
+        if self.bad_messages:
+            log.warning("%d received message(s) could not be handled and were dropped", self.bad_messages)
         if self.slipped_s > 0:
             log.warning("the clock slipped %.2f s of simulated time in %.1f s: the process could not keep up "
                         "with --speed %g", self.slipped_s, self.ap.t_s, self.speed)
@@ -185,9 +206,20 @@ class VehicleServer:
                 except (OSError, mav.MAVError) as exc:
                     log.debug("%s: receive error: %s", link.name, exc)
                     break
+                except Exception:  # a datagram the parser itself chokes on: drop it, keep flying
+                    self._bad_message(link, None)
+                    break
                 if msg is None:
                     break
-                self._handle(link, msg)
+                try:
+                    self._handle(link, msg)
+                except Exception:
+                    self._bad_message(link, msg)
+
+    def _bad_message(self, link: Link, msg) -> None:
+        self.bad_messages += 1
+        log.exception("%s: dropped a message that could not be handled (%d so far): %s", link.name,
+                      self.bad_messages, msg)
 
     # ----- incoming messages ----------------------------------------------------------------
     def _handle(self, link: Link, msg) -> None:
@@ -198,8 +230,10 @@ class VehicleServer:
         target_comp = getattr(msg, "target_component", 0)
         if target_sys not in (0, SYSTEM_ID) or target_comp not in (0, COMPONENT_ID):
             return
-        if self.ap.mavlink_lost and not (kind == "COMMAND_LONG" and msg.command == mav.MAV_CMD_INJECT_FAILURE
-                                         and int(msg.param1) == mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL):
+        # float comparison, not int(): a NaN param1 must not raise; COMMAND_INT restores too
+        if self.ap.mavlink_lost and not (kind in ("COMMAND_LONG", "COMMAND_INT")
+                                         and msg.command == mav.MAV_CMD_INJECT_FAILURE
+                                         and msg.param1 == mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL):
             return
         if kind == "COMMAND_LONG":
             params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
@@ -246,11 +280,17 @@ class VehicleServer:
                                                    msg.get_srcComponent()))
 
     def _command(self, link: Link, msg, command: int, p: list[float]) -> None:
-        result = self._dispatch(link, command, p)
+        try:
+            result = self._dispatch(link, command, p)
+        except (ValueError, OverflowError) as exc:  # BadCommandParam, or a conversion _int_param missed
+            # MAV_RESULT_DENIED: "supported but has invalid parameters; retrying them will not work"
+            log.info("command %d denied: %s", command, exc)
+            self.ap.events.append((mav.MAV_SEVERITY_WARNING, f"Command {command} denied: bad parameter"[:50]))
+            result = DENIED
         self._ack(link, msg, command, result)
         self._flush_events()
         if command == mav.MAV_CMD_REQUEST_MESSAGE and result == ACCEPTED:
-            self._send_requested(link, int(p[0]))
+            self._send_requested(link, _int_param(p[0], "message id"))
         elif command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES and result == ACCEPTED:
             self._send_requested(link, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 
@@ -264,7 +304,10 @@ class VehicleServer:
     def _dispatch(self, link: Link, command: int, p: list[float]) -> int:
         ap = self.ap
         if command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            if round(p[0]) == 1:
+            action = _int_param(p[0], "arm param1")
+            if action not in (0, 1):
+                raise BadCommandParam(f"arm param1 = {p[0]!r}: 0 disarm or 1 arm")
+            if action == 1:
                 return ap.arm()
             return ap.disarm(force=abs(p[1] - 21196.0) < 0.5)
         if command == mav.MAV_CMD_NAV_TAKEOFF:
@@ -275,27 +318,30 @@ class VehicleServer:
         if command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return ap.set_mode(FlightMode.RTL)
         if command == mav.MAV_CMD_DO_SET_MODE:
-            if not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not _int_param(p[0], "mode param1") & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return UNSUPPORTED
-            mode = FlightMode.from_main_sub(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
+            mode = FlightMode.from_main_sub(_int_param(p[1], "main mode"),
+                                            _int_param(p[2], "sub mode") if math.isfinite(p[2]) else 0)
             return UNSUPPORTED if mode is None else ap.set_mode(mode, source=link.name)
         if command == mav.MAV_CMD_USER_1:
-            if round(p[0]) != 1:
+            if p[0] != 1:
                 return DENIED
             ap.do_pilot_override()
             return ACCEPTED
         if command == mav.MAV_CMD_INJECT_FAILURE:
-            return ap.inject_failure(int(p[0]), int(p[1]))
+            return ap.inject_failure(_int_param(p[0], "failure unit"), _int_param(p[1], "failure type"))
         if command == mav.MAV_CMD_REQUEST_MESSAGE:
-            msg_id = int(p[0])
+            msg_id = _int_param(p[0], "message id")
             known = msg_id in DEFAULT_RATES_HZ or msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION
             return ACCEPTED if known else DENIED
         if command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return ACCEPTED
         if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return self._set_interval(link, int(p[0]), p[1])
+            if not math.isfinite(p[1]):
+                raise BadCommandParam(f"message interval = {p[1]!r} us")
+            return self._set_interval(link, _int_param(p[0], "message id"), p[1])
         if command == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
-            msg_id = int(p[0])
+            msg_id = _int_param(p[0], "message id")
             interval = link.intervals_s.get(msg_id)
             us = 0 if interval is None else (-1 if interval <= 0 else int(interval * 1e6))
             link.send(link.conn.mav.message_interval_encode(msg_id, us))

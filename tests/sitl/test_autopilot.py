@@ -11,6 +11,7 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.vehicle.autopilot import ACCEPTED, DENIED, Autopilot
 from sitl.vehicle.modes import FlightMode
 from sitl.vehicle.params import ParamStore, default_params
+from sitl.vehicle.telemetry import Home, TelemetryBuilder
 
 DT_S = 0.05  # the vehicle's physics step (sitl.vehicle.server.PHYSICS_DT_S)
 VEL_ONLY = 0b110111000111
@@ -218,3 +219,132 @@ def test_gusts_push_a_hovering_vehicle_and_wind_costs_energy():
     run(windy, 16.0 + 30.0)
     assert windy.power_w() == pytest.approx(calm.power_w() + 100.0 * (8.0 / 20.0) ** 2)
     assert np.hypot(*windy.pos_enu_m[:2]) < 0.01  # the constant wind is trimmed out
+
+
+# ----- review r29: inputs a companion or a GCS may send, and the modes' sequences ----------------
+def _fly_setpoint(ap: Autopilot, mask: int, pos, vel, yaw_rad: float, yaw_rate_rad_s: float, seconds: float,
+                  tm=None) -> None:
+    """Stream one setpoint at 20 Hz, going OFFBOARD after 1.2 s; builds telemetry each step when tm is given."""
+    m = mav.MAVLink(None, 1, 1)
+    for i in range(int(round(seconds / DT_S))):
+        ap.on_setpoint(mav.MAV_FRAME_LOCAL_NED, mask, pos, vel, yaw_rad, yaw_rate_rad_s)
+        if i == int(round(1.2 / DT_S)):
+            assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+        ap.step(DT_S)
+        if tm is not None:  # what the server does next: this is where a NaN position crashed it
+            for msg_id in (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,
+                           mav.MAVLINK_MSG_ID_GPS_RAW_INT, mav.MAVLINK_MSG_ID_VFR_HUD):
+                tm.build(m, msg_id).pack(m)
+
+
+@pytest.mark.parametrize("field", ["x", "z", "vx", "yaw", "yaw_rate"])
+def test_a_nan_in_a_used_setpoint_field_leaves_that_axis_uncontrolled(field):
+    """PX4's NaN convention: the axis is not controlled (stops, holds its altitude, keeps its heading);
+    the vehicle neither takes NaN into its state nor spins."""
+    ap = airborne(30.0)
+    ap.yaw_rad = 0.3
+    here = ap.pos_enu_m.copy()
+    nan = math.nan
+    yaw_used, yaw_rate_used = POS_ONLY & ~1024, POS_ONLY & ~2048
+    cases = {  # mask, (x, y, z), (vx, vy, vz), yaw, yaw rate
+        "x": (yaw_used, (nan, here[0], -30.0), (0, 0, 0), 0.3, 0.0),
+        "z": (yaw_used, (here[1], here[0], nan), (0, 0, 0), 0.3, 0.0),
+        "vx": (VEL_ONLY, (0, 0, 0), (nan, 0.0, 0.0), 0.0, 0.0),
+        "yaw": (yaw_used, (here[1], here[0], -30.0), (0, 0, 0), nan, 0.0),
+        "yaw_rate": (yaw_rate_used, (here[1], here[0], -30.0), (0, 0, 0), 0.0, nan),
+    }
+    mask, pos, vel, yaw, yaw_rate = cases[field]
+    _fly_setpoint(ap, mask, pos, vel, yaw, yaw_rate, 10.0, tm=TelemetryBuilder(ap, Home(31.5, 50.0), 1.7e9))
+    assert ap.mode is FlightMode.OFFBOARD
+    assert np.isfinite(ap.pos_enu_m).all() and np.isfinite(ap.vel_enu_m_s).all()
+    assert np.hypot(*(ap.pos_enu_m[:2] - here[:2])) < 1.0
+    assert ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
+    assert ap.yaw_rad == pytest.approx(0.3, abs=1e-9)
+
+
+def test_param_set_outside_its_bounds_is_rejected_and_the_old_value_kept():
+    """A zero speed limit or acceleration would stop the kinematics; an int beyond int32 cannot be sent."""
+    ap = airborne()
+    for name, bad in [("MPC_XY_VEL_MAX", 0.0), ("MPC_ACC_HOR", -1.0), ("MPC_Z_VEL_MAX_UP", 0.0),
+                      ("MPC_Z_VEL_MAX_DN", 0.0), ("MPC_LAND_SPEED", -1.0), ("MPC_XY_CRUISE", 0.0),
+                      ("GF_ACTION", 3e9), ("GF_ACTION", 9), ("COM_OBL_RC_ACT", -2**40), ("SYS_FAILURE_EN", 2),
+                      ("COM_OF_LOSS_T", math.inf)]:
+        before = ap.params[name]
+        with pytest.raises(ValueError):
+            ap.params.set(name, bad)
+        assert ap.params[name] == before, name
+    ap.params.set("MPC_XY_VEL_MAX", 0.5)  # the bounds themselves are allowed
+    ap.params.set("GF_ACTION", 5)
+    run(ap, 1.0)  # the kinematics still build from what is stored
+    for p in ap.params:
+        p.wire_value()  # every int parameter still fits the int32 it is sent as
+
+
+def test_takeoff_mode_selected_while_disarmed_climbs_to_mis_takeoff_alt_once_armed():
+    ap = make(30.0)
+    assert ap.set_mode(FlightMode.TAKEOFF) == ACCEPTED
+    assert ap.arm() == ACCEPTED
+    run(ap, 30.0 / 5.0 + 5.0)
+    assert ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
+    assert ap.mode is FlightMode.HOLD and ap.armed
+    texts = [text for _, text in ap.events]
+    assert texts.index("Takeoff complete") > texts.index("Armed")
+
+
+def test_body_ned_positions_are_local_ned_and_a_forward_only_body_velocity_is_rotated():
+    """common.xml: BODY_NED is LOCAL_NED for positions, body (by yaw) for velocities; an ignored body
+    velocity component is 0 along that body axis."""
+    ap = airborne(30.0)
+    ap.yaw_rad = math.pi / 2  # facing east
+    sp = (mav.MAV_FRAME_BODY_NED, POS_ONLY, (100.0, 0.0, -30.0), (0, 0, 0))
+    run(ap, 1.2, sp)
+    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    run(ap, 40.0, sp)
+    np.testing.assert_allclose(ap.pos_enu_m, [0.0, 100.0, 30.0], atol=0.3)  # north, as LOCAL_NED
+
+    ap = airborne(30.0)
+    ap.yaw_rad = math.pi / 2
+    forward_only = (mav.MAV_FRAME_BODY_NED, VEL_ONLY | 16 | 1024, (0, 0, 0), (5.0, 0.0, 0.0))  # vy ignored
+    run(ap, 1.2, forward_only)
+    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    run(ap, 5.0, forward_only)
+    np.testing.assert_allclose(ap.vel_enu_m_s[:2], [5.0, 0.0], atol=0.05)  # east: forward
+
+    e0, n0 = ap.pos_enu_m[:2]
+    offset = (mav.MAV_FRAME_BODY_OFFSET_NED, POS_ONLY, (40.0, 0.0, 0.0), (0, 0, 0))  # 40 m ahead, once
+    ap.on_setpoint(*offset, 0.0, 0.0)
+    hold = (mav.MAV_FRAME_LOCAL_NED, POS_ONLY, tuple(ap._setpoint.pos_ned_m), (0, 0, 0))
+    run(ap, 30.0, hold)
+    np.testing.assert_allclose(ap.pos_enu_m[:2], [e0 + 40.0, n0], atol=0.5)  # a body offset still turns
+
+
+@pytest.mark.parametrize("gust_sigma_m_s, north_m", [(0.0, 300.0), (6.0, 0.0)])
+def test_rtl_descent_is_latched_so_drift_over_home_never_climbs_back(gust_sigma_m_s, north_m):
+    """PX4's RTL is a sequence: once it descends over home, horizontal error is corrected on the way
+    down. Cases: the 20 m/s arrival's overshoot, and strong gusts with RTL started over home."""
+    ap = Autopilot(ParamStore(default_params(60.0, 20.0, 0.0)), gust_sigma_m_s=gust_sigma_m_s,
+                   rng=np.random.default_rng(3))
+    ap.arm()
+    ap.takeoff()
+    run(ap, 40.0)
+    if north_m:
+        sp = (mav.MAV_FRAME_LOCAL_NED, POS_ONLY, (north_m, 0.0, -60.0), (0, 0, 0))
+        run(ap, 1.2, sp)
+        assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+        run(ap, 40.0, sp)
+    assert ap.set_mode(FlightMode.RTL) == ACCEPTED
+    states, lowest_m, climbed_back_m = [], math.inf, 0.0
+    for _ in range(int(400.0 / DT_S)):
+        ap.step(DT_S)
+        if not ap.armed:
+            break
+        state = ap.landed_state
+        if not states or states[-1] != state:
+            states.append(state)
+        if state == mav.MAV_LANDED_STATE_LANDING:
+            lowest_m = min(lowest_m, float(ap.pos_enu_m[2]))
+            climbed_back_m = max(climbed_back_m, float(ap.pos_enu_m[2]) - lowest_m)
+    after_descent = states[states.index(mav.MAV_LANDED_STATE_LANDING):]
+    assert set(after_descent) <= {mav.MAV_LANDED_STATE_LANDING, mav.MAV_LANDED_STATE_ON_GROUND}, states
+    assert climbed_back_m < 0.1
+    assert not ap.armed and ap.landed  # landed and auto-disarmed

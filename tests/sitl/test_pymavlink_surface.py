@@ -288,3 +288,58 @@ def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_lo
         assert hb.custom_mode in (FlightMode.HOLD.custom_mode, FlightMode.POSCTL.custom_mode)
     finally:
         conn.close()
+
+
+def _statustext(conn, needle: str, timeout_s: float = 3.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+        if msg is not None and needle in msg.text:
+            return msg
+    return None
+
+
+def test_malformed_commands_params_and_setpoints_are_answered_and_the_vehicle_flies_on(sitl_factory):
+    """One datagram from any client must not end `sitl run`: NaN command params are DENIED, params
+    outside their bounds are rejected and keep their value, a NaN setpoint field is not controlled."""
+    speed = min(SPEED, 4.0)  # this client streams setpoints from Python with sleeps
+    sitl = sitl_factory(speed=speed)
+    conn = gcs(sitl.gcs_port)
+    nan = math.nan
+    try:
+        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, nan) == mav.MAV_RESULT_DENIED
+        assert command(conn, mav.MAV_CMD_DO_SET_MODE, nan, 4, 3) == mav.MAV_RESULT_DENIED
+        assert command(conn, mav.MAV_CMD_REQUEST_MESSAGE, math.inf) == mav.MAV_RESULT_DENIED
+        for name, value, kept in ((b"MPC_XY_VEL_MAX", 0.0, 20.0), (b"GF_ACTION", 3e9, 2)):
+            conn.mav.param_set_send(1, 1, name, value, mav.MAV_PARAM_TYPE_REAL32)
+            assert _statustext(conn, "Param set rejected: " + name.decode()) is not None
+            stored = _param(conn, name.decode())  # an echo of the bad value would come first
+            if stored.param_type == mav.MAV_PARAM_TYPE_INT32:
+                assert struct.unpack("<i", struct.pack("<f", stored.param_value))[0] == kept
+            else:
+                assert stored.param_value == pytest.approx(kept)
+
+        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, *[nan] * 7) == mav.MAV_RESULT_ACCEPTED
+        wait_heartbeat(conn, lambda h: h.custom_mode == FlightMode.HOLD.custom_mode, timeout_s=20.0)
+        mask = 8 | 16 | 32 | 64 | 128 | 256 | 2048  # position and yaw used; x and yaw are NaN
+
+        def stream(sim_s: float) -> None:
+            for _ in range(int(sim_s / 0.1)):
+                conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, mask, nan, 0.0,
+                                                            -40.0, 0, 0, 0, 0, 0, 0, nan, 0)
+                time.sleep(0.1 / speed)
+
+        stream(1.5)
+        assert command(conn, mav.MAV_CMD_DO_SET_MODE, 1, 6, 0) == mav.MAV_RESULT_ACCEPTED
+        stream(3.0)
+        wait_heartbeat(conn, lambda h: h.custom_mode == FlightMode.OFFBOARD.custom_mode, timeout_s=3.0)
+        while conn.recv_match(blocking=False) is not None:  # what it sends now, after 3 s of NaN fields
+            pass
+        pos = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3.0)
+        assert pos is not None and pos.relative_alt == pytest.approx(40_000, abs=1000)
+        att = conn.recv_match(type="ATTITUDE", blocking=True, timeout=3.0)
+        assert att is not None and att.yaw == pytest.approx(0.0, abs=1e-3)  # held, not spun
+        assert sitl.proc.poll() is None
+    finally:
+        conn.close()

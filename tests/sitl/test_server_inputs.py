@@ -1,0 +1,100 @@
+"""``VehicleServer.run()`` in this process, a pymavlink ground station on loopback: what a stranger's
+datagram may do to the loop. A message whose handling fails is dropped and counted, never the end
+of the vehicle; the MAVLink-signal restore is heard over COMMAND_INT as well as COMMAND_LONG."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+from sitl_testlib import command, free_udp_port, gcs, wait_heartbeat
+
+from sitl.vehicle.autopilot import Autopilot
+from sitl.vehicle.params import ParamStore, default_params
+from sitl.vehicle.server import Link, VehicleServer
+from sitl.vehicle.telemetry import Home, TelemetryBuilder
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(60)]
+
+
+class Served:
+    """A VehicleServer running on a thread, sending to a ground station bound to 127.0.0.1."""
+
+    def __init__(self) -> None:
+        port = free_udp_port()
+        self.ap = Autopilot(ParamStore(default_params(40.0, 20.0, 0.0)))
+        self.server = VehicleServer(self.ap, TelemetryBuilder(self.ap, Home(31.588333, 50.026944), 1.7e9),
+                                    [Link("gcs", f"udpout:127.0.0.1:{port}")], speed=8.0)
+        self.errors: list[BaseException] = []
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        self.conn = gcs(port)
+
+    def _run(self) -> None:
+        try:
+            self.server.run()
+        except BaseException as exc:  # the test asserts there is none
+            self.errors.append(exc)
+
+    def close(self) -> None:
+        self.server.stop()
+        self.thread.join(5.0)
+        self.conn.close()
+        for link in self.server.links:
+            if link.conn is not None:
+                link.conn.close()
+
+
+@pytest.fixture
+def served():
+    s = Served()
+    try:
+        yield s
+    finally:
+        s.close()
+    assert not s.thread.is_alive()
+
+
+def test_a_message_whose_handler_fails_is_dropped_and_counted_and_the_loop_goes_on(served, monkeypatch):
+    def broken(*_args, **_kw):
+        raise RuntimeError("a handler bug that only one datagram reaches")
+
+    monkeypatch.setattr(served.ap, "on_setpoint", broken)
+    served.conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
+                                                       0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0)
+    # the next message is still handled: the loop did not end
+    assert command(served.conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    assert served.server.bad_messages == 1
+    assert served.thread.is_alive() and not served.errors
+
+
+def test_nan_command_params_are_denied_by_the_loop_itself(served):
+    nan = math.nan
+    for cmd, params in [(mav.MAV_CMD_COMPONENT_ARM_DISARM, (nan,)),
+                        (mav.MAV_CMD_DO_SET_MODE, (nan, 4, 3)),
+                        (mav.MAV_CMD_INJECT_FAILURE, (nan, nan)),
+                        (mav.MAV_CMD_SET_MESSAGE_INTERVAL, (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, nan))]:
+        assert command(served.conn, cmd, *params) == mav.MAV_RESULT_DENIED, cmd
+    assert served.server.bad_messages == 0  # answered, not dropped
+    assert served.thread.is_alive() and not served.errors
+
+
+def test_while_the_signal_is_lost_a_nan_restore_is_ignored_and_command_int_restores(served):
+    served.ap.params.set("SYS_FAILURE_EN", 1)
+    assert command(served.conn, mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL,
+                   mav.FAILURE_TYPE_OFF) == mav.MAV_RESULT_ACCEPTED
+    served.conn.mav.command_long_send(1, 1, mav.MAV_CMD_INJECT_FAILURE, 0, math.nan, 0, 0, 0, 0, 0, 0)
+    served.conn.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_INJECT_FAILURE, 0, 0,
+                                     mav.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, mav.FAILURE_TYPE_OK, 0, 0, 0, 0, 0)
+    deadline = time.monotonic() + 5.0
+    ack = None
+    while time.monotonic() < deadline and ack is None:
+        ack = served.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+    assert ack is not None and ack.command == mav.MAV_CMD_INJECT_FAILURE
+    assert ack.result == mav.MAV_RESULT_ACCEPTED
+    wait_heartbeat(served.conn, lambda h: True, timeout_s=3.0)  # it talks again
+    assert not served.ap.mavlink_lost
+    assert served.thread.is_alive() and not served.errors
