@@ -27,8 +27,8 @@ from gymnasium.utils import seeding
 
 from policies import features as F
 from policies.api import MOVE_EN, Move
-from policies.env import REWARD_MODES, START_MODES, draw_start
-from policies.tasks import HOVER_SPEED_FRACTION, Task, make_task
+from policies.env import HOVER_FRACTION_F32, REWARD_MODES, START_MODES, draw_start
+from policies.tasks import Task, make_task
 
 
 class BatchedLoRaSAR:
@@ -123,8 +123,10 @@ class BatchedLoRaSAR:
         a = np.asarray(actions, dtype=float).reshape(self.n, 2)
         heading = np.pi * np.clip(a[:, 0], -1.0, 1.0)
         frac = np.clip(a[:, 1], 0.0, 1.0)
+        hover = frac <= HOVER_FRACTION_F32
+        frac = np.where(hover, 0.0, frac)  # a hover holds the drone still, as in LoRaSARContinuous-v0
         unit = np.stack([np.cos(heading), np.sin(heading)], axis=1) * frac[:, None]
-        return unit * self.speed_m_s[:, None], frac <= HOVER_SPEED_FRACTION, unit
+        return unit * self.speed_m_s[:, None], hover, unit
 
     def step(self, actions: np.ndarray):
         vel, hover, last = self.decode(actions)

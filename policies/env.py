@@ -21,6 +21,9 @@ from policies.tasks import HOVER_SPEED_FRACTION, Task, TaskError, make_task
 
 REWARD_MODES = ("power", "shaped")
 START_MODES = ("scenario", "bearing")
+#: the continuous variant's hover threshold at its action space's float32 precision, so that
+#: a speed fraction of ``float32(0.1)`` is a hover, as 10 % of the speed is in ``policies.rollout``
+HOVER_FRACTION_F32 = float(np.float32(HOVER_SPEED_FRACTION))
 
 
 def resolve_task(options: dict[str, Any] | None, default: Task | None, default_scenario: Any,
@@ -217,15 +220,17 @@ class LoRaSARContinuousEnv(LoRaSAREnv):
     ## Action space
     ``Box([-1, 0], [1, 1], float32)``: ``a[0]`` is the heading as a fraction of π,
     counter-clockwise from east in the local east/north frame (0 east, 0.5 north, ±1 west,
-    −0.5 south); ``a[1]`` is the speed as a fraction of v. A speed fraction ≤ 0.1 is a hover
-    (it ends the episode when within the found radius).
+    −0.5 south); ``a[1]`` is the speed as a fraction of v. A speed fraction ≤ 0.1 is a hover,
+    as in ``LoRaSAR-v0`` and the evaluation loop (``policies.rollout``): the drone holds its
+    position for the slot, and the hover ends the episode when within the found radius.
 
     ## Observation space
     ``Box(shape=(H, 8), float32)``: columns 0-5 as in ``LoRaSAR-v0``; columns 6-7 are the
-    last commanded velocity east and north as fractions of v, in [-1, 1].
+    last commanded velocity east and north as fractions of v, in [-1, 1] (0, 0 after a hover).
 
     ## Version history
-    * v0: initial version.
+    * v0: initial version. (A hover first moved the drone its speed fraction × v·τ, up to
+      4 m, unlike the documented hover and the evaluation loop; fixed under the same id.)
     """
 
     discrete = False
@@ -240,5 +245,8 @@ class LoRaSARContinuousEnv(LoRaSAREnv):
             raise ValueError(f"LoRaSARContinuous-v0 action must be (heading/pi, speed fraction), got {action!r}")
         heading = math.pi * float(np.clip(a[0], -1.0, 1.0))
         frac = float(np.clip(a[1], 0.0, 1.0))
+        hover = frac <= HOVER_FRACTION_F32
+        if hover:  # a hover holds the drone still, as policies.rollout flies it
+            frac = 0.0
         unit = np.array([math.cos(heading), math.sin(heading)])
-        return unit * frac * self.task.speed_m_s, frac <= HOVER_SPEED_FRACTION, unit * frac
+        return unit * frac * self.task.speed_m_s, hover, unit * frac

@@ -11,8 +11,8 @@ Metrics per policy and scenario:
 * ``oracle_ratio_median``: median over episodes of slots / oracle slots (same censoring);
 * ``trajectory_gap_m``: mean over episodes of the mean distance between the policy's and
   the oracle's drone at equal slots (after its search ends a drone stays where it ended);
-* ``estimate_error_m``: median distance from the final ``estimate()`` to the person (null
-  for a policy that gives none);
+* ``estimate_error_m``: median distance from the final ``estimate()`` to the person, over
+  the episodes whose policy gave an estimate (null when none did: a policy that gives none);
 * ``decision_p99_ms``: 99th percentile of the wall time of ``act``.
 """
 
@@ -89,7 +89,8 @@ def summarise(run: PolicyRun, oracle: PolicyRun) -> dict:
     gaps = [trajectory_gap_m(e.pos_en_m, o.pos_en_m) for e, o in zip(eps, oracle.episodes, strict=True)]
     errs = np.array([e.estimate_error_m for e in eps])
     dec = np.concatenate([e.decision_s for e in eps]) if eps else np.zeros(0)
-    est = float(np.median(errs)) if np.isfinite(errs).any() else None
+    # episodes without an estimate (nan) are left out, not allowed to turn the median into nan
+    est = float(np.nanmedian(errs)) if np.isfinite(errs).any() else None
     return {
         "policy": run.policy,
         "scenario": run.scenario,

@@ -232,6 +232,8 @@ def make_task(scenario: Any = "plain", **options: Any) -> Task:
     for key in ("altitude_m", "speed_m_s", "slot_s", "found_radius_m", "max_slots", "loss_probability"):
         if options.get(key) is not None:
             changes[key] = type(getattr(sc, key))(options[key])
+    if "loss_probability" in changes and not 0.0 <= changes["loss_probability"] <= 1.0:
+        raise TaskError(f"task option 'loss_probability' must be in [0, 1], got {options['loss_probability']!r}")
     if changes:
         sc = replace(sc, **changes)
     task = task_from_scenario(sc, fence_radius_m=options.get("fence_radius_m"))

@@ -38,6 +38,16 @@ Curriculum: start distances are drawn from a range whose upper end starts at
 ``curriculum_growth`` (up to ``max_distance_frac``) each time the recent success rate
 reaches ``curriculum_success``; training episodes are truncated at a few times the
 oracle's slots so that short tasks do not wait out a 600-slot battery.
+
+Checkpoints (``out``, every ``checkpoint_every`` iterations and at the end) hold the whole
+training state: network, optimizer, both generators, the step, iteration and episode
+counts, the curriculum (``frac_hi`` and the outcomes since its last change) and the window
+of recent episodes. Tasks are resampled and checkpoints written at the same *run*
+iterations however often the run was stopped, so resuming at a checkpoint that falls on a
+task resample (every periodic checkpoint with the defaults: ``checkpoint_every`` a multiple
+of ``resample_every``) continues the same seeded run exactly. Elsewhere (e.g. the end of a
+shorter run) the drones in flight are not in the checkpoint, and the resumed run starts
+them afresh on newly drawn tasks. A checkpoint that already holds ``steps`` trains nothing.
 """
 
 from __future__ import annotations
@@ -167,6 +177,8 @@ class TrainConfig:
             raise ValueError(f"train: algo must be 'rl' or 'meta', got {self.algo!r}")
         if self.steps < 1 or self.n_envs < 1 or self.chunk_len < 1:
             raise ValueError("train: steps, n_envs and chunk_len must be >= 1")
+        if self.seed < 0:
+            raise ValueError(f"train: seed must be >= 0, got {self.seed}")
         if self.minibatches < 1 or self.n_envs % self.minibatches:
             raise ValueError(f"train: n_envs {self.n_envs} must split into {self.minibatches} minibatches")
 
@@ -293,6 +305,10 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     net = PolicyNet(NetConfig(window=cfg.window, action_repeat=cfg.action_repeat, lstm_hidden=cfg.lstm_hidden, fc_hidden=cfg.fc_hidden))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, eps=1e-5)
     done_steps, episodes, wall_before = 0, 0, 0.0
+    per_iter = cfg.n_envs * cfg.chunk_len
+    frac_hi = cfg.curriculum_start_frac
+    since_change: list[bool] = []
+    recent: list[tuple[float, bool, int]] = []
     prog: dict[str, Any] = {}
     if cfg.resume:
         blob = _load_into(net, cfg.resume, "resume")
@@ -306,26 +322,39 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         if "rng" in blob:
             rng.bit_generator.state = blob["rng"]["numpy"]
             gen.set_state(blob["rng"]["torch"])
+        frac_hi = float(prog.get("frac_hi", cfg.curriculum_start_frac))
+        if "since_change" in prog and "recent" in prog:
+            since_change = [bool(f) for f in prog["since_change"]]
+            recent = [(float(r), bool(f), int(n)) for r, f, n in prog["recent"]]
+        else:
+            log.warning("resume %s: an older checkpoint without the curriculum's outcomes and the recent "
+                        "episodes; both start empty, so this run does not continue the stopped one exactly",
+                        cfg.resume)
         log.info("resumed %s at %d steps", cfg.resume, done_steps)
     if cfg.init_from and not cfg.resume:
         blob = _load_into(net, cfg.init_from, "init_from")
         log.info("network initialised from %s (a %r run)", cfg.init_from, blob.get("kind"))
     radios = _radio_pool(cfg, np.random.default_rng(cfg.seed + 7919))
 
-    per_iter = cfg.n_envs * cfg.chunk_len
-    n_iter = max(1, math.ceil((cfg.steps - done_steps) / per_iter))
-    recent: list[tuple[float, bool, int]] = []
+    # iterations of the run so far: the resample and checkpoint schedules count them, not this call's
+    done_iter = int(prog.get("iterations", done_steps // per_iter))
+    n_iter = max(0, math.ceil((cfg.steps - done_steps) / per_iter))
     stats: dict[str, float] = {}
     t0 = time.perf_counter()
+    wrote = n_iter > 0
+    if n_iter == 0:
+        log.info("%s: %s already holds %d slots (steps %d): nothing to train", cfg.algo, cfg.resume, done_steps,
+                 cfg.steps)
+        if Path(cfg.out).resolve() != Path(cfg.resume).resolve():  # the finished run, copied where asked
+            _save(cfg, net, opt, rng, gen, prog, recent)
+            wrote = True
     bar = None
-    if cfg.progress:
+    if cfg.progress and n_iter:
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.steps, initial=min(done_steps, cfg.steps), unit="slot", desc=f"train {cfg.algo}")
     collector = None
-    frac_hi = float(prog.get("frac_hi", cfg.curriculum_start_frac)) if cfg.resume else cfg.curriculum_start_frac
-    since_change: list[bool] = []
-    for it in range(n_iter):
+    for it in range(done_iter, done_iter + n_iter):
         if collector is None or it % cfg.resample_every == 0:
             if len(since_change) >= 2 * cfg.n_envs // 4 and np.mean(since_change) >= cfg.curriculum_success:
                 frac_hi = min(cfg.max_distance_frac, frac_hi * cfg.curriculum_growth)
@@ -345,9 +374,11 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             if recent:
                 bar.set_postfix(episodes=episodes, ret=f"{np.mean([r for r, _, _ in recent]):.2f}",
                                 success=f"{np.mean([f for _, f, _ in recent]):.2f}", dmax=f"{frac_hi:.2f}")
-        last = it == n_iter - 1
+        last = it == done_iter + n_iter - 1
         if last or (it + 1) % cfg.checkpoint_every == 0:
-            progress = {"steps": done_steps, "episodes": episodes, "frac_hi": frac_hi,
+            progress = {"steps": done_steps, "iterations": it + 1, "episodes": episodes, "frac_hi": frac_hi,
+                        "since_change": [bool(f) for f in since_change],
+                        "recent": [[float(r), bool(f), int(n)] for r, f, n in recent],
                         "wall_s": wall_before + time.perf_counter() - t0}
             _save(cfg, net, opt, rng, gen, progress, recent)
             log.info("%s: %d slots, %d episodes, return %.2f, success %.2f, start range <= %.2f, %s",
@@ -356,7 +387,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     if bar is not None:
         bar.close()
     wall = wall_before + time.perf_counter() - t0
-    return {"steps": done_steps, "episodes": episodes, "wall_s": wall, "stats": stats, "frac_hi": frac_hi,
+    return {"steps": done_steps, "trained_steps": n_iter * per_iter, "wrote": wrote, "episodes": episodes,
+            "wall_s": wall, "stats": stats, "frac_hi": frac_hi,
             "recent_return": float(np.mean([r for r, _, _ in recent])) if recent else math.nan,
             "recent_success": float(np.mean([f for _, f, _ in recent])) if recent else math.nan}
 

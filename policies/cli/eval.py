@@ -81,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         print("policies eval: --episodes must be >= 1", file=sys.stderr)
         return 2
+    if args.seed < 0:
+        print(f"policies eval: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return 2
+    if args.loss is not None and not 0.0 <= args.loss <= 1.0:
+        print(f"policies eval: --loss must be a probability in [0, 1], got {args.loss}", file=sys.stderr)
+        return 2
     try:
         options = parse_options(args.options, names)
         for n in names:  # fail before any flying if a policy (or its weights, or an option) is wrong

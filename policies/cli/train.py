@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import shlex
 import sys
 import time
 
@@ -57,6 +58,13 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+def recorded_command(argv: list[str]) -> str:
+    """The command line to store in the weights file: ``python -m policies train`` and the
+    subcommand's own arguments (global flags such as ``-v`` before ``train`` left out)."""
+    tail = argv[argv.index("train") + 1:] if "train" in argv else list(argv)
+    return shlex.join(["python", "-m", "policies", "train", *tail])
+
+
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     default_sc = "plain,canyon" if args.algo == "rl" else "plain"
     scenarios = tuple(s.strip() for s in (args.scenarios or default_sc).split(",") if s.strip())
@@ -72,26 +80,34 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         start_bearing_deg=args.start_bearing_deg, shadow_seed=args.shadow_seed, init_from=args.init_from,
         max_slots=args.max_slots,
         threads=args.threads, progress=not args.no_progress,
-        extra_meta={"command": "python -m policies train " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else [])},
+        extra_meta={"command": recorded_command(getattr(args, "argv", None) or sys.argv[1:])},
     )
 
 
 def run(args: argparse.Namespace) -> int:
     from policies.learned.net import WeightsError
+    from policies.tasks import TaskError, make_task
     from policies.train import train
+    from sitl.world import ScenarioError
 
     logging.getLogger("policies.train").setLevel(logging.INFO)
     try:
         cfg = config_from_args(args)
+        for sc in cfg.scenarios:  # fail before any training if a scenario is unknown or broken
+            make_task(sc, max_slots=cfg.max_slots)
     except ValueError as exc:
         print(f"policies train: {exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     try:
         summary = train(cfg)
-    except WeightsError as exc:
+    except (WeightsError, TaskError, ScenarioError) as exc:
         print(f"policies train: {exc}", file=sys.stderr)
         return 2
+    if not summary["trained_steps"]:
+        print(f"{cfg.algo}: {cfg.resume} already holds {summary['steps']} slots (--steps {cfg.steps}): "
+              "nothing trained" + (f"; wrote {cfg.out}" if summary["wrote"] else ""))
+        return 0
     print(f"{cfg.algo}: {summary['steps']} slots, {summary['episodes']} episodes in {time.perf_counter() - t0:.0f} s; "
           f"recent return {summary['recent_return']:.2f}, success {summary['recent_success']:.2f}; wrote {cfg.out}")
     return 0

@@ -59,6 +59,56 @@ def test_hover_within_radius_terminates_and_hover_elsewhere_does_not():
     assert term and slots + 1 == 11
 
 
+class _Command:
+    """A policy that always sends one velocity command (for :func:`policies.rollout.run_episode`)."""
+
+    name = "command"
+
+    def __init__(self, vel_en_m_s):
+        self.vel = vel_en_m_s
+
+    def reset(self, ctx, seed=None):
+        pass
+
+    def act(self, history):
+        from policies.api import Command
+
+        return Command(self.vel)
+
+    def estimate(self):
+        return None
+
+
+@pytest.mark.parametrize("frac, rollout_frac", [(np.float32(0.1), 0.1), (0.05, 0.05), (0.0, 0.0)])
+def test_continuous_hover_holds_the_drone_still_as_the_evaluation_loop_does(frac, rollout_frac):
+    from policies.env import LoRaSARContinuousEnv
+    from policies.rollout import run_episode
+
+    for north, found in ((48.0, True), (120.0, False)):  # inside and outside the found radius
+        task = make_task("plain", person_en_m=(0.0, 0.0), start_en_m=(0.0, north), max_slots=2)
+        env = LoRaSARContinuousEnv()
+        env.reset(seed=0, options={"task": task})
+        obs, _, term, _, info = env.step(np.array([0.5, frac], dtype=np.float32))  # heading north
+        assert np.allclose(info["pos_en_m"], (0.0, north), atol=1e-9) and term == found
+        assert np.all(obs[-1, F.N_COMMON:] == 0.0)  # the last commanded velocity: none
+        res = run_episode(_Command((0.0, rollout_frac * task.speed_m_s)), task, seed=0, max_slots=1)
+        assert np.allclose(res.pos_en_m[-1], info["pos_en_m"]) and res.found == found
+        batched = BatchedLoRaSAR(1, tasks=[task], discrete=False)
+        batched.reset(seed=[0])
+        obs_b, _, term_b, _, info_b = batched.step(np.array([[0.5, frac]], dtype=np.float32))
+        assert np.array_equal(info_b["final_obs"][0] if found else obs_b[0], obs)  # found: auto-reset
+        assert term_b[0] == term and np.array_equal(info_b["pos_en_m"][0], info["pos_en_m"])
+
+
+def test_loss_probability_must_be_a_probability():
+    for bad in (1.5, -0.3, float("nan")):
+        with pytest.raises(TaskError, match=r"'loss_probability' must be in \[0, 1\]"):
+            make_task("plain", loss_probability=bad)
+        with pytest.raises(TaskError, match="loss_probability"):
+            LoRaSAREnv(task_options={"loss_probability": bad}).reset(seed=0)
+    assert make_task("plain", loss_probability=1.0).loss_probability == 1.0
+
+
 def test_truncation_at_max_slots():
     task = make_task("plain", max_slots=5)
     env = LoRaSAREnv()

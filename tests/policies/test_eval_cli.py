@@ -54,6 +54,38 @@ def test_eval_refuses_an_unknown_policy_with_a_clear_error(capsys):
     assert "frobnicate" in err and "policies eval:" in err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--seed", "-1"], "--seed must be >= 0"),
+    (["--loss", "1.5"], "--loss must be a probability in [0, 1]"),
+    (["--loss", "-0.3"], "--loss must be a probability in [0, 1]"),
+])
+def test_eval_refuses_a_negative_seed_and_a_loss_outside_0_1(args, message, capsys):
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "oracle", "--scenario", "plain", "--episodes", "1", "--no-progress",
+                 *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("policies eval:") and message in err and "scenario" not in err
+
+
+def test_estimate_error_is_the_median_over_the_episodes_with_an_estimate():
+    import math
+
+    import numpy as np
+
+    from policies.evaluation import PolicyRun, summarise
+    from policies.rollout import EpisodeResult
+
+    def episode(err):
+        return EpisodeResult(True, 10, np.zeros((11, 2)), np.zeros(11), np.zeros(11), err, 10.0, np.zeros(10))
+
+    oracle = PolicyRun("oracle", "x", [episode(0.0) for _ in range(5)], [10] * 5)
+    some = PolicyRun("p", "x", [episode(e) for e in (20.0, 30.0, 40.0, 50.0, math.nan)], [10] * 5)
+    assert summarise(some, oracle)["estimate_error_m"] == 35.0
+    none = PolicyRun("p", "x", [episode(math.nan) for _ in range(5)], [10] * 5)
+    assert summarise(none, oracle)["estimate_error_m"] is None
+
+
 def test_eval_set_passes_an_option_to_one_policy_and_says_so():
     base = ("eval", "--policy", "oracle,greedy", "--scenario", "plain", "--episodes", "1", "--seed", "2", "--json",
             "--no-progress")
