@@ -2,9 +2,10 @@
 
 Subcommands: ``fly`` (the default: ``python -m companion --mavlink ... --lora ...`` flies) and
 ``replay DIR``. Exit codes of ``fly``: 0 an orderly end (found; mission budget or low battery:
-returned; control released to the pilot; SIGINT/SIGTERM), with the outcome in the JSON result
-line on stdout; 1 the companion's own watchdog stopped it (Hold); 2 a configuration, startup,
-link or internal error (Hold if it was commanding).
+returned; control released to the pilot; SIGINT/SIGTERM, also during the startup), with the
+outcome in the JSON result line on stdout; 1 the companion's own watchdog stopped it (Hold); 2 a
+configuration, startup, link or internal error, or a safe mode the vehicle did not take (Hold
+whenever the vehicle is in offboard on the companion's setpoints).
 """
 
 from __future__ import annotations
@@ -33,17 +34,33 @@ the mission budget is spent, and puts the vehicle in Hold on SIGINT/SIGTERM or a
 """
 
 
+class _TopParser(argparse.ArgumentParser):
+    """The top-level parser, whose help goes on with the options of ``fly``: without a subcommand
+    the command flies, so ``python -m companion --help`` lists what it takes."""
+
+    fly: argparse.ArgumentParser | None = None
+
+    def format_help(self) -> str:
+        text = super().format_help()
+        if self.fly is None:
+            return text
+        return (f"{text}\nfly (the default subcommand: python -m companion [fly] OPTIONS; also "
+                f"python -m companion fly --help):\n\n{self.fly.format_help()}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _TopParser(
         prog="python -m companion",
-        description="Fly a UAV autonomously to a lost person's LoRa beacon (MAVSDK offboard velocity at "
-                    "a fixed altitude), or replay a flight record.",
-        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+        description="Fly a UAV autonomously to a lost person's LoRa beacon (MAVSDK offboard velocity at\n"
+                    "a fixed altitude), or replay a flight record. Without a subcommand it flies: the\n"
+                    "options of fly follow below.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="{fly,replay}")
     fly = sub.add_parser("fly", help="fly the search (the default subcommand)",
                          formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
                          description="Fly the search. Settings: defaults < --config FILE.toml < options.")
     config_mod.add_arguments(fly)
+    parser.fly = fly
     rep = sub.add_parser("replay", help="re-run the policy on a flight record; exit 1 if any action differs")
     rep.add_argument("record_dir", metavar="DIR", help="folder written by --record")
     rep.add_argument("--policy", default=None, help="replay with another policy than the recorded one")
@@ -85,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         mission = Mission(cfg)
-    except (PolicyLoadError, OSError) as exc:
+    except (PolicyLoadError, OSError, config_mod.ConfigError) as exc:
         logging.getLogger("companion").error("%s", exc)
         return 2
     return asyncio.run(mission.run())

@@ -1,8 +1,8 @@
 """The companion's configuration: one frozen dataclass, parsed once from TOML and the command line.
 
 Precedence: built-in defaults < ``--config FILE.toml`` < command-line options. Every default works
-against ``python -m sitl run`` on the same machine. A bad config file raises :class:`ConfigError`
-naming the file and the key.
+against ``python -m sitl run`` on the same machine. A bad value raises :class:`ConfigError`
+naming the key and where the value came from (the file, or the command line).
 """
 
 from __future__ import annotations
@@ -144,17 +144,24 @@ def load_geofence(path: str) -> Geofence:
     for key in data:
         if key not in known:
             raise ConfigError(f"{path}: key '{key}': unknown (expected {sorted(known)})")
-    try:
-        radius = float(data["radius_m"])
-        ce = float(data.get("center_east_m", 0.0))
-        cn = float(data.get("center_north_m", 0.0))
-    except KeyError as exc:
-        raise ConfigError(f"{path}: key 'radius_m': missing") from exc
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{path}: geofence values must be numbers: {exc}") from exc
-    if not radius > 0:
-        raise ConfigError(f"{path}: key 'radius_m': must be > 0, got {radius}")
-    return Geofence((ce, cn), radius)
+    if "radius_m" not in data:
+        raise ConfigError(f"{path}: key 'radius_m': missing")
+    values: dict[str, float] = {}
+    for key, default in (("center_east_m", 0.0), ("center_north_m", 0.0), ("radius_m", None)):
+        raw = data.get(key, default)
+        try:
+            if isinstance(raw, bool):
+                raise TypeError(f"expected a number, got {raw!r}")
+            values[key] = float(raw)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{path}: key '{key}': must be a number: {exc}") from exc
+        # TOML reads nan and inf: a NaN centre would make every clipped setpoint NaN, an
+        # infinite radius would switch the fence off
+        if not math.isfinite(values[key]):
+            raise ConfigError(f"{path}: key '{key}': must be finite, got {values[key]}")
+    if not values["radius_m"] > 0:
+        raise ConfigError(f"{path}: key 'radius_m': must be > 0, got {values['radius_m']}")
+    return Geofence((values["center_east_m"], values["center_north_m"]), values["radius_m"])
 
 
 def _coerce(name: str, value: Any, source: str) -> Any:
@@ -189,16 +196,27 @@ def _coerce(name: str, value: Any, source: str) -> Any:
         raise ConfigError(f"{source}: key '{name}': {exc}") from exc
 
 
-def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionConfig:
-    """Check ranges and choices; raise ConfigError naming the key."""
+def validate(cfg: CompanionConfig, source: str = "configuration",
+             origins: dict[str, str] | None = None) -> CompanionConfig:
+    """Check ranges and choices; raise ConfigError naming the key and where its value came from
+    (``origins``: key -> the file or "command line" that set it; a key not in it has its value
+    from ``source``), so that the operator edits the place the bad value is in."""
+    origins = origins or {}
 
     def bad(key: str, why: str) -> ConfigError:
-        return ConfigError(f"{source}: key '{key}': {why}")
+        return ConfigError(f"{origins.get(key, source)}: key '{key}': {why}")
 
     for key in ("altitude_m", "speed_m_s", "slot_s", "search_radius_m", "max_mission_s", "link_timeout_s",
-                "health_timeout_s", "pattern_leg_m", "found_radius_m", "found_max_radius95_m"):
-        if not getattr(cfg, key) > 0:
-            raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
+                "health_timeout_s", "pattern_leg_m", "found_radius_m", "found_max_radius95_m",
+                "found_hover_tolerance_m", "max_climb_m_s"):
+        # finite too: TOML and float() read inf and nan, and an infinite search radius is no fence
+        value = getattr(cfg, key)
+        if not (value > 0 and math.isfinite(value)):
+            raise bad(key, f"must be a finite number > 0, got {value}")
+    if not (cfg.alt_gain_per_s >= 0 and math.isfinite(cfg.alt_gain_per_s)):
+        raise bad("alt_gain_per_s", f"must be a finite number >= 0, got {cfg.alt_gain_per_s}")
+    if cfg.baud <= 0:
+        raise bad("baud", f"must be a baud rate > 0, got {cfg.baud}")
     if cfg.start not in ("takeoff", "handover"):
         raise bad("start", f"must be 'takeoff' or 'handover', got {cfg.start!r}")
     if cfg.on_found not in ("hold", "return"):
@@ -211,6 +229,17 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
         raise bad("lost_lora_slots", f"must be >= 1, got {cfg.lost_lora_slots}")
     if cfg.truth_en_m is not None and not cfg.simulation:
         raise bad("truth_en_m", "the truth is only allowed with simulation = true")
+    if cfg.truth_en_m is not None and not all(math.isfinite(v) for v in cfg.truth_en_m):
+        raise bad("truth_en_m", f"must be finite, got {cfg.truth_en_m}")
+    from companion.policy_loader import policy_needs_truth
+
+    if policy_needs_truth(cfg.policy):
+        # refused here, before anything connects or arms, not by the policy's reset after the climb
+        if not cfg.simulation:
+            raise bad("policy", f"{cfg.policy!r} flies on the ground truth: only with simulation = true "
+                                "(and truth_en_m)")
+        if cfg.truth_en_m is None:
+            raise bad("truth_en_m", f"policy {cfg.policy!r} needs the person's true position")
     if cfg.look_confirm not in ("none", "simulated-camera"):
         raise bad("look_confirm", f"must be 'none' or 'simulated-camera', got {cfg.look_confirm!r}")
     if cfg.look_confirm == "simulated-camera" and (not cfg.simulation or cfg.truth_en_m is None):
@@ -229,10 +258,11 @@ def validate(cfg: CompanionConfig, source: str = "configuration") -> CompanionCo
             raise bad("policy_options", str(exc)) from exc
         if ":" in cfg.policy:
             raise bad("policy_options", f"only for a registry policy, not {cfg.policy!r}")
-    if cfg.vehicle_accel_m_s2 is not None and not cfg.vehicle_accel_m_s2 >= 0:
-        raise bad("vehicle_accel_m_s2", f"must be >= 0 (0: the ideal move), got {cfg.vehicle_accel_m_s2}")
-    if not cfg.vehicle_tau_s >= 0:
-        raise bad("vehicle_tau_s", f"must be >= 0, got {cfg.vehicle_tau_s}")
+    if cfg.vehicle_accel_m_s2 is not None and not (cfg.vehicle_accel_m_s2 >= 0
+                                                   and math.isfinite(cfg.vehicle_accel_m_s2)):
+        raise bad("vehicle_accel_m_s2", f"must be finite and >= 0 (0: the ideal move), got {cfg.vehicle_accel_m_s2}")
+    if not (cfg.vehicle_tau_s >= 0 and math.isfinite(cfg.vehicle_tau_s)):
+        raise bad("vehicle_tau_s", f"must be finite and >= 0, got {cfg.vehicle_tau_s}")
     if cfg.log_level.upper() not in ("DEBUG", "INFO", "WARNING", "ERROR"):
         raise bad("log_level", f"unknown level {cfg.log_level!r}")
     return cfg
@@ -310,17 +340,20 @@ def _metavar(name: str, kind: type) -> str:
 def from_args(args: argparse.Namespace) -> CompanionConfig:
     """Build the config: defaults, then the TOML file (if any), then every option given on the command line."""
     values: dict[str, Any] = {}
-    source = "command line"
+    # where each value came from: a range error names that place (not the config file for a
+    # value given on the command line)
+    origins: dict[str, str] = {}
     if getattr(args, "config", None):
         values.update(load_toml(args.config))
-        source = args.config
+        origins.update(dict.fromkeys(values, args.config))
     for name in _FIELDS:
         value = getattr(args, name, None)
         if value is not None:
             values[name] = _coerce(name, value, "command line")
+            origins[name] = "command line"
     if "geofence" in values and values.get("geofence") is not None:
         load_geofence(values["geofence"])
-    return validate(CompanionConfig(**values), source)
+    return validate(CompanionConfig(**values), "built-in default", origins)
 
 
 def _field_docs() -> dict[str, str]:

@@ -123,11 +123,13 @@ class SerialIngest:
     def _open(self) -> serial.Serial | None:
         try:
             ser = serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
-        except (serial.SerialException, OSError) as exc:
+        except (serial.SerialException, OSError, ValueError) as exc:
+            # ValueError: pyserial refuses a setting (a baud rate it cannot set); counted and
+            # retried like a missing port, so that the reader never dies of it
             self.counters.open_failures += 1
             if self.counters.open_failures == 1 or self.counters.open_failures % 30 == 0:
-                log.error("LoRa port %s cannot be opened (%s); retrying every %.1f s",
-                          self.port, exc, self.retry_s)
+                log.error("LoRa port %s cannot be opened at %d baud (%s); retrying every %.1f s",
+                          self.port, self.baud, exc, self.retry_s)
             return None
         log.info("LoRa port %s open at %d baud", self.port, self.baud)
         self.connected.set()

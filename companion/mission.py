@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from typing import Any
 
-from companion.config import CompanionConfig
+from companion.config import CompanionConfig, ConfigError
 from companion.ingest import Reading, SerialIngest, summarize_slot
 from companion.policy_loader import (
     context_record,
@@ -47,6 +47,30 @@ gateway reports a missed beacon at its deadline, 1.5 slots after the last beacon
 that very instant, and a missed-beacon report landing just after it was taken a slot late
 (with the next slot's own report a slot late in turn); 0.75 leaves a quarter slot either way"""
 
+REPORT_WINDOW_SLOTS = 1.0
+"""a slot's window, in slots before its boundary: a report that arrived in it triggers the slot's
+decision at once (``Mission._wait_boundary``)"""
+
+HOLD_ATTEMPTS = 3
+"""how many times the safe state asks for Hold before it reports that the vehicle would not
+(each request waits CALL_TIMEOUT_S for the answer and link_timeout_s for the mode to change)"""
+
+
+def longest_setpoint_hold_s(slot_s: float, watchdog_fraction: float) -> float:
+    """The longest time the loop can fly one velocity setpoint, from the position its decision
+    was made at (the fence clip's horizon).
+
+    A slot's decision comes at the earliest when a report opens its window,
+    REPORT_WINDOW_SLOTS before its boundary; the next slot's decision is due at the latest at its
+    own boundary (no report came) one slot later, and when that decision is late the watchdog
+    replaces the setpoint with zero velocity ``watchdog_fraction`` of a slot after that boundary.
+    So a setpoint lives at most (REPORT_WINDOW_SLOTS + 1 + watchdog_fraction) slots: 2.5 slots,
+    100 m at 20 m/s with the defaults, where a one-slot horizon had let the drone cross the fence
+    margin by up to 1.5 slots of flight. (The watchdog looks every 20 ms of wall time and the
+    vehicle needs its braking distance: the fence margin covers those.)"""
+    return slot_s * (REPORT_WINDOW_SLOTS + 1.0 + watchdog_fraction)
+
+
 EXIT_OK = 0
 """an orderly end: found, mission budget or battery (returned), control released, operator stop"""
 EXIT_WATCHDOG = 1
@@ -63,12 +87,18 @@ class Mission(StartupMixin):
             fence=self.fence, speed_m_s=cfg.speed_m_s, slot_s=cfg.slot_s, max_mission_s=cfg.max_mission_s,
             battery_reserve=cfg.battery_reserve, lost_lora_slots=cfg.lost_lora_slots,
             pattern_leg_m=cfg.pattern_leg_m, on_found=cfg.on_found,
-            found_hover_tolerance_m=cfg.found_hover_tolerance_m))
+            found_hover_tolerance_m=cfg.found_hover_tolerance_m,
+            setpoint_hold_s=longest_setpoint_hold_s(cfg.slot_s, cfg.watchdog_fraction)))
         self.vehicle = Vehicle(cfg.mavlink)
         self.vehicle.on_mode = self._on_mode
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         self.record = FlightRecord(cfg.record.replace("{utc}", stamp)) if cfg.record else None
         self.policy = load_policy(cfg.policy, cfg.seed, cfg.weights, parse_policy_options(cfg.policy_options))
+        if getattr(self.policy, "needs_truth", False) and not (cfg.simulation and cfg.truth_en_m is not None):
+            # config validation refuses the policies whose class it can read; a learned policy's
+            # class is known only once it is built
+            raise ConfigError(f"configuration: key 'policy': {cfg.policy!r} flies on the ground truth: only "
+                              "with simulation = true and truth_en_m")
         self.pending: list[tuple[Reading, float | None]] = []
         self.vehicle_facts: dict[str, float] = {}
         """the vehicle's response for the policy (SearchContext.vehicle), read at startup"""
@@ -91,6 +121,19 @@ class Mission(StartupMixin):
         self._wake = asyncio.Event()
         self.arrivals_t_s: list[float | None] = []
         self.policy_error: str | None = None
+        self.vehicle_error: str | None = None
+        """a safe mode the vehicle would not take (a refused return to launch): the result's error"""
+        self.task_error: str | None = None
+        """what ended one of the mission's own tasks (keeper, watchdog, link watch): the result's error"""
+        self.safe_state_error: str | None = None
+        """the safe state could not get the vehicle into Hold: the result's error"""
+        self.safe_mode_requested: str | None = None
+        """the safe mode (HOLD, RETURN_TO_LAUNCH) the vehicle accepted from us, if any"""
+        self._send_lock = asyncio.Lock()
+        """one setpoint hand-over at a time: a resend on its way cannot land after the zero
+        setpoint that precedes a Hold or a return"""
+        self._zero_sent = False
+        """the zero setpoint of ``_stop_streaming`` was taken (no streaming follows it)"""
         self.vehicle.wake = self._wake
 
     # -- events from other threads / tasks -----------------------------------------------------
@@ -124,20 +167,60 @@ class Mission(StartupMixin):
         return max(-self.cfg.max_climb_m_s, min(self.cfg.max_climb_m_s, vd))
 
     async def _send(self) -> None:
-        if not self.streaming:
-            return
-        ve, vn = self.vel_en_m_s
-        await self.vehicle.set_velocity((vn, ve, self._down_m_s()))
+        async with self._send_lock:
+            if not self.streaming:
+                return
+            ve, vn = self.vel_en_m_s
+            await self.vehicle.set_velocity((vn, ve, self._down_m_s()))
+
+    async def _stop_streaming(self) -> None:
+        """Stop our setpoints, the last one handed to MAVSDK a hover: MAVSDK resends it at 20 Hz
+        until the vehicle leaves offboard, and a Hold or a return that is refused must not leave
+        the last cruise setpoint flying (no vertical term either: nothing refreshes it)."""
+        self.streaming = False
+        self.vel_en_m_s = (0.0, 0.0)
+        async with self._send_lock:  # after a resend already on its way
+            if self._zero_sent or self.vehicle.state.mode != "OFFBOARD":
+                return
+            try:
+                await self.vehicle.set_velocity((0.0, 0.0, 0.0))
+                self._zero_sent = True
+            except Exception as exc:  # noqa: BLE001 - the Hold or return that follows matters more
+                log.warning("zero setpoint before leaving offboard not sent: %s", exc)
+
+    async def _guarded(self, name: str, task: Any) -> None:
+        """Run one of the mission's own tasks. What it raises would end the TaskGroup and cancel
+        the telemetry streams with it: instead, the failure is the mission's error, the search
+        ends (Hold), and the safe state runs with the streams still up."""
+        try:
+            await task()
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a task's bug must end in Hold, never in a crash
+            log.exception("the %s failed", name)
+            self.task_error = self.task_error or f"internal error in the {name}: {exc!r}"
+            await self._execute(self.sup.fail(self.task_error))
+            # and no further: a startup still under way stops before its next step
+            self.stop_reason = self.stop_reason or self.task_error
+            self.stop_event.set()
+            self._wake.set()
 
     async def _keeper(self) -> None:
-        """Resend the current setpoint at 20 Hz (wall) with a fresh altitude term."""
+        """Resend the current setpoint at 20 Hz (wall) with a fresh altitude term. A resend that
+        fails (refused, a dropped link) is logged and tried again: the link watch and the mode
+        stream, not the keeper, decide what a lost link means."""
+        failures = 0
         while True:
             await asyncio.sleep(0.05)
-            if self.streaming:
-                try:
-                    await self._send()
-                except VehicleError as exc:
-                    log.warning("setpoint resend failed: %s", exc)
+            if not self.streaming:
+                continue
+            try:
+                await self._send()
+                failures = 0
+            except VehicleError as exc:
+                failures += 1
+                if failures == 1 or failures % 100 == 0:
+                    log.warning("setpoint resend failed (%d in a row): %s", failures, exc)
 
     async def _link_watch(self) -> None:
         alive = True
@@ -172,19 +255,42 @@ class Mission(StartupMixin):
                 await self._execute(d)
 
     async def _execute(self, d: Directive) -> None:
+        """Carry out a directive. It never raises what the vehicle answers: a setpoint that is not
+        taken is resent by the keeper; a Hold or a return that is refused is logged, recorded, and
+        left to the safe state, which asks for Hold again (``_safe_state``)."""
         if d.action is Action.VELOCITY:
             self.vel_en_m_s = d.vel_en_m_s
-            await self._send()
+            try:
+                await self._send()
+            except VehicleError as exc:
+                log.warning("setpoint not taken (%s); the keeper resends it", exc)
         elif d.action is Action.HOLD:
-            self.streaming = False
             self._event(f"Hold: {d.reason}")
-            await self.vehicle.hold()
+            await self._stop_streaming()
+            try:
+                await self.vehicle.hold()
+            except Exception as exc:  # noqa: BLE001 - retried by the safe state
+                self._vehicle_refused(f"Hold not taken ({exc}); the safe state asks again")
+            else:
+                self.safe_mode_requested = "HOLD"
         elif d.action is Action.RTL:
-            self.streaming = False
             self._event(f"return to launch: {d.reason}")
-            await self.vehicle.return_to_launch()
+            await self._stop_streaming()
+            try:
+                await self.vehicle.return_to_launch()
+            except Exception as exc:  # noqa: BLE001 - the safe state puts the vehicle in Hold instead
+                self.vehicle_error = self.vehicle_error or (
+                    f"return to launch not taken ({exc}): the vehicle is put in Hold instead")
+                self._vehicle_refused(self.vehicle_error)
+            else:
+                self.safe_mode_requested = "RETURN_TO_LAUNCH"
         elif d.action is Action.RELEASE:
             self.streaming = False
+
+    def _vehicle_refused(self, text: str) -> None:
+        log.error("%s", text)
+        self.sup.note(text)
+        self._event(text)
 
     # -- the slot loop -------------------------------------------------------------------------
     def _take_readings(self) -> list[Reading]:
@@ -202,7 +308,7 @@ class Mission(StartupMixin):
             now = st.t_boot_s
             if now is not None and now >= t_b:
                 return True
-            if any(t is not None and t > t_b - self.cfg.slot_s for _, t in self.pending):
+            if any(t is not None and t > t_b - REPORT_WINDOW_SLOTS * self.cfg.slot_s for _, t in self.pending):
                 return True
             self._wake.clear()
             try:
@@ -232,12 +338,17 @@ class Mission(StartupMixin):
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
-        facts = self.vehicle_facts
-        await self.worker.reset(make_context(cfg, (pos[0], pos[1]), facts), cfg.seed)
+        ctx = make_context(cfg, (pos[0], pos[1]), self.vehicle_facts)
+        try:  # again, with the search's start position (the reset before arming had the ground's)
+            await self.worker.reset(ctx, cfg.seed)
+        except Exception as exc:  # noqa: BLE001 - a failing policy must end in Hold, not a crash
+            log.exception("policy %s failed to reset at the search start", cfg.policy)
+            self.policy_error = f"policy {cfg.policy} failed to reset at the search start: {exc!r}"
+            await self._execute(self.sup.fail(self.policy_error))
+            return
         if self.record is not None:
-            self.record.header(config=dataclasses.asdict(cfg), context=context_record(
-                make_context(cfg, (pos[0], pos[1]), facts)), policy=cfg.policy, seed=cfg.seed, t0_s=self.t0_s,
-                home_lat_deg=st.home_lat_deg, home_lon_deg=st.home_lon_deg, start_utc=self.start_utc)
+            self.record.header(context=context_record(ctx), t0_s=self.t0_s, home_lat_deg=st.home_lat_deg,
+                               home_lon_deg=st.home_lon_deg)
         self.sup.start(self.t0_s, (pos[0], pos[1]))
         self.deadline_t_s = self.t0_s + cfg.watchdog_fraction * cfg.slot_s
         self.deadline_slot = 0
@@ -254,6 +365,7 @@ class Mission(StartupMixin):
                 skipped = int((st.t_boot_s - t_b) // cfg.slot_s)
                 self._event(f"slot loop behind the vehicle clock: skipping {skipped} slots", slot=k)
                 k += skipped
+                self.slot = k
                 continue
             readings = self._take_readings()
             t_trigger_s = st.t_boot_s
@@ -287,6 +399,13 @@ class Mission(StartupMixin):
                     d = Directive(Action.NONE, reason="policy late (watchdog)")
                     last_move = int(Move.H)
                 else:
+                    # the history the command was computed on: shorter than this slot's when it
+                    # is the late decision of an earlier slot carried over (replay asks at it)
+                    entry["history_len"] = self.worker.history_len
+                    if self.worker.history_len is not None and self.worker.history_len < len(self.history):
+                        entry["carried_over"] = True
+                        self._event(f"slot {k} flies the late decision made on {self.worker.history_len} "
+                                    f"slots of history", slot=k)
                     est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
                     est_en = (est.east_m, est.north_m) if est is not None else None
                     entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
@@ -340,7 +459,7 @@ class Mission(StartupMixin):
                 self.record.slot(entry)
             self._progress(k, obs, d)
             k += 1
-        self.slot = k
+            self.slot = k  # kept current: a loop ended by an exception still reports its slots
 
     def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,
                     d: Directive) -> dict[str, Any]:
@@ -376,27 +495,69 @@ class Mission(StartupMixin):
             await self._slots()
         if self.stop_event.is_set():
             await self._execute(self.sup.stop(self.stop_reason or "operator stop"))
-        if self.estimate is not None and self.sup.end_reason and "found" in self.sup.end_reason:
+        if self.estimate is not None and self.sup.found:
             e = self.estimate
             text = f"PERSON FOUND lat {e['lat_deg']:.6f} lon {e['lon_deg']:.6f} r95 {e['radius95_m']:.0f}m"
             sent = await self.vehicle.status_text(text)
             self._event(text, statustext_sent=sent, estimate=e)
 
     async def _safe_state(self) -> None:
-        """Never leave a silent stream of the last setpoint: Hold if we still command."""
-        if self.sup.commanding or self.streaming:
+        """Never leave a silent stream of the last setpoint: Hold while the vehicle is in offboard
+        on our setpoints.
+
+        Decided from the vehicle, not from the supervisor's phase: the phase ends with the
+        directive (Hold, return), while the vehicle leaves offboard only once the autopilot took
+        it. A safe mode the vehicle accepted is given ``link_timeout_s`` to show in the mode
+        stream; otherwise Hold is asked for, HOLD_ATTEMPTS times, and a vehicle that stays in
+        offboard is the result's error. Nothing is touched once the pilot (or the autopilot's
+        own failsafe) has the vehicle."""
+        st = self.vehicle.state
+        if self.sup.released:
             self.streaming = False
-            self.vel_en_m_s = (0.0, 0.0)
-            reason = self.sup.end_reason or "companion stopping"
-            self.sup.phase = Phase.ENDED
+            return
+        if not (self.sup.commanding or self.streaming or st.mode == "OFFBOARD"):
+            return
+        reason = self.sup.end_reason or "companion stopping"
+        self.sup.phase = Phase.ENDED
+        if self.safe_mode_requested is not None and await self._left_offboard():
+            self.streaming = False
+            return  # the Hold or return the vehicle accepted has taken over
+        await self._stop_streaming()
+        why = "the vehicle still reports OFFBOARD"
+        for attempt in range(1, HOLD_ATTEMPTS + 1):
+            if attempt > 1 and st.mode != "OFFBOARD":
+                # it left offboard meanwhile (a late answer, the pilot, a failsafe): not asked again,
+                # lest a Hold land on a pilot who has taken over
+                self._event(f"safe state: the vehicle left offboard ({st.mode})")
+                return
             try:
                 await self.vehicle.hold()
+            except Exception as exc:  # noqa: BLE001 - asked again, and reported if it never takes
+                why = str(exc)
+                self._vehicle_refused(f"safe state: Hold attempt {attempt}/{HOLD_ATTEMPTS} failed: {exc}")
+                continue
+            if await self._left_offboard():
+                self.safe_mode_requested = "HOLD"
                 self._event(f"safe state: Hold ({reason})")
-            except Exception as exc:  # noqa: BLE001 - last resort, log and go on closing
-                log.error("could not put the vehicle in Hold: %s", exc)
+                return
+            self._vehicle_refused(f"safe state: Hold attempt {attempt}/{HOLD_ATTEMPTS} accepted, "
+                                  f"but the vehicle still reports {st.mode}")
+        self.safe_state_error = (f"the vehicle did not take Hold after {HOLD_ATTEMPTS} attempts ({why}): "
+                                 "it may still be in offboard")
+        self._vehicle_refused(self.safe_state_error)
+
+    async def _left_offboard(self) -> bool:
+        """Whether the vehicle leaves offboard within ``link_timeout_s`` (wall): a mode change
+        shows in the next heartbeats, and no heartbeat for that long means the link is lost."""
+        deadline = time.monotonic() + self.cfg.link_timeout_s
+        while self.vehicle.state.mode == "OFFBOARD":
+            if time.monotonic() > deadline:
+                return False
+            await asyncio.sleep(0.05)
+        return True
 
     def result(self, error: str | None) -> dict[str, Any]:
-        found = bool(self.sup.end_reason and "found" in self.sup.end_reason)
+        found = self.sup.found
         lat_sorted = sorted(self.latencies_s)
         return {
             "found": found, "slots": self.slot, "reason": error or self.sup.end_reason or self.stop_reason,
@@ -414,34 +575,44 @@ class Mission(StartupMixin):
         loop.set_default_executor(ThreadPoolExecutor(max_workers=16, thread_name_prefix="companion"))
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, self._on_signal, sig.name)
+        if self.record is not None:  # line 1, before anything can fail: what is flown, and how
+            self.record.begin(config=dataclasses.asdict(self.cfg), policy=self.cfg.policy, seed=self.cfg.seed,
+                              start_utc=self.start_utc)
         self.ingest = SerialIngest(self.cfg.lora, self.cfg.baud,
                                    lambda r: loop.call_soon_threadsafe(self._on_reading, r))
         self.ingest.start()
         error: str | None = None
         try:
             await self.vehicle.connect(self.cfg.health_timeout_s)
-            async with asyncio.TaskGroup() as tg:
-                tasks = self.vehicle.start_streams(tg)
-                tasks += [tg.create_task(self._keeper()), tg.create_task(self._link_watch()),
-                          tg.create_task(self._watchdog())]
-                try:
-                    await self._body()
-                    await self._linger()
-                except VehicleError as exc:
-                    error = str(exc)
-                    log.error("%s", exc)
-                except Exception as exc:  # noqa: BLE001 - reach the safe state and report, never a bare crash
-                    error = f"internal error: {exc!r}"
-                    log.exception("companion failed")
-                finally:
-                    await self._safe_state()
-                    for task in tasks:
-                        task.cancel()
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    tasks = self.vehicle.start_streams(tg)
+                    tasks += [tg.create_task(self._guarded(name, task)) for name, task in (
+                        ("setpoint keeper", self._keeper), ("link watch", self._link_watch),
+                        ("watchdog", self._watchdog))]
+                    try:
+                        await self._body()
+                        await self._linger()
+                    except VehicleError as exc:
+                        error = str(exc)
+                        log.error("%s", exc)
+                    except Exception as exc:  # noqa: BLE001 - reach the safe state and report, never a bare crash
+                        error = f"internal error: {exc!r}"
+                        log.exception("companion failed")
+                    finally:
+                        await self._safe_state()
+                        for task in tasks:
+                            task.cancel()
+            except ExceptionGroup as group:  # a task failed past its guard: report it, never a traceback
+                error = error or f"internal error: {list(group.exceptions)!r}"
+                log.error("companion task failed: %r", group.exceptions)
+                await self._safe_state()  # (the streams are gone with the group: from the last telemetry)
         except VehicleError as exc:
             error = str(exc)
             log.error("%s", exc)
         finally:
-            error = error or self.policy_error
+            errors = (error, self.policy_error, self.vehicle_error, self.task_error, self.safe_state_error)
+            error = "; ".join(dict.fromkeys(e for e in errors if e)) or None
             self.ingest.stop()
             res = self.result(error)
             if self.record is not None:

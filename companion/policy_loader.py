@@ -37,28 +37,67 @@ def parse_policy_options(text: str | None) -> dict[str, Any]:
     return out
 
 
-def load_policy(name: str, seed: int = 0, weights: str | None = None, options: dict[str, Any] | None = None) -> Any:
-    """The policy object for ``name`` (``options``: keyword options for a registry policy, the
-    ``policy_options`` setting); errors name the policy, module, weights file or option."""
-    if ":" in name:
-        target, _, cls_name = name.rpartition(":")
-        if target.endswith(".py"):
-            path = Path(target)
-            if not path.exists():
-                raise PolicyLoadError(f"policy file {path} does not exist")
+_REGISTRY_CLASSES = {"oracle": ("policies.oracle", "OraclePolicy"), "greedy": ("policies.greedy", "GreedyPolicy"),
+                     "bayes": ("policies.bayes", "BayesPolicy")}
+"""where the registry's built-in policies live, so that a class attribute (``needs_truth``) can be
+read at config validation without building the policy (a learned policy's class is known only
+once its factory has built it: the mission checks the built object as well)"""
+
+_FILE_MODULES: dict[Path, Any] = {}
+"""policy files already imported, by resolved path: config validation reads the class and the
+mission builds it from the same module, so the file runs once"""
+
+
+def _policy_class(name: str) -> Any:
+    """The class ``name`` (``module:Class`` or ``path/file.py:Class``) names; PolicyLoadError
+    naming what is missing."""
+    target, _, cls_name = name.rpartition(":")
+    if target.endswith(".py"):
+        path = Path(target)
+        if not path.exists():
+            raise PolicyLoadError(f"policy file {path} does not exist")
+        key = path.resolve()
+        module = _FILE_MODULES.get(key)
+        if module is None:
             spec = importlib.util.spec_from_file_location(f"companion_user_policy_{path.stem}", path)
             if spec is None or spec.loader is None:
                 raise PolicyLoadError(f"policy file {path} cannot be imported")
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)
+            _FILE_MODULES[key] = module
+    else:
+        try:
+            module = importlib.import_module(target)
+        except ImportError as exc:
+            raise PolicyLoadError(f"policy module {target!r} cannot be imported: {exc}") from exc
+    cls = getattr(module, cls_name, None)
+    if cls is None:
+        raise PolicyLoadError(f"policy class {cls_name!r} not found in {target}")
+    return cls
+
+
+def policy_needs_truth(name: str) -> bool:
+    """Whether the policy ``name`` flies on the ground truth (its class says ``needs_truth``, as
+    the oracle does): such a policy may only fly in simulation. False when its class cannot be
+    found without building it (a learned policy) or cannot be imported (loading it reports why)."""
+    try:
+        if ":" in name:
+            cls = _policy_class(name)
+        elif name in _REGISTRY_CLASSES:
+            module, cls_name = _REGISTRY_CLASSES[name]
+            cls = getattr(importlib.import_module(module), cls_name)
         else:
-            try:
-                module = importlib.import_module(target)
-            except ImportError as exc:
-                raise PolicyLoadError(f"policy module {target!r} cannot be imported: {exc}") from exc
-        cls = getattr(module, cls_name, None)
-        if cls is None:
-            raise PolicyLoadError(f"policy class {cls_name!r} not found in {target}")
+            return False
+    except Exception:  # noqa: BLE001 - a policy that cannot be imported is reported when it is loaded
+        return False
+    return bool(getattr(cls, "needs_truth", False))
+
+
+def load_policy(name: str, seed: int = 0, weights: str | None = None, options: dict[str, Any] | None = None) -> Any:
+    """The policy object for ``name`` (``options``: keyword options for a registry policy, the
+    ``policy_options`` setting); errors name the policy, module, weights file or option."""
+    if ":" in name:
+        cls = _policy_class(name)
         if options:
             raise PolicyLoadError(f"policy {name!r}: policy_options are for a registry policy")
         return cls()

@@ -8,9 +8,13 @@ loop's thread, the first decision's thread got a fresh arena and spent about 5 m
 (1,300 page faults) mapping it, half its time (``docs/RESULTS.md``, twenty-eighth round).
 
 A decision that misses its deadline keeps running: the next slot waits on the same call
-instead of starting a second one beside it. What ``act()`` raises is raised by ``decide``;
-what ``background()`` raises is raised by the next ``decide``. Daemon threads: a policy that
-never returns cannot keep the process from exiting.
+instead of starting a second one beside it, and takes its command (also when it ended in
+between: every ``act()`` call's command is used once, so that a replay asking the policy the
+same calls in the same order meets the same policy state). ``history_len`` says which history
+the command returned was computed on: the flight record keeps it, and replay asks the policy
+at that length. What ``act()`` raises is raised by ``decide``; what ``background()`` raises is
+raised by the next ``decide``. Daemon threads: a policy that never returns cannot keep the
+process from exiting.
 """
 
 from __future__ import annotations
@@ -36,8 +40,12 @@ def _settle(future: asyncio.Future, result: Any, error: BaseException | None) ->
 class PolicyWorker:
     def __init__(self, policy: Any) -> None:
         self.policy = policy
-        self._pending: asyncio.Future | None = None
-        """the decision still running after its deadline passed, if any"""
+        self._pending: tuple[asyncio.Future, int] | None = None
+        """the decision that missed its deadline (running or ended since), with the length of
+        the history it was asked on; the next ``decide`` returns it"""
+        self.history_len: int | None = None
+        """the length of the history the command last returned by ``decide`` was computed on:
+        shorter than the history passed when it is a late decision carried over"""
         self._background_error: Exception | None = None
         """what the policy's ``background()`` raised (the next decision raises it)"""
         self.abandoned = 0
@@ -83,9 +91,12 @@ class PolicyWorker:
         if self._background_error is not None:
             exc, self._background_error = self._background_error, None
             raise exc
-        future = self._pending
-        if future is None or future.done():
+        self.history_len = None
+        if self._pending is not None:  # the late call: waited on again, or its ended result taken
+            future, n = self._pending
+        else:
             snapshot = list(history)
+            n = len(snapshot)
             self.last_act_s = None
 
             def act() -> Any:
@@ -98,10 +109,12 @@ class PolicyWorker:
             future, _ = self._start(act, "policy")
         self._pending = None
         try:
-            return await asyncio.wait_for(asyncio.shield(future), timeout=timeout_s)
+            result = await asyncio.wait_for(asyncio.shield(future), timeout=timeout_s)
         except TimeoutError:
-            self._pending = future
+            self._pending = (future, n)
             return None
+        self.history_len = n
+        return result
 
     def background(self) -> None:
         """Start the policy's work that no decision of this slot needs (``background()``, where

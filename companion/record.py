@@ -3,12 +3,20 @@
 Layout of ``DIR``::
 
     flight.jsonl   line 1 {"type": "header", ...}; then {"type": "slot", ...} per slot and
-                   {"type": "event", ...} / {"type": "telemetry", ...} lines, each flushed
+                   {"type": "event", ...} / {"type": "telemetry", ...} lines, each flushed;
+                   {"type": "end", ...} (the result) last
     summary.json   outcome, counters, estimate (written at the end)
     track.kml      trajectory for Google Earth;  track.gpx  the same as GPX 1.1
     flight.png     received power vs slot, and the trajectory on the local map
 
 NaN is written as null so that every line is strict JSON.
+
+The header is written before the mission's startup (``begin``: config, policy, seed), so that a
+mission that fails before its search (a refused arm, a policy that cannot reset) still leaves a
+record that says what was flown and why it ended. What only the search's start knows (the
+search context, ``t0_s``, home) is added to that same first line when the search begins
+(``header``): ``begin`` reserves room for it, blanks after the JSON, and the line is rewritten in
+place, so that no other line moves (a reader following the file by offset is not disturbed).
 """
 
 from __future__ import annotations
@@ -23,6 +31,11 @@ from typing import Any
 from xml.sax.saxutils import escape
 
 log = logging.getLogger(__name__)
+
+HEADER_RESERVE_BYTES = 4096
+"""room ``FlightRecord.begin`` leaves in line 1 for the search's fields (the search context, the
+clock and home numbers: about 0.5 kB in a canyon mission; the config, with its long strings, is
+in the part written first)"""
 
 
 def jsonable(value: Any) -> Any:
@@ -58,16 +71,49 @@ class FlightRecord:
         self._fh = self.path.open("w", encoding="utf-8")
         self.slots: list[dict[str, Any]] = []
         self.closed = False
+        self._header: dict[str, Any] | None = None
+        """the header begun as line 1 with room reserved after it (``begin``), if any"""
+        self._header_bytes = 0
 
     def _write(self, obj: dict[str, Any]) -> None:
+        self._write_raw(json.dumps(jsonable(obj), allow_nan=False) + "\n")
+
+    def _write_raw(self, line: str) -> None:
         if self.closed:
             return
-        self._fh.write(json.dumps(jsonable(obj), allow_nan=False) + "\n")
+        self._fh.write(line)
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
+    def begin(self, reserve_bytes: int = HEADER_RESERVE_BYTES, **fields: Any) -> None:
+        """Write line 1, the header, with ``fields`` and room for what ``header`` adds later.
+        Call it before any other line."""
+        self._header = {"type": "header", "created_utc": datetime.now(UTC).isoformat(), "search_started": False,
+                        **fields}
+        text = json.dumps(jsonable(self._header), allow_nan=False)
+        self._header_bytes = len(text) + reserve_bytes + 1
+        self._write_raw(text.ljust(self._header_bytes - 1) + "\n")
+
     def header(self, **fields: Any) -> None:
-        self._write({"type": "header", "created_utc": datetime.now(UTC).isoformat(), **fields})
+        """The header's search fields: into line 1 when ``begin`` wrote it (rewritten in place,
+        the same length), else a header line of its own (a record without ``begin``, or fields
+        too long for the room reserved: readers take the last header line)."""
+        if self._header is None or self.closed:
+            self._write({"type": "header", "created_utc": datetime.now(UTC).isoformat(), **fields})
+            return
+        merged = {**self._header, "search_started": True, **fields}
+        text = json.dumps(jsonable(merged), allow_nan=False)
+        if len(text) + 1 > self._header_bytes:
+            log.warning("flight record header: %d bytes do not fit the %d reserved; written as a later line",
+                        len(text), self._header_bytes)
+            self._header = None
+            self._write(merged)
+            return
+        self._header = merged
+        self._fh.flush()
+        # the same byte count at offset 0 (json.dumps writes ASCII only): no other line moves
+        os.pwrite(self._fh.fileno(), (text.ljust(self._header_bytes - 1) + "\n").encode("ascii"), 0)
+        os.fsync(self._fh.fileno())
 
     def slot(self, entry: dict[str, Any]) -> None:
         self.slots.append(entry)

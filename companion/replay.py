@@ -1,8 +1,10 @@
 """``python -m companion replay DIR``: re-run the policy on a flight record and check its actions.
 
 The policy is rebuilt from the record's header (name, seed, weights, search context) and asked
-again on every slot where the mission asked it, with the history exactly as recorded. Any
-different move or velocity is a mismatch; the command exits 1 when there is one.
+again on every slot where the mission asked it, with the history exactly as recorded: at the
+length the flown command was computed on (the slot's ``history_len``; a late decision carried
+over into the next slot was computed on one slot less than that slot's history). Any different
+move or velocity is a mismatch; the command exits 1 when there is one.
 """
 
 from __future__ import annotations
@@ -41,7 +43,10 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
     """Re-run the policy on the record; returns {'checked', 'mismatches': [...]}."""
     header, slots = read_record(folder)
     if not header:
-        raise ValueError(f"{folder}/flight.jsonl: no header line (record written before the search began?)")
+        raise ValueError(f"{folder}/flight.jsonl: no header line (not a companion flight record?)")
+    if "context" not in header:
+        raise ValueError(f"{folder}/flight.jsonl: the mission ended before the search began (its end "
+                         "line says why): no decision to replay")
     cfg = header.get("config", {})
     name = policy_override or header["policy"]
     options = parse_policy_options(cfg.get("policy_options")) if policy_override is None else {}
@@ -59,13 +64,14 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
         history.append(_obs(entry["obs"]))
         if not entry.get("asked_policy") or entry.get("late"):
             continue
-        cmd = policy.act(list(history))
+        n = int(entry.get("history_len") or len(history))  # (records before history_len: the whole history)
+        cmd = policy.act(list(history[:n]))
         checked += 1
         rec_vel = entry.get("policy_vel_en_m_s") or [math.nan, math.nan]
         same_move = cmd.move == entry.get("move")
         same_vel = all(abs(a - b) <= tol * max(1.0, abs(b)) for a, b in zip(cmd.vel_en_m_s, rec_vel, strict=True))
         if not (same_move and same_vel and bool(cmd.found) == bool(entry.get("found", False))):
             mismatches.append({"slot": entry["slot"], "recorded_move": entry.get("move"), "replayed_move": cmd.move,
-                               "recorded_vel": rec_vel, "replayed_vel": list(cmd.vel_en_m_s)})
+                               "recorded_vel": rec_vel, "replayed_vel": list(cmd.vel_en_m_s), "history_len": n})
     return {"folder": str(folder), "policy": name, "slots": len(slots), "checked": checked,
             "mismatches": mismatches}

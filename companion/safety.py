@@ -151,10 +151,19 @@ class SafetyParams:
     found_hover_tolerance_m: float = 10.0
     fence_margin_m: float | None = None
     """keep this far inside the fence (default: one slot of flight)"""
+    setpoint_hold_s: float | None = None
+    """the longest time a velocity setpoint can be flown before the next one (or the watchdog's
+    zero) replaces it: the fence clip's horizon (default: one slot). The mission derives it from
+    its loop's timing (``companion.mission.longest_setpoint_hold_s``): a setpoint clipped for one
+    slot but flown for two and more would carry the drone past the margin"""
 
     @property
     def margin_m(self) -> float:
         return self.fence_margin_m if self.fence_margin_m is not None else self.speed_m_s * self.slot_s
+
+    @property
+    def horizon_s(self) -> float:
+        return self.setpoint_hold_s if self.setpoint_hold_s is not None else self.slot_s
 
 
 @dataclass
@@ -174,6 +183,9 @@ class Supervisor:
     misses: int = 0
     released: bool = False
     """commanding ended because someone else has the vehicle (pilot override, failsafe)"""
+    found: bool = False
+    """the search ended because the policy found the person (the hover over the estimate was
+    reached): the one source of the found report, never read from the wording of a reason"""
     events: list[str] = field(default_factory=list)
     _phase_before_link_loss: Phase | None = None
 
@@ -186,6 +198,11 @@ class Supervisor:
     def _note(self, text: str) -> None:
         log.info("safety: %s", text)
         self.events.append(text)
+
+    def note(self, text: str) -> None:
+        """Keep what the I/O layer met (a refused Hold, a failed return) among the events that
+        the result line reports."""
+        self._note(text)
 
     def _end(self, action: Action, reason: str) -> Directive:
         self.phase = Phase.ENDED
@@ -300,7 +317,7 @@ class Supervisor:
     def fence_directive(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float],
                         reason: str) -> Directive:
         """A velocity directive after the own geofence has clipped it (the clip is logged)."""
-        vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.slot_s, self.p.margin_m)
+        vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.horizon_s, self.p.margin_m)
         if clipped:
             reason = (f"{reason}; geofence clip ({vel_en_m_s[0]:.1f}, {vel_en_m_s[1]:.1f}) -> "
                       f"({vel[0]:.1f}, {vel[1]:.1f}) m/s")
@@ -348,6 +365,7 @@ class Supervisor:
         dn = self.found_target_en_m[1] - pos_en_m[1]
         d = math.hypot(de, dn)
         if d <= self.p.found_hover_tolerance_m and ground_speed_m_s <= FOUND_STILL_M_S:
+            self.found = True
             if self.p.on_found == "return":
                 return self._end(Action.RTL, "person found: returning to launch")
             return self._end(Action.HOLD, "person found: holding over the estimate")

@@ -1,17 +1,28 @@
-"""Mission startup: wait for the LoRa port and the autopilot's health, take off or wait for the
-pilot's handover, stream setpoints before offboard, climb to the search altitude.
+"""Mission startup: wait for the LoRa port and the autopilot's health, reset the policy, take
+off or wait for the pilot's handover, stream setpoints before offboard, climb to the search
+altitude.
 
 A mixin of :class:`companion.mission.Mission` (it uses the mission's vehicle, config, supervisor
 and setpoint helpers); kept apart so that each file reads in one sitting.
+
+An operator stop (SIGINT/SIGTERM) during the startup is an orderly end: the startup returns
+before the next step (never arming, taking off or entering offboard after it), each wait looks at
+the stop as well, and the mission then ends with exit 0. Only a takeoff the companion itself
+began is followed by a Hold; in a handover the pilot has the vehicle and it is left alone.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
+import threading
 import time
+from collections.abc import Awaitable
 from pathlib import Path
+from typing import Any
 
+from companion.policy_loader import make_context
 from companion.vehicle import VehicleError
 
 log = logging.getLogger(__name__)
@@ -25,22 +36,92 @@ class StartupMixin:
         cfg = self.cfg
         deadline = time.monotonic() + cfg.health_timeout_s
         while self.ingest is not None and not self.ingest.connected.is_set():
+            if self._stopped("waiting for the LoRa port"):
+                return
             if time.monotonic() > deadline:
-                raise VehicleError(f"LoRa port {cfg.lora} did not open within {cfg.health_timeout_s:.0f} s")
+                raise VehicleError(f"LoRa port {cfg.lora} did not open within {cfg.health_timeout_s:.0f} s "
+                                   f"(at {cfg.baud} baud)")
             await asyncio.sleep(0.2)
-        await self.vehicle.wait_healthy(max(deadline - time.monotonic(), 1.0), need_armable=cfg.start == "takeoff")
+        if not await self._unless_stopped(self.vehicle.wait_healthy(
+                max(deadline - time.monotonic(), 1.0), need_armable=cfg.start == "takeoff")):
+            self._stopped("waiting for the vehicle's health")
+            return
         limit = await self.vehicle.read_param_float("MPC_XY_VEL_MAX")
         if limit is not None and cfg.speed_m_s > limit + 1e-6:
             log.warning("requested speed %.1f m/s exceeds the vehicle's MPC_XY_VEL_MAX %.1f m/s: "
                         "the vehicle will fly slower; the history holds measured positions", cfg.speed_m_s, limit)
             self._event("speed above MPC_XY_VEL_MAX", speed_m_s=cfg.speed_m_s, mpc_xy_vel_max=limit)
         self.vehicle_facts = await self._vehicle_facts()
+        if not await self._policy_can_start():
+            return
+        if self._stopped("before arming" if cfg.start == "takeoff" else "before the handover"):
+            return
         if cfg.start == "takeoff":
-            await self.vehicle.arm_and_takeoff(min(TAKEOFF_ALT_M, cfg.altitude_m), timeout_s=120.0)
-            await self._enter_offboard()
-        else:
-            await self._handover()
+            reached = await self.vehicle.arm_and_takeoff(min(TAKEOFF_ALT_M, cfg.altitude_m), timeout_s=120.0,
+                                                         stop=self.stop_event)
+            if not reached or not await self._enter_offboard():
+                self._stopped("after the takeoff began")
+                await self._hold_own_takeoff()
+                return
+        elif not await self._handover():
+            return
         await self._climb()
+
+    def _stopped(self, where: str) -> bool:
+        """True (and logged) when an operator stop has come: the startup goes no further."""
+        if not self.stop_event.is_set():
+            return False
+        log.info("operator stop %s: the companion does not take control", where)
+        return True
+
+    async def _unless_stopped(self, aw: Awaitable[Any]) -> bool:
+        """Await ``aw`` unless an operator stop comes first (then ``aw`` is cancelled): True when
+        it finished. For waits only (health, the operator's key), never for a command on its way."""
+        task = asyncio.ensure_future(aw)
+        stop = asyncio.ensure_future(self.stop_event.wait())
+        try:
+            done, _ = await asyncio.wait({task, stop}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            stop.cancel()
+        if task in done:
+            task.result()  # raises what the wait raised
+            return True
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        return False
+
+    async def _policy_can_start(self) -> bool:
+        """Reset the policy before the vehicle is armed or handed over, with the position now,
+        so that a policy that cannot start a search (a bad context, a missing map) stops the
+        companion on the ground. The search's start resets it again with the position it starts
+        from (``SearchContext.start_enu_m``), the reset a replay repeats."""
+        pos = self.vehicle.state.pos_enu_m or (0.0, 0.0, 0.0)
+        try:
+            await self.worker.reset(make_context(self.cfg, (pos[0], pos[1]), self.vehicle_facts), self.cfg.seed)
+        except Exception as exc:  # noqa: BLE001 - reported as the companion's error, before any flight
+            log.exception("policy %s cannot start a search", self.cfg.policy)
+            self.policy_error = f"policy {self.cfg.policy} cannot start a search (reset before arming): {exc!r}"
+            self.sup.fail(self.policy_error)
+            return False
+        return True
+
+    async def _hold_own_takeoff(self) -> None:
+        """After an operator stop during a takeoff the companion began itself: Hold where the
+        vehicle is (asked again, and reported, when it is not taken)."""
+        from companion.mission import HOLD_ATTEMPTS
+
+        for attempt in range(1, HOLD_ATTEMPTS + 1):
+            try:
+                await self.vehicle.hold()
+            except Exception as exc:  # noqa: BLE001 - asked again, then reported
+                self._vehicle_refused(f"Hold after the stopped takeoff, attempt {attempt}/{HOLD_ATTEMPTS} "
+                                      f"failed: {exc}")
+                continue
+            self.safe_mode_requested = "HOLD"
+            self._event("Hold: operator stop during the takeoff")
+            return
+        self.safe_state_error = f"the vehicle did not take Hold after the stopped takeoff ({HOLD_ATTEMPTS} attempts)"
 
     async def _vehicle_facts(self) -> dict[str, float]:
         """The vehicle's velocity response for the policy (``SearchContext.vehicle``): the
@@ -56,25 +137,33 @@ class StartupMixin:
         log.info("the policy plans its stops with %.2f m/s^2, tau %.2f s", accel, cfg.vehicle_tau_s)
         return {"accel_m_s2": float(accel), "tau_s": float(cfg.vehicle_tau_s)}
 
-    async def _prestream(self, wall_s: float = 1.2, vehicle_s: float = 1.5) -> None:
+    async def _prestream(self, wall_s: float = 1.2, vehicle_s: float = 1.5) -> bool:
         """Setpoints for >= 1 s (wall and vehicle time, with margin) before asking for offboard, as PX4
-        requires; the vehicle-time count starts once the first setpoint has been handed over."""
+        requires; the vehicle-time count starts once the first setpoint has been handed over.
+        False when an operator stop came meanwhile."""
         self.vel_en_m_s = (0.0, 0.0)
         await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
         t_start = self.vehicle.state.t_boot_s or 0.0
         w_start = time.monotonic()
         while True:
+            if self.stop_event.is_set():
+                return False
             await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
             await asyncio.sleep(0.05)
             t = self.vehicle.state.t_boot_s or 0.0
             if time.monotonic() - w_start >= wall_s and t - t_start >= vehicle_s:
-                return
+                return True
             if time.monotonic() - w_start > 30.0:
                 raise VehicleError("vehicle clock does not advance while streaming setpoints")
 
-    async def _enter_offboard(self, attempts: int = 5) -> None:
-        await self._prestream()
+    async def _enter_offboard(self, attempts: int = 5) -> bool:
+        """Stream, then ask for offboard; False (offboard never asked for) when an operator stop
+        comes first."""
+        if not await self._prestream():
+            return False
         for attempt in range(1, attempts + 1):
+            if self.stop_event.is_set():
+                return False
             try:
                 await self.vehicle.start_offboard()
                 break
@@ -83,7 +172,8 @@ class StartupMixin:
                     raise
                 # e.g. denied because the vehicle has not yet seen 1 s of setpoints (a loaded machine)
                 log.warning("offboard start refused (%s); streaming on and retrying (%d/%d)", exc, attempt, attempts)
-                await self._prestream(wall_s=0.5, vehicle_s=1.0)
+                if not await self._prestream(wall_s=0.5, vehicle_s=1.0):
+                    return False
         deadline = time.monotonic() + 5.0
         while self.vehicle.state.mode != "OFFBOARD":
             await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
@@ -93,36 +183,47 @@ class StartupMixin:
         self.streaming = True
         self.sup.begin_offboard()
         self._event("offboard active")
+        return True
 
-    async def _handover(self) -> None:
+    async def _handover(self) -> bool:
+        """Wait until the pilot has flown up and the operator confirms; False when an operator stop
+        came first (the pilot keeps the vehicle: nothing is asked of it)."""
         cfg, st = self.cfg, self.vehicle.state
         log.info("waiting for handover: the pilot flies the vehicle up; the companion never arms")
         while not (st.armed and st.in_air):
-            if self.stop_event.is_set():
-                raise VehicleError("stopped while waiting for handover")
+            if self._stopped("while waiting for the handover"):
+                return False
             await asyncio.sleep(0.2)
         log.info("vehicle airborne; confirm handover (%s)", cfg.handover_confirm)
         if cfg.handover_confirm == "offboard":
             # setpoints must already stream so that the pilot's switch to offboard is accepted
+            failures = 0
             while st.mode != "OFFBOARD":
-                if self.stop_event.is_set():
-                    raise VehicleError("stopped while waiting for the pilot to select offboard")
-                await self.vehicle.set_velocity((0.0, 0.0, 0.0))
+                if self._stopped("while waiting for the pilot to select offboard"):
+                    return False
+                try:
+                    await self.vehicle.set_velocity((0.0, 0.0, 0.0))
+                except VehicleError as exc:  # a link hiccup while the pilot flies: stream on
+                    failures += 1
+                    if failures == 1 or failures % 50 == 0:
+                        log.warning("zero setpoint for the handover not taken (%d): %s", failures, exc)
                 await asyncio.sleep(0.1)
             self.streaming = True
             self.sup.begin_offboard()
             self._event("handover: pilot selected offboard")
-            return
+            return True
         if cfg.handover_confirm == "key":
             print("press Enter to hand the vehicle to the companion", flush=True)  # noqa: T201 - operator prompt
-            await asyncio.get_running_loop().run_in_executor(None, input)
+            if not await self._unless_stopped(_operator_enter()):
+                self._stopped("at the handover prompt")
+                return False
         else:
             while not Path(cfg.handover_confirm).exists():
-                if self.stop_event.is_set():
-                    raise VehicleError("stopped while waiting for the handover flag file")
+                if self._stopped("while waiting for the handover flag file"):
+                    return False
                 await asyncio.sleep(0.2)
         self._event("handover confirmed by the operator")
-        await self._enter_offboard()
+        return await self._enter_offboard()
 
     async def _climb(self) -> None:
         st = self.vehicle.state
@@ -130,3 +231,34 @@ class StartupMixin:
             if not self.sup.commanding or self.stop_event.is_set():
                 return
             await asyncio.sleep(0.05)
+
+
+async def _operator_enter() -> None:
+    """Wait for Enter on stdin. Read in a daemon thread of its own, not the loop's executor: a
+    read that never ends (the operator stopped instead) must neither hold the executor's shutdown
+    nor keep the process alive. VehicleError when stdin is closed (no console to confirm on)."""
+    loop = asyncio.get_running_loop()
+    future = loop.create_future()
+
+    def read() -> None:
+        try:
+            input()
+            result: BaseException | None = None
+        except EOFError:
+            result = VehicleError("handover_confirm = 'key', but stdin is closed: no console to confirm on")
+        except Exception as exc:  # noqa: BLE001 - handed to the loop
+            result = exc
+
+        def settle() -> None:
+            if future.done():
+                return
+            if result is None:
+                future.set_result(None)
+            else:
+                future.set_exception(result)
+
+        with contextlib.suppress(RuntimeError):  # the loop has closed: nobody waits any more
+            loop.call_soon_threadsafe(settle)
+
+    threading.Thread(target=read, name="handover-key", daemon=True).start()
+    await future

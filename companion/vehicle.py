@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, System
+from mavsdk.asyncio.exceptions import MavsdkError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
@@ -46,6 +47,17 @@ async def timed(aw: Awaitable[T], timeout_s: float, what: str) -> T:
             return await aw
     except TimeoutError as exc:
         raise VehicleError(f"{what}: no answer within {timeout_s:.1f} s") from exc
+
+
+async def commanded(aw: Awaitable[T], timeout_s: float, what: str) -> T:
+    """A command to the vehicle, with a timeout: what MAVSDK raises when the request fails
+    (``OffboardError``, ``ActionError``: denied, no connection, busy) becomes VehicleError
+    naming the call, as a timeout does, so that the mission handles one kind of refusal and a
+    dropped link is never a crash."""
+    try:
+        return await timed(aw, timeout_s, what)
+    except MavsdkError as exc:
+        raise VehicleError(f"{what} refused by the vehicle: {exc}") from exc
 
 
 @dataclass
@@ -266,24 +278,41 @@ class Vehicle:
             log.warning("cannot read parameter %s: %s", name, exc)
             return None
 
-    async def arm_and_takeoff(self, takeoff_alt_m: float, timeout_s: float) -> None:
-        await timed(self.action.set_takeoff_altitude(takeoff_alt_m), CALL_TIMEOUT_S, "set takeoff altitude")
-        await timed(self.action.arm(), CALL_TIMEOUT_S, "arm")
+    async def arm_and_takeoff(self, takeoff_alt_m: float, timeout_s: float,
+                              stop: asyncio.Event | None = None) -> bool:
+        """Arm, take off and wait for the takeoff altitude; False when ``stop`` was set first.
+
+        ``stop`` is looked at between the commands and during the climb, never by cancelling a
+        command on its way: a cancelled arm or takeoff could still reach the vehicle after the
+        caller has moved on to Hold."""
+        def stopped() -> bool:
+            return stop is not None and stop.is_set()
+
+        await commanded(self.action.set_takeoff_altitude(takeoff_alt_m), CALL_TIMEOUT_S, "set takeoff altitude")
+        if stopped():
+            return False
+        await commanded(self.action.arm(), CALL_TIMEOUT_S, "arm")
+        if stopped():
+            return False
         log.info("armed; taking off to %.0f m", takeoff_alt_m)
-        await timed(self.action.takeoff(), CALL_TIMEOUT_S, "takeoff")
+        await commanded(self.action.takeoff(), CALL_TIMEOUT_S, "takeoff")
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            if stopped():
+                return False
             pos = self.state.pos_enu_m
             if self.state.in_air and pos is not None and pos[2] >= 0.9 * takeoff_alt_m:
-                return
+                return True
             await asyncio.sleep(0.05)
         raise VehicleError(f"takeoff did not reach {0.9 * takeoff_alt_m:.0f} m within {timeout_s:.0f} s")
 
     # -- commanding ------------------------------------------------------------------------
     async def set_velocity(self, vel_ned_m_s: tuple[float, float, float]) -> None:
+        """Hand MAVSDK the offboard velocity setpoint (it resends the last one at 20 Hz);
+        VehicleError when it is refused (``OffboardError``) or not taken within the timeout."""
         n, e, d = vel_ned_m_s
-        await timed(self.offboard.set_velocity_ned(VelocityNedYaw(n, e, d, float("nan"))), CALL_TIMEOUT_S,
-                    "offboard velocity setpoint")
+        await commanded(self.offboard.set_velocity_ned(VelocityNedYaw(n, e, d, float("nan"))), CALL_TIMEOUT_S,
+                        "offboard velocity setpoint")
 
     async def start_offboard(self) -> None:
         try:
@@ -298,10 +327,10 @@ class Vehicle:
         except Exception as exc:  # noqa: BLE001 - try the other way to Hold
             log.warning("offboard stop failed (%s); requesting Hold", exc)
         if self.state.mode != "HOLD":
-            await timed(self.action.hold(), CALL_TIMEOUT_S, "hold")
+            await commanded(self.action.hold(), CALL_TIMEOUT_S, "hold")
 
     async def return_to_launch(self) -> None:
-        await timed(self.action.return_to_launch(), CALL_TIMEOUT_S, "return to launch")
+        await commanded(self.action.return_to_launch(), CALL_TIMEOUT_S, "return to launch")
 
     async def status_text(self, text: str) -> bool:
         """Send a MAVLink STATUSTEXT from our component (seen by the GCS); False if it failed."""

@@ -99,3 +99,55 @@ class BackgroundRaisesAt:
 
     def estimate(self) -> Estimate | None:
         return None
+
+
+class SlowOnceRandomWalk(RandomWalk):
+    """RandomWalk whose third ``act()`` takes a second of wall time: that decision is late, and
+    the next slot flies it (carried over); replay must ask the policy what it was asked."""
+
+    name = "slow_once_random_walk"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        super().reset(ctx, seed)
+        self.calls = 0
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        self.calls += 1
+        if self.calls == 3:
+            time.sleep(1.0)
+        return super().act(history)
+
+
+class ResetRaises:
+    """Cannot start a search (its reset raises): the companion must stop before arming."""
+
+    name = "reset_raises"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        raise RuntimeError("no map for this area")
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        return Command.from_move(Move.H, 0.0)
+
+    def estimate(self) -> Estimate | None:
+        return None
+
+
+class NeedsTruth(AlwaysEast):
+    """Flies on the ground truth, as the oracle does: refused outside simulation."""
+
+    name = "needs_truth"
+    needs_truth = True
+
+
+class RecordsResets(AlwaysEast):
+    """Keeps the start position of every reset it is given, in order."""
+
+    name = "records_resets"
+
+    def __init__(self) -> None:
+        self.starts: list[tuple[float, float]] = []
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        super().reset(ctx, seed)
+        self.starts.append(tuple(ctx.start_enu_m))

@@ -1,5 +1,7 @@
 """Config: defaults, TOML, command line precedence, errors naming the key and the file."""
 
+from pathlib import Path
+
 import pytest
 
 from companion.__main__ import build_parser
@@ -174,3 +176,75 @@ def test_policy_options_reach_the_policy_and_a_bad_one_is_named(tmp_path):
         load_policy("bayes", options={"no_such_knob": 1})
     with pytest.raises(PolicyLoadError, match="low_ground_prior"):
         load_policy("bayes", options={"low_ground_prior": 1.5})
+
+
+POLICIES = str(Path(__file__).with_name("policies_for_tests.py"))
+
+
+def test_a_policy_that_needs_the_truth_is_refused_outside_simulation_naming_the_key(tmp_path):
+    for argv in (["--policy", "oracle", "--takeoff"], ["--policy", f"{POLICIES}:NeedsTruth"]):
+        with pytest.raises(ConfigError, match="command line: key 'policy'.*simulation"):
+            parse(*argv)
+    with pytest.raises(ConfigError, match="key 'truth_en_m'"):
+        parse("--policy", "oracle", "--simulation")
+    f = tmp_path / "c.toml"
+    f.write_text('policy = "oracle"\n')
+    with pytest.raises(ConfigError, match="c.toml: key 'policy'"):
+        parse("--config", str(f))
+    assert parse("--policy", "oracle", "--simulation", "--truth-en-m", "1", "2").policy == "oracle"
+    assert parse("--policy", f"{POLICIES}:AlwaysEast").policy.endswith(":AlwaysEast")
+
+
+def test_a_bad_command_line_value_is_not_blamed_on_the_config_file(tmp_path):
+    f = tmp_path / "good.toml"
+    f.write_text('policy = "greedy"\nslot_s = -1\n')
+    with pytest.raises(ConfigError) as err:
+        parse("--config", str(f), "--slot-s", "2", "--speed-m-s", "-5")
+    assert str(err.value).startswith("command line: key 'speed_m_s'") and "good.toml" not in str(err.value)
+    with pytest.raises(ConfigError, match="good.toml: key 'slot_s'"):  # the file's own bad value
+        parse("--config", str(f))
+
+
+def test_a_bad_baud_rate_is_a_config_error_naming_baud(tmp_path):
+    with pytest.raises(ConfigError, match="command line: key 'baud'"):
+        parse("--baud", "-1")
+    f = tmp_path / "c.toml"
+    f.write_text("baud = 0\n")
+    with pytest.raises(ConfigError, match="c.toml: key 'baud'"):
+        parse("--config", str(f))
+
+
+@pytest.mark.parametrize("text, key", [
+    ("center_east_m = nan\nradius_m = 3000.0\n", "center_east_m"),
+    ("center_north_m = inf\nradius_m = 3000.0\n", "center_north_m"),
+    ("radius_m = inf\n", "radius_m"),
+    ("radius_m = nan\n", "radius_m"),
+])
+def test_a_geofence_with_a_number_that_is_not_finite_is_refused(tmp_path, text, key):
+    g = tmp_path / "fence.toml"
+    g.write_text(text)
+    with pytest.raises(ConfigError, match=f"fence.toml: key '{key}'"):
+        parse("--geofence", str(g))
+
+
+@pytest.mark.parametrize("flag, key", [
+    ("--search-radius-m", "search_radius_m"), ("--speed-m-s", "speed_m_s"), ("--altitude-m", "altitude_m"),
+    ("--max-climb-m-s", "max_climb_m_s"), ("--alt-gain-per-s", "alt_gain_per_s"),
+    ("--found-hover-tolerance-m", "found_hover_tolerance_m"), ("--vehicle-tau-s", "vehicle_tau_s"),
+    ("--vehicle-accel-m-s2", "vehicle_accel_m_s2"),
+])
+@pytest.mark.parametrize("value", ["inf", "nan"])
+def test_an_area_or_flight_number_that_is_not_finite_is_refused(flag, key, value):
+    with pytest.raises(ConfigError, match=f"command line: key '{key}'"):
+        parse(flag, value)
+
+
+def test_top_level_help_lists_every_fly_option():
+    text = build_parser().format_help()
+    import dataclasses
+    for f in dataclasses.fields(CompanionConfig):
+        if f.name in ("start", "simulation", "truth_en_m"):
+            continue
+        assert "--" + f.name.replace("_", "-") in text, f.name
+    for flag in ("--takeoff", "--wait-for-handover", "--simulation", "--truth-en-m", "fly --help", "replay"):
+        assert flag in text

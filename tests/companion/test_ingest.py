@@ -124,3 +124,14 @@ def test_unplugged_port_is_reopened(tmp_path):
         os.close(s2)
     finally:
         ing.stop()
+
+
+def test_a_baud_rate_pyserial_refuses_is_retried_not_the_end_of_the_reader(pty_pair):
+    _, path = pty_pair
+    ing = SerialIngest(path, -1, lambda r: None, retry_s=0.05)
+    ing.start()
+    try:
+        assert wait_for(lambda: ing.counters.open_failures >= 2)  # counted and retried
+        assert ing._thread.is_alive() and not ing.connected.is_set()
+    finally:
+        ing.stop()

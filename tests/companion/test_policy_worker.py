@@ -16,6 +16,7 @@ class _Slow:
 
     def __init__(self):
         self.calls = 0
+        self.returned = threading.Event()
         self.release = threading.Event()
         self.background_calls = 0
         self.fail_background = False
@@ -24,6 +25,7 @@ class _Slow:
         self.calls += 1
         if not self.release.wait(5.0):
             raise RuntimeError("never released")
+        self.returned.set()
         return ("cmd", len(history))
 
     def background(self):
@@ -174,3 +176,26 @@ def test_what_reset_raises_comes_out_of_reset_and_a_seedless_reset_is_called_wit
 
     asyncio.run(PolicyWorker(NoSeed()).reset("ctx", 1))
     assert got == ["ctx"]
+
+
+def test_a_late_decision_that_ended_meanwhile_is_the_next_command_with_its_history_length():
+    """Every act() call's command is used once, in order (a replay meets the same policy state);
+    ``history_len`` says which history it was computed on."""
+    pol = _Slow()
+    worker = PolicyWorker(pol)
+
+    async def run():
+        assert await worker.decide([1, 2], timeout_s=0.05) is None  # late
+        assert worker.history_len is None
+        pol.release.set()
+        while not pol.returned.is_set():  # it ends before the next slot asks
+            await asyncio.sleep(0.01)
+        await asyncio.sleep(0.05)  # and its result reaches the loop
+        carried = await worker.decide([1, 2, 3], timeout_s=2.0)
+        carried_len = worker.history_len
+        fresh = await worker.decide([1, 2, 3, 4], timeout_s=2.0)
+        return carried, carried_len, fresh, worker.history_len
+
+    carried, carried_len, fresh, fresh_len = asyncio.run(run())
+    assert carried == ("cmd", 2) and carried_len == 2
+    assert fresh == ("cmd", 4) and fresh_len == 4 and pol.calls == 2

@@ -118,3 +118,53 @@ def test_replay_rebuilds_the_policy_with_the_recorded_policy_options(tmp_path):
     # the same flight, its record not stating the options: the defaults choose other legs
     _bayes_record(tmp_path / "without", None)
     assert replay_record(str(tmp_path / "without"))["mismatches"]
+
+
+def test_the_header_is_line_one_from_the_start_and_the_search_fields_fill_it_in_place(tmp_path):
+    rec = FlightRecord(tmp_path)
+    rec.begin(config={"weights": None}, policy=POLICY, seed=3)
+    rec.event(1.0, "offboard active")
+    first = (tmp_path / "flight.jsonl").read_text().splitlines()
+    assert json.loads(first[0])["type"] == "header" and json.loads(first[0])["search_started"] is False
+    size_before = (tmp_path / "flight.jsonl").stat().st_size
+    rec.header(context=dataclasses.asdict(SearchContext()), t0_s=12.5, home_lat_deg=47.0, home_lon_deg=8.0)
+    text = (tmp_path / "flight.jsonl").read_text()
+    assert len(text) == size_before  # filled in place: no other line moved
+    lines = text.splitlines()
+    header = json.loads(lines[0])
+    assert header["type"] == "header" and header["search_started"] is True and header["t0_s"] == 12.5
+    assert header["policy"] == POLICY and header["context"]["slot_s"] == 2.0
+    assert lines[1:] == first[1:]
+    rec.slot({"slot": 0, "t_s": 0.0})
+    rec.finish({"fence": {}, "start_utc": None})
+    got, slots = read_record(tmp_path)
+    assert got["t0_s"] == 12.5 and [s["slot"] for s in slots] == [0]
+    assert [json.loads(ln)["type"] for ln in (tmp_path / "flight.jsonl").read_text().splitlines()] == [
+        "header", "event", "slot", "end"]
+
+
+def test_replay_asks_a_carried_over_decision_at_the_history_it_was_computed_on(tmp_path):
+    """Slot 6's decision was late and flown in slot 7: computed on 7 slots of history, not 8."""
+    from companion.policy_loader import load_policy, reset_policy
+    from companion.replay import replay as replay_record
+
+    ctx = SearchContext(simulation=False)
+    pol = load_policy(POLICY)
+    reset_policy(pol, ctx, 3)
+    rec = FlightRecord(tmp_path)
+    rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=POLICY, seed=3)
+    history = []
+    for k in range(10):
+        obs = SlotObservation(k, 2.0 * k, (0.0, 0.0, 300.0), k % 3 != 0, -110.0, -3.0, -112.0)
+        history.append(obs)
+        entry = {"slot": k, "t_s": obs.t_s, "pos_enu_m": [0.0, 0.0, 300.0], "obs": dataclasses.asdict(obs),
+                 "asked_policy": True, "late": k == 6, "received": obs.received}
+        if k != 6:
+            n = len(history) - 1 if k == 7 else len(history)
+            cmd = pol.act(list(history[:n]))
+            entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), found=False, history_len=n,
+                         carried_over=k == 7)
+        rec.slot(entry)
+    rec.finish({"fence": {}, "start_utc": None})
+    res = replay_record(str(tmp_path))
+    assert res["checked"] == 9 and res["mismatches"] == []

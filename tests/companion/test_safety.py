@@ -150,3 +150,30 @@ def test_an_unsure_found_is_a_look_and_the_search_goes_on():
     assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and "look" in d.reason
     assert sup.phase is Phase.SEARCH and sup.commanding
     assert sup.on_slot(12.0, (0.0, 0.0), True, 0.9).action is Action.ASK_POLICY
+
+
+def test_found_is_a_flag_set_by_the_found_hover_not_a_word_in_a_reason():
+    sup = searching()
+    sup.fail("policy bayes failed on slot 12: RuntimeError('no cell found with finite likelihood')")
+    assert not sup.found
+    sup = searching(on_found="return")
+    sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 0.0))
+    assert not sup.found  # flying to the estimate: not yet
+    d = sup.on_slot(14.0, (29.0, 0.0), True, 0.9, ground_speed_m_s=0.5)
+    assert d.action is Action.RTL and sup.found
+
+
+def test_the_clip_horizon_is_the_longest_a_setpoint_is_flown():
+    hold_s = 5.0  # 2.5 slots of 2 s
+    sup = searching(setpoint_hold_s=hold_s)
+    assert sup.p.horizon_s == hold_s and searching().p.horizon_s == 2.0  # default: one slot
+    r_lim = 1000.0 - 40.0
+    pos = (0.0, 0.0)
+    for _ in range(200):  # east for ever, each setpoint flown for the whole hold
+        d = sup.on_policy(pos, (20.0, 0.0), False, None)
+        pos = (pos[0] + d.vel_en_m_s[0] * hold_s, pos[1] + d.vel_en_m_s[1] * hold_s)
+        assert math.hypot(*pos) <= r_lim + 1e-6
+    assert pos[0] > 900.0
+    # the lost-LoRa search pattern and the approach to an estimate are clipped the same way
+    d = sup.fence_directive((950.0, 0.0), (20.0, 0.0), "lost LoRa: search pattern")
+    assert 950.0 + d.vel_en_m_s[0] * hold_s <= r_lim + 1e-6
