@@ -27,7 +27,10 @@ densities is the marginal likelihood (chain rule) and correlated reports are not
 twice. The predictive density is a Student-t (nu = 4) for NLoS outliers and fading dips,
 and the update clips the innovation at 2.5 sigma. A lost beacon scores log(eps + (1 -
 eps) Phi((floor - mu) / s)) and a received one adds log(1 - that): a cell that predicts
-power under the demodulation floor is unlikely to be heard at all. The posterior is
+power under the demodulation floor is unlikely to be heard at all. The dropout rate eps
+is not known either: a few rates are weighed by the reports and summed out
+(``loss_eps_alternatives``), so a beacon lost nine times in ten is read as dropouts, not as
+a person out of range. The posterior is
 tempered (x lambda) because the model is still approximate (cells, sub-cell LoS); over flat
 ground with its own lambda (``temper_flat``).
 
@@ -114,7 +117,26 @@ class LikelihoodGrid(CellSamples):
         self.pzz = np.ones(shape3)
         self.pi_l = params.los_fraction
         self.score = np.zeros(shape3)
-        """each hypothesis's log-likelihood of the reports so far (untempered)"""
+        """each hypothesis's log-likelihood of the reports so far (untempered), with a beacon
+        dropped regardless of power at the rate ``loss_eps``"""
+        self._eps: np.ndarray | None = None
+        """``loss_eps_alternatives`` as (M, 1, 1, 1), or None. The rate is then summed out:
+        the posterior reads ``score + loss_term``, the log of the prior-weighted sum over the
+        rates of each one's likelihood ratio to ``loss_eps``'s (``rate_kept``, ``rate_lost``;
+        ``loss_eps``'s own is 1), None until a beacon is lost (a term the same for every
+        hypothesis changes no posterior, so a search with every beacon heard is scored to the
+        bit as with ``loss_eps`` alone)"""
+        self.loss_term: np.ndarray | None = None
+        if params.loss_eps_alternatives:
+            alt = np.asarray(params.loss_eps_alternatives, dtype=float)
+            self._eps = alt[:, None, None, None]
+            share = params.loss_eps_alternatives_prior
+            self.rate_kept = np.log(share / alt.size / (1.0 - share)) + np.zeros(alt.size)
+            """per alternative rate: its log prior odds to ``loss_eps``, plus log((1 - rate) /
+            (1 - loss_eps)) for every report received"""
+            self.rate_lost = np.zeros((alt.size, *shape3))
+            """per alternative rate, the sum over the lost beacons of its log likelihood ratio
+            to ``loss_eps``'s"""
         w = np.ones(k) if params.exponent_prior is None else np.asarray(params.exponent_prior, dtype=float)
         self.log_prior = np.log(w / w.sum())[None, :, None]
         """(1, K, 1): the exponent prior, added to the tempered scores (a prior is not tempered)"""
@@ -179,8 +201,9 @@ class LikelihoodGrid(CellSamples):
         # detection against the floor, both classes (logistic approximation of Phi)
         phi = [1.0 / (1.0 + np.exp(np.clip(1.702 * (pr - self.floor_dbm) / np.sqrt(v), -50.0, 50.0)))
                for pr, v in zip(pred, var, strict=True)]
-        p_lost = p.loss_eps + (1.0 - p.loss_eps) * (pl * phi[0] + (1.0 - pl) * phi[1])
-        return (mz, p0z, pzz), a_l, pred, var, sig, (np.log(pl), np.log1p(-pl)), p_lost
+        under = pl * phi[0] + (1.0 - pl) * phi[1]  # the power under the floor
+        p_lost = p.loss_eps + (1.0 - p.loss_eps) * under
+        return (mz, p0z, pzz), a_l, pred, var, sig, (np.log(pl), np.log1p(-pl)), p_lost, under
 
     def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
@@ -274,7 +297,7 @@ class LikelihoodGrid(CellSamples):
             terms = ready[2]
         else:
             terms = self._report_terms(pe, pn)
-        (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost = terms
+        (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost, under = terms
         self.prev_pos = (pe, pn)
         self.replayed += 1
         fld = self.field
@@ -286,6 +309,9 @@ class LikelihoodGrid(CellSamples):
                 self.score = self._field_score()
             else:
                 self.score += np.log(p_lost)
+            if self._eps is not None:
+                self.rate_lost += np.log(self._eps + (1.0 - self._eps) * under) - np.log(p_lost)
+                self._sum_rates()
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -296,6 +322,10 @@ class LikelihoodGrid(CellSamples):
         hi = np.maximum(lt[0], lt[1])
         dd = lt[0] - lt[1]
         self.score += hi + np.log1p(np.exp(-np.abs(dd))) + np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
+        if self._eps is not None:
+            self.rate_kept += np.log1p(-self._eps.ravel()) - math.log1p(-p.loss_eps)
+            if self.loss_term is not None:
+                self._sum_rates()
         # Kalman update, per class, mixed by responsibility; the Student-t's heavy tail
         # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
@@ -318,6 +348,17 @@ class LikelihoodGrid(CellSamples):
             sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]))[0][0])
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
+
+    def _sum_rates(self) -> None:
+        """``loss_term`` from the rates' terms (``loss_eps_alternatives``): log(1 + sum over the
+        alternatives of exp(their log prior odds and likelihood ratio))."""
+        t = self.rate_lost + self.rate_kept[:, None, None, None]
+        top = np.maximum(t.max(axis=0), 0.0)
+        self.loss_term = top + np.log(np.exp(-top) + np.exp(t - top).sum(axis=0))
+
+    def _scores(self) -> np.ndarray:
+        """The scores the posterior reads: ``score``, the dropout rate summed out where it is weighed."""
+        return self.score if self.loss_term is None else self.score + self.loss_term
 
     def start_field(self) -> None:
         """Score the received reports from now on under the field model (``field_cell_m``,
@@ -353,6 +394,12 @@ class LikelihoodGrid(CellSamples):
 
         for name in ("m0", "mz", "p00", "p0z", "pzz", "score"):
             setattr(self, name, lerp(getattr(coarse, name)))
+        if self._eps is not None:
+            self.rate_kept = coarse.rate_kept.copy()
+            self.rate_lost = lerp(coarse.rate_lost)
+            self.loss_term = None
+            if coarse.loss_term is not None:
+                self._sum_rates()
         self.replayed = coarse.replayed
         self.prev_pos = coarse.prev_pos
         self.center_en_m = coarse.center_en_m
@@ -450,13 +497,13 @@ class LikelihoodGrid(CellSamples):
     # -- posterior -------------------------------------------------------------------------------
     def _radio_weights(self) -> np.ndarray:
         """p(scale, exponent | cell), (S, K, C): each cell's tempered scores normalised over the radio grid."""
-        lp = self.temper * self.score + self.log_prior
+        lp = self.temper * self._scores() + self.log_prior
         w = np.exp(lp - lp.max(axis=(0, 1), keepdims=True))
         return w / w.sum(axis=(0, 1), keepdims=True)
 
     def position_posterior(self) -> np.ndarray:
         """p(cell) over this grid, normalised; zero outside the search area."""
-        lp = self.temper * self.score + self.log_prior  # (S, K, C)
+        lp = self.temper * self._scores() + self.log_prior  # (S, K, C)
         m = lp.max(axis=(0, 1))
         lc = m + np.log(np.exp(lp - m).sum(axis=(0, 1))) + self.log_miss + self.log_place
         lc = np.where(self.inside, lc, -np.inf)
@@ -466,6 +513,20 @@ class LikelihoodGrid(CellSamples):
         if self.p.field_cell_m > 0.0:  # the field model's shared spread is taken there
             self.center_en_m = (float(w @ self.e), float(w @ self.n))
         return w
+
+    def loss_rate_posterior(self, w_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the dropout rates weighed, ``loss_eps`` first, and their posterior) at the position
+        posterior ``w_pos``: per hypothesis the rates' weights from the reports
+        (``loss_eps_alternatives``), averaged over the hypotheses as the grid weighs them."""
+        rates = np.array([self.p.loss_eps, *self.p.loss_eps_alternatives])
+        if self._eps is None:
+            return rates, np.ones(1)
+        t = np.concatenate([np.zeros((1, *self.score.shape)),
+                            self.rate_lost + self.rate_kept[:, None, None, None]])
+        t = np.exp(t - t.max(axis=0))
+        t /= t.sum(axis=0)
+        w = self._radio_weights() * w_pos[None, None]
+        return rates, (t * w[None]).sum(axis=(1, 2, 3))
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
         """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""

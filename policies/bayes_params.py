@@ -118,7 +118,24 @@ class BayesParams:
     exponent's ring is the widest, so over a uniform position prior it collects the most mass
     (docs/RESULTS.md, ninth and tenth rounds)"""
     loss_eps: float = 0.2
-    """assumed probability that a beacon is dropped regardless of power"""
+    """assumed probability that a beacon is dropped regardless of power (with
+    ``loss_eps_alternatives``, the likeliest a priori of the rates weighed)"""
+    loss_eps_alternatives: tuple[float, ...] = (0.6, 0.9)
+    """other rates at which beacons may be dropped regardless of power, weighed against
+    ``loss_eps`` by the reports (the rate summed out: each hypothesis's likelihood is the
+    prior-weighted sum over the rates); (): ``loss_eps`` alone. A beacon lost far more often
+    than ``loss_eps`` says (a body over the antenna, interference) otherwise reads as a person
+    out of range: in the canyon with 90 % of the beacons lost, ``loss_eps`` alone found the
+    person in 4 of 50 searches, with these rates in all 50 (median 132.5 slots); with 70 %
+    lost 9 of 10 against 10 of 10. A search that loses no beacon is scored to the bit as
+    without them; paired on 200 canyon searches with none or 30 % lost, +0.16 +- 0.15 and
+    +0.41 +- 0.66 slots, and on 100 plain ones with 30 % lost -0.8 +- 3.4 (docs/RESULTS.md,
+    twenty-ninth round)"""
+    loss_eps_alternatives_prior: float = 0.01
+    """the prior share of ``loss_eps_alternatives``, split evenly among them: small, since a
+    few dozen reports are enough to move it (a rate of 0.9 against 0.2 gains about 1.1 nats a
+    slot where nine beacons in ten are lost), while early beacons lost out of range, which
+    say where the person is not, keep their weight"""
     field_cell_m: float = 0.0
     """0: off. Otherwise, on a refined grid over flat ground with cells no coarser than this,
     received reports are scored under a Gaussian process over the flown ground (the world's
@@ -206,6 +223,14 @@ class BayesParams:
         if x is not None and not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.terrain_steep_m: a height >= 0 (m) expected (or None: every cell "
                              f"sampled alike), got {x!r}")
+        alt = self.loss_eps_alternatives
+        if not isinstance(alt, tuple) or not all(is_real(x) and 0.0 < x < 1.0 for x in alt) or \
+                self.loss_eps in alt:
+            raise ValueError("BayesParams.loss_eps_alternatives: a tuple of dropout rates in (0, 1) other than "
+                             f"loss_eps expected, got {alt!r}")
+        x = self.loss_eps_alternatives_prior
+        if not (is_real(x) and 0.0 < x < 1.0):
+            raise ValueError(f"BayesParams.loss_eps_alternatives_prior: a share of the prior in (0, 1) expected, got {x!r}")
         x = self.low_ground_prior
         if not (is_real(x) and 0.0 <= x < 1.0):
             raise ValueError(f"BayesParams.low_ground_prior: a share of the prior in [0, 1) expected (0: off), got {x!r}")
