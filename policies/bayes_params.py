@@ -127,10 +127,10 @@ class BayesParams:
     than ``loss_eps`` says (a body over the antenna, interference) otherwise reads as a person
     out of range: in the canyon with 90 % of the beacons lost, ``loss_eps`` alone found the
     person in 4 of 50 searches, with these rates in all 50 (median 132.5 slots); with 70 %
-    lost 9 of 10 against 10 of 10. A search that loses no beacon is scored to the bit as
-    without them; paired on 200 canyon searches with none or 30 % lost, +0.16 +- 0.15 and
-    +0.41 +- 0.66 slots, and on 100 plain ones with 30 % lost -0.8 +- 3.4 (docs/RESULTS.md,
-    twenty-ninth round)"""
+    lost the mean fell from 116.3 to 67.5 slots (100 searches, p90 260 -> 102.5). A search
+    that loses no beacon is scored to the bit as without them; paired on 200 canyon searches
+    with none or 30 % lost, +0.16 +- 0.15 and +0.41 +- 0.66 slots, and on 100 plain ones with
+    30 % lost -0.8 +- 3.4 (docs/RESULTS.md, twenty-ninth round)"""
     loss_eps_alternatives_prior: float = 0.01
     """the prior share of ``loss_eps_alternatives``, split evenly among them: small, since a
     few dozen reports are enough to move it (a rate of 0.9 against 0.2 gains about 1.1 nats a
