@@ -37,12 +37,6 @@ def parse_policy_options(text: str | None) -> dict[str, Any]:
     return out
 
 
-_REGISTRY_CLASSES = {"oracle": ("policies.oracle", "OraclePolicy"), "greedy": ("policies.greedy", "GreedyPolicy"),
-                     "bayes": ("policies.bayes", "BayesPolicy")}
-"""where the registry's built-in policies live, so that a class attribute (``needs_truth``) can be
-read at config validation without building the policy (a learned policy's class is known only
-once its factory has built it: the mission checks the built object as well)"""
-
 _FILE_MODULES: dict[Path, Any] = {}
 """policy files already imported, by resolved path: config validation reads the class and the
 mission builds it from the same module, so the file runs once"""
@@ -83,11 +77,10 @@ def policy_needs_truth(name: str) -> bool:
     try:
         if ":" in name:
             cls = _policy_class(name)
-        elif name in _REGISTRY_CLASSES:
-            module, cls_name = _REGISTRY_CLASSES[name]
-            cls = getattr(importlib.import_module(module), cls_name)
         else:
-            return False
+            from policies.registry import builtin_class
+
+            cls = builtin_class(name)  # (None for a learned policy: the mission checks the built one)
     except Exception:  # noqa: BLE001 - a policy that cannot be imported is reported when it is loaded
         return False
     return bool(getattr(cls, "needs_truth", False))

@@ -24,25 +24,20 @@ class PolicyUnavailable(LookupError):
     """A policy name is unknown, or known but not usable yet (missing module or weights)."""
 
 
-def _oracle(**kw: Any):
-    from policies.oracle import OraclePolicy
-
-    return OraclePolicy(**kw)
-
-
-def _greedy(**kw: Any):
-    from policies.greedy import GreedyPolicy
-
-    return GreedyPolicy(**kw)
+_BUILTIN: dict[str, tuple[str, str]] = {"oracle": ("policies.oracle", "OraclePolicy"),
+                                        "greedy": ("policies.greedy", "GreedyPolicy"),
+                                        "bayes": ("policies.bayes", "BayesPolicy")}
+"""the built-in policies: module and class, imported on first use"""
 
 
-def _bayes(**kw: Any):
-    from policies.bayes import BayesPolicy
-
-    return BayesPolicy(**kw)
-
-
-_BUILTIN: dict[str, Callable[..., Any]] = {"oracle": _oracle, "greedy": _greedy, "bayes": _bayes}
+def builtin_class(name: str) -> type | None:
+    """The class of the built-in policy ``name`` (its module imported now), or None for any
+    other name: what a caller reads off a policy before building it (``needs_truth``). A
+    learned policy's class is known only once its factory has built it."""
+    if name not in _BUILTIN:
+        return None
+    module, cls_name = _BUILTIN[name]
+    return getattr(importlib.import_module(module), cls_name)
 
 
 def _learned() -> dict[str, Callable[..., Any]]:
@@ -63,7 +58,7 @@ def available() -> list[str]:
 def make(name: str, **kwargs: Any):
     """Build the policy ``name`` (oracle, greedy, bayes, rl, meta) with its keyword options."""
     if name in _BUILTIN:
-        return _BUILTIN[name](**kwargs)
+        return builtin_class(name)(**kwargs)
     learned = _learned()
     if name in learned:
         return learned[name](**kwargs)
