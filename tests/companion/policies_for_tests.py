@@ -102,10 +102,14 @@ class BackgroundRaisesAt:
 
 
 class SlowOnceRandomWalk(RandomWalk):
-    """RandomWalk whose third ``act()`` takes a second of wall time: that decision is late, and
-    the next slot flies it (carried over); replay must ask the policy what it was asked."""
+    """RandomWalk whose third ``act()`` does not return until its ``release`` event is set, when a
+    test has given it one: the test sets it once the companion has given up waiting for that
+    decision (it is late, whatever the machine's load), so the next slot flies it (carried over).
+    Without an event (replay's fresh instance) it answers at once; replay must ask the policy what
+    it was asked. An event never set lets go after ``hold_s`` of wall time."""
 
     name = "slow_once_random_walk"
+    hold_s = 30.0
 
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
         super().reset(ctx, seed)
@@ -113,8 +117,9 @@ class SlowOnceRandomWalk(RandomWalk):
 
     def act(self, history: list[SlotObservation]) -> Command:
         self.calls += 1
-        if self.calls == 3:
-            time.sleep(1.0)
+        release = getattr(self, "release", None)
+        if self.calls == 3 and release is not None:
+            release.wait(self.hold_s)
         return super().act(history)
 
 

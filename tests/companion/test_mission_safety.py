@@ -225,7 +225,19 @@ def test_a_late_decision_carried_into_the_next_slot_replays_the_same(missions, c
     rec = tmp_path / "rec"
     m, _ = missions(Knobs(), policy=f"{POLICIES}:SlowOnceRandomWalk", max_mission_s=16.0, search_radius_m=FAR,
                     record=str(rec))
+    # the third decision is held until the companion has stopped waiting for it (decide gave None)
+    m.policy.release = threading.Event()
+    decide = m.worker.decide
+
+    async def decide_and_release(history, timeout_s):
+        cmd = await decide(history, timeout_s)
+        if cmd is None:
+            m.policy.release.set()
+        return cmd
+
+    m.worker.decide = decide_and_release
     rc, res = fly(m, capsys)
+    assert m.policy.release.is_set() and m.policy.calls > 3
     slots = [x for x in record_lines(rec) if x["type"] == "slot"]
     assert any(s["late"] for s in slots)
     # the i-th slot line's history holds i + 1 slots; a carried-over command was computed on fewer
