@@ -267,13 +267,16 @@ class Autopilot:
         if frame in (mav.MAV_FRAME_LOCAL_OFFSET_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
             here = (self.pos_enu_m[1], self.pos_enu_m[0], -self.pos_enu_m[2])
             pos = tuple(None if p is None else p + h for p, h in zip(pos, here, strict=True))
-        if pos[2] is None and vel[2] is None and (self._setpoint is None or self._setpoint.pos_ned_m[2] is None):
-            pos = (pos[0], pos[1], -float(self.pos_enu_m[2]))  # hold the altitude it had
+        gap_s = self.t_s - self._sp_last_s
+        # a stream goes on (no gap longer than the offboard loss timeout): its altitude stays; a
+        # new stream never inherits one held by an earlier session, minutes and metres away
+        same_stream = self._setpoint is not None and gap_s <= self.params["COM_OF_LOSS_T"]
+        if pos[2] is None and vel[2] is None and (not same_stream or self._setpoint.pos_ned_m[2] is None):
+            pos = (pos[0], pos[1], -float(self.pos_enu_m[2]))  # hold the altitude it has
         elif pos[2] is None and vel[2] is None:
             pos = (pos[0], pos[1], self._setpoint.pos_ned_m[2])
         self._setpoint = Setpoint(pos, vel, used(type_mask & _IGNORE_YAW, yaw_rad),
                                   used(type_mask & _IGNORE_YAW_RATE, yaw_rate_rad_s))
-        gap_s = self.t_s - self._sp_last_s
         if gap_s > self.params["COM_OF_LOSS_T"]:
             self._sp_stream_start_s = self.t_s
             if math.isfinite(gap_s):

@@ -262,6 +262,24 @@ def test_a_nan_in_a_used_setpoint_field_leaves_that_axis_uncontrolled(field):
     assert ap.yaw_rad == pytest.approx(0.3, abs=1e-9)
 
 
+def test_a_new_offboard_session_without_an_altitude_holds_the_one_it_has():
+    """A velocity setpoint with neither z nor vz holds the altitude: within one stream the stream's
+    own, in a new stream the vehicle's, never the one an earlier session held."""
+    ap = airborne(30.0)
+    no_z = VEL_ONLY | 0b100000  # vz ignored as well
+    _fly_setpoint(ap, POS_VEL, (0.0, 0.0, -30.0), (2.0, 0.0, 0.0), 0.0, 0.0, 3.0)  # session 1: 30 m
+    _fly_setpoint(ap, no_z, (0, 0, 0), (2.0, 0.0, 0.0), 0.0, 0.0, 3.0)  # the same stream: keeps 30 m
+    assert ap.mode is FlightMode.OFFBOARD and ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
+    ap.params.set("RTL_RETURN_ALT", 60.0)
+    assert ap.set_mode(FlightMode.RTL) == ACCEPTED  # the stream stops; the return climbs to 60 m
+    run(ap, 12.0)
+    taken_back_m = float(ap.pos_enu_m[2])
+    assert ap.mode is FlightMode.RTL and taken_back_m > 45.0
+    _fly_setpoint(ap, no_z, (0, 0, 0), (2.0, 0.0, 0.0), 0.0, 0.0, 8.0)  # session 2, taken back mid-climb
+    assert ap.mode is FlightMode.OFFBOARD
+    assert ap.pos_enu_m[2] == pytest.approx(taken_back_m, abs=3.0)  # (the climb's own overshoot)
+
+
 def test_param_set_outside_its_bounds_is_rejected_and_the_old_value_kept():
     """A zero speed limit or acceleration would stop the kinematics; an int beyond int32 cannot be sent."""
     ap = airborne()
