@@ -399,44 +399,7 @@ class Mission(StartupMixin):
                     d = Directive(Action.NONE, reason="policy late (watchdog)")
                     last_move = int(Move.H)
                 else:
-                    # the history the command was computed on: shorter than this slot's when it
-                    # is the late decision of an earlier slot carried over (replay asks at it)
-                    entry["history_len"] = self.worker.history_len
-                    if self.worker.history_len is not None and self.worker.history_len < len(self.history):
-                        entry["carried_over"] = True
-                        self._event(f"slot {k} flies the late decision made on {self.worker.history_len} "
-                                    f"slots of history", slot=k)
-                    est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
-                    est_en = (est.east_m, est.north_m) if est is not None else None
-                    entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
-                                 found=bool(cmd.found))
-                    if est is not None:
-                        entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
-                                             "radius95_m": est.radius95_m}
-                    if cfg.look_confirm == "simulated-camera":
-                        # the simulator's found rule as a sensor: the person within the found
-                        # radius under the drone that hovers this slot
-                        seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
-                        accepted = bool(cmd.found) and seen
-                        if cmd.found:
-                            entry["look_seen"] = seen
-                        if accepted:  # the camera saw the person within its footprint: keep the
-                            # policy's point when it lies inside the footprint, else the drone's
-                            inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
-                            est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
-                            est_en = (est.east_m, est.north_m)
-                    else:
-                        accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
-                    entry["found_accepted"] = accepted
-                    if cmd.found and not accepted:
-                        if cfg.look_confirm == "simulated-camera":
-                            d = self.sup.on_look_unseen()
-                        else:
-                            d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
-                    else:
-                        if accepted:
-                            self._set_estimate(est, pos_en)
-                        d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en)
+                    d = self._on_command(k, cmd, pos_en, entry)
                     last_move = int(cmd.move) if cmd.move is not None else int(Move.H)
             else:
                 last_move = int(Move.H)
@@ -460,6 +423,50 @@ class Mission(StartupMixin):
             self._progress(k, obs, d)
             k += 1
             self.slot = k  # kept current: a loop ended by an exception still reports its slots
+
+    def _on_command(self, k: int, cmd: Any, pos_en: tuple[float, float], entry: dict[str, Any]) -> Directive:
+        """The supervisor's directive for the policy's command on slot k, the look (the policy's
+        "found") judged by the camera or by the estimate's radius; records what it saw in entry."""
+        cfg = self.cfg
+        # the history the command was computed on: shorter than this slot's when it
+        # is the late decision of an earlier slot carried over (replay asks at it)
+        entry["history_len"] = self.worker.history_len
+        if self.worker.history_len is not None and self.worker.history_len < len(self.history):
+            entry["carried_over"] = True
+            self._event(f"slot {k} flies the late decision made on {self.worker.history_len} "
+                        f"slots of history", slot=k)
+        est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
+        est_en = (est.east_m, est.north_m) if est is not None else None
+        entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
+                     found=bool(cmd.found))
+        if est is not None:
+            entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
+                                 "radius95_m": est.radius95_m}
+        if cfg.look_confirm == "simulated-camera":
+            # the simulator's found rule as a sensor: the person within the found
+            # radius under the drone that hovers this slot
+            seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
+            accepted = bool(cmd.found) and seen
+            if cmd.found:
+                entry["look_seen"] = seen
+            if accepted:  # the camera saw the person within its footprint: keep the
+                # policy's point when it lies inside the footprint, else the drone's
+                inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
+                est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
+                est_en = (est.east_m, est.north_m)
+        else:
+            accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
+        entry["found_accepted"] = accepted
+        if cmd.found and not accepted:
+            if cfg.look_confirm == "simulated-camera":
+                d = self.sup.on_look_unseen()
+            else:
+                d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
+        else:
+            if accepted:
+                self._set_estimate(est, pos_en)
+            d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en)
+        return d
 
     def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,
                     d: Directive) -> dict[str, Any]:
