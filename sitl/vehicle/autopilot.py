@@ -29,6 +29,13 @@ PRE_OFFBOARD_STREAM_S = 1.0
 """Setpoints must have streamed this long before OFFBOARD is accepted."""
 POS_GAIN_1_S = 1.0
 """Horizontal position error to velocity setpoint gain in position-holding modes."""
+BRAKE_ACCEL_FRACTION = 0.8
+"""Of MPC_ACC_HOR, the deceleration a position-holding mode plans its approach and its braking
+stop with (the rest is margin for the velocity loop's lag)."""
+BRAKING_MODES = (FlightMode.HOLD, FlightMode.POSCTL)
+"""Entered while moving, these hold where the vehicle comes to a stop, not where it was: PX4's
+Loiter for a multicopter takes its braking point (``calculate_breaking_stop``, "otherwise the
+vehicle will overshoot and go back"), and Position mode with the sticks centred brakes and holds."""
 YAW_RATE_MAX_RAD_S = math.radians(90.0)
 FORCE_DISARM_MAGIC = 21196.0
 """COMPONENT_ARM_DISARM param2 that forces a disarm in the air (MAVLink convention)."""
@@ -292,6 +299,21 @@ class Autopilot:
         self.mode = mode
         self._failsafe_due = None
         self._hold_enu_m = self.pos_enu_m.copy()
+        if mode in BRAKING_MODES and not self.landed:
+            self._hold_enu_m[:2] += self._braking_offset_m()
+
+    def _brake_accel_m_s2(self) -> float:
+        return BRAKE_ACCEL_FRACTION * float(self.params["MPC_ACC_HOR"])
+
+    def _braking_offset_m(self) -> np.ndarray:
+        """Where a stop at the planned deceleration from the present horizontal velocity ends,
+        from here (east, north): v^2 / 2a along the velocity, plus the velocity loop's lag."""
+        v = np.asarray(self.kin_state.vel_enu_m_s[0, :2], dtype=float)
+        speed = float(np.hypot(*v))
+        if speed < 1e-6:
+            return np.zeros(2)
+        dist = speed**2 / (2.0 * self._brake_accel_m_s2()) + speed * self._kin_params().tau_xy_s
+        return v / speed * dist
 
     def _rtl_phase(self) -> str:
         """climb, return, descend: a sequence, as PX4's RTL is. Once the descent has begun it stays
@@ -317,12 +339,17 @@ class Autopilot:
         return self._kin_cache
 
     def _hold_xy(self, target_enu_m, speed_limit_m_s: float | None = None) -> np.ndarray:
-        v = POS_GAIN_1_S * (np.asarray(target_enu_m[:2]) - self.pos_enu_m[:2])
+        """Velocity setpoint towards a held point: proportional near it, and farther out no more
+        than a stop at the planned deceleration allows (sqrt(2 a d)), so an approach at speed
+        brakes in time instead of overshooting and coming back."""
+        err = np.asarray(target_enu_m[:2], dtype=float) - self.pos_enu_m[:2]
+        dist = float(np.hypot(*err))
+        if dist < 1e-9:
+            return np.zeros(2)
+        speed = min(POS_GAIN_1_S * dist, math.sqrt(2.0 * self._brake_accel_m_s2() * dist))
         if speed_limit_m_s is not None:
-            n = float(np.hypot(*v))
-            if n > speed_limit_m_s:
-                v *= speed_limit_m_s / n
-        return v
+            speed = min(speed, speed_limit_m_s)
+        return err / dist * speed
 
     def _land_vz(self) -> float:
         if self.pos_enu_m[2] > self.params["MPC_LAND_ALT2"]:

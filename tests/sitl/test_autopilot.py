@@ -280,6 +280,41 @@ def test_a_new_offboard_session_without_an_altitude_holds_the_one_it_has():
     assert ap.pos_enu_m[2] == pytest.approx(taken_back_m, abs=3.0)  # (the climb's own overshoot)
 
 
+@pytest.mark.parametrize("how", ["hold", "pilot"])
+def test_hold_entered_at_speed_brakes_to_a_stop_and_holds_there(how):
+    """PX4's Loiter (and Position mode with the sticks centred) holds the multicopter's braking
+    point: the vehicle stops ahead of where the mode was entered and stays, not overshooting and
+    flying back to the entry point."""
+    ap = airborne(300.0)
+    _fly_setpoint(ap, VEL_ONLY, (0, 0, 0), (0.0, 20.0, 0.0), 0.0, 0.0, 12.0)  # east at 20 m/s
+    assert ap.vel_enu_m_s[0] == pytest.approx(20.0, abs=0.1)
+    entry_e = float(ap.pos_enu_m[0])
+    if how == "hold":
+        assert ap.set_mode(FlightMode.HOLD) == ACCEPTED
+    else:
+        ap.do_pilot_override()
+    east = []
+    for _ in range(int(25.0 / DT_S)):
+        ap.step(DT_S)
+        east.append(float(ap.pos_enu_m[0]) - entry_e)
+    stop_m = 20.0**2 / (2.0 * ap.params["MPC_ACC_HOR"])  # the shortest stop the vehicle can make
+    assert east[-1] >= stop_m  # held ahead, where it stopped
+    assert max(east) - east[-1] < 5.0  # no overshoot and return
+    assert abs(ap.vel_enu_m_s[0]) < 0.05 and abs(ap.pos_enu_m[1]) < 0.5
+
+
+def test_the_return_brakes_onto_home_without_overshooting_it():
+    ap = airborne(30.0)
+    _fly_setpoint(ap, VEL_ONLY, (0, 0, 0), (0.0, 20.0, 0.0), 0.0, 0.0, 30.0)  # about 550 m east
+    assert ap.set_mode(FlightMode.RTL) == ACCEPTED
+    east = []
+    for _ in range(int(80.0 / DT_S)):
+        ap.step(DT_S)
+        east.append(float(ap.pos_enu_m[0]))
+    assert min(east) > -3.0  # (the old proportional approach at cruise speed went 22 m past home)
+    assert ap.landed
+
+
 def test_param_set_outside_its_bounds_is_rejected_and_the_old_value_kept():
     """A zero speed limit or acceleration would stop the kinematics; an int beyond int32 cannot be sent."""
     ap = airborne()
