@@ -22,12 +22,19 @@ import numpy as np
 from sitl.wire import codec
 from sitl.wire.codec import Beacon, encode_beacon
 from sitl.wire.gateways import FlGatewayTwin, GlGatewayTwin, GpsFix
+from sitl.world import lora
 
 log = logging.getLogger(__name__)
 
 #: SX1278 time on air (SF9, 125 kHz, CR 4/5, 8-symbol preamble, CRC, explicit header): SPEC.md
 BEACON_TOA_S = 0.123904
 REPORT_TOA_S = 0.246784
+#: the only LoRa settings this timing (and the gateways' firmware) is for: a channel whose ``radio``
+#: has others is refused
+FIRMWARE_RADIO = lora.FIRMWARE_RADIO
+#: the FL's radio is half duplex: beacon and REPORT must fit in half a slot, since a missed-beacon
+#: REPORT goes out half a slot after the beacon time (SPEC.md §4)
+MIN_SLOT_S = 2.0 * (BEACON_TOA_S + REPORT_TOA_S)
 
 
 class PacketSource(Protocol):
@@ -140,8 +147,15 @@ class LoraLink:
             raise LinkConfigError("LoraLink mode 'ground' needs a station_channel (drone -> rescue station)")
         if not 0 <= node_id <= 255:
             raise LinkConfigError(f"LoraLink node_id must be 0..255, got {node_id}")
-        if slot_s <= 0:
-            raise LinkConfigError(f"LoraLink slot_s must be > 0, got {slot_s}")
+        if not slot_s > MIN_SLOT_S:
+            raise LinkConfigError(f"LoraLink slot_s must be > {MIN_SLOT_S:.4f} s (the beacon and the FL's REPORT "
+                                  f"on air within half a slot), got {slot_s}")
+        for which, ch in (("channel", channel), ("station_channel", station_channel)):
+            radio = getattr(ch, "radio", None)
+            for key, fixed in FIRMWARE_RADIO.items():
+                if radio is not None and getattr(radio, key, fixed) != fixed:
+                    raise LinkConfigError(f"LoraLink: the {which}'s radio has {key} = {getattr(radio, key)}; the "
+                                          f"link's timing and the gateways' firmware implement {key} = {fixed} only")
         self.channel = channel
         self.station_channel = station_channel
         self.rng = rng

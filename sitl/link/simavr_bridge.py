@@ -7,11 +7,16 @@ an antenna, and the controller decides whether, and with what RegPktRssiValue /
 RegPktSnrValue, it reaches another board.
 
 ``SimavrLink`` has the per-slot interface of ``sitl.link.LoraLink`` (``step(slot, drone) ->
-SlotOutput``, same constructor, same random draws in the same order), but the beacon, the
-REPORT and the RELAYED_REPORT are made by the firmware: the node board beacons on its own
-2 s timer, the FL board parses the NMEA the SITL writes for the drone's position, and the GL
-board relays. The frames are byte-identical to the Python twins' for the same inputs (tested
-in ``tests/firmware``). Call ``close()`` (or use it as a context manager) to stop lorasim.
+SlotOutput``, the same constructor arguments, the same random draws in the same order), but the
+beacon, the REPORT and the RELAYED_REPORT are made by the firmware: the node board beacons on
+its own 2 s timer, the FL board parses the NMEA the SITL writes for the drone's position, and
+the GL board relays. The firmware fixes three of the arguments at compile time, and they are
+SimavrLink's defaults: ``slot_s`` 2 s (SLOT_MS) and ``first_seq`` 1 (the node numbers its
+beacons from 0, and its seq-0 beacon goes out unheard while the boards start) are refused
+otherwise; another ``node_id`` is warned about and ignored (the frames carry 7, NODE_ID).
+Given those three values, a ``LoraLink`` makes frames byte-identical to the firmware's for
+the same inputs (tested in ``tests/firmware``); ``LoraLink``'s own defaults differ
+(node 1, first seq 0). Call ``close()`` (or use it as a context manager) to stop lorasim.
 """
 
 from __future__ import annotations
@@ -42,6 +47,9 @@ BOARDS = ("node", "flgw", "glgw")
 #: compile-time constants of the firmware (firmware/include/apps.h: SLOT_MS, NODE_ID)
 FIRMWARE_SLOT_S = 2.0
 FIRMWARE_NODE_ID = 7
+#: the seq of the node's beacon in slot 0 of a SimavrLink: the node counts from 0 (node_app.c)
+#: and its seq-0 beacon is let pass unheard while SimavrLink starts the boards
+FIRMWARE_FIRST_SEQ = 1
 #: how long a board may take to put a frame on its UART / a packet on the air after its trigger
 REPORT_WINDOW_S = 0.40
 #: the FL's GPS sentences for the missed-beacon deadline are written this long before it
@@ -224,7 +232,7 @@ class SimavrLink(LoraLink):
         mode: Literal["onboard", "ground"] = "onboard",
         station_channel=None,
         node_id: int = FIRMWARE_NODE_ID,
-        first_seq: int = 0,
+        first_seq: int = FIRMWARE_FIRST_SEQ,
         slot_s: float = FIRMWARE_SLOT_S,
         utc_time_of_day_at_t0_s: float = 36_000.0,
         faults: LinkFaults | None = None,
@@ -235,6 +243,9 @@ class SimavrLink(LoraLink):
                          faults=faults)
         if abs(self.slot_s - FIRMWARE_SLOT_S) > 1e-9:
             raise LinkConfigError(f"SimavrLink: the firmware's slot is {FIRMWARE_SLOT_S} s (SLOT_MS), got {slot_s}")
+        if first_seq != FIRMWARE_FIRST_SEQ:
+            raise LinkConfigError(f"SimavrLink: the node firmware numbers its own beacons; slot 0 carries seq "
+                                  f"{FIRMWARE_FIRST_SEQ}, so first_seq must be {FIRMWARE_FIRST_SEQ}, got {first_seq}")
         if node_id != FIRMWARE_NODE_ID:
             log.warning("SimavrLink: the node firmware sends node id %d, not %d", FIRMWARE_NODE_ID, node_id)
         boards = {"node": elf_path("node"), "flgw": elf_path("flgw")}

@@ -144,10 +144,13 @@ def nmea_gga(lat_deg: float, lon_deg: float, alt_m: float, utc_time_of_day_s: fl
 
 def nmea_rmc(lat_deg: float, lon_deg: float, utc_time_of_day_s: float, ddmmyy: str = "141226",
              valid: bool = True, speed_kn: float = 0.0, course_deg: float = 0.0) -> bytes:
-    """One ``$GPRMC`` sentence with the same time and position digits as ``nmea_gga``."""
+    """One ``$GPRMC`` sentence with the same time and position digits as ``nmea_gga``.
+
+    The course is rounded to 0.1 deg before it is wrapped, so it stays in NMEA's 0.0 .. 359.9.
+    """
     if valid:
         fields = ["A", _nmea_coord(lat_deg, False), _nmea_coord(lon_deg, True), f"{speed_kn:.1f}",
-                  f"{course_deg % 360.0:.1f}", ddmmyy, "", "", "A"]
+                  f"{round(course_deg, 1) % 360.0:.1f}", ddmmyy, "", "", "A"]
     else:
         fields = ["V", ",", ",", "", "", ddmmyy, "", "", "N"]
     body = ",".join(["GPRMC", _nmea_time(utc_time_of_day_s), *fields])

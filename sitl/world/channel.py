@@ -38,10 +38,47 @@ from sitl.world.grid import bilinear
 from sitl.world.shadowing import ShadowField, exponential_field
 from sitl.world.terrain import Terrain, knife_edge_loss_db, wavelength_m
 
+#: the physical range of a radio knob: (low, high, whether low itself is allowed); a knob not
+#: listed needs only be finite. ``RadioParams`` checks them, and the scenario loader too (naming
+#: the file and the key), which also holds sf / bw_hz / cr / preamble / payload to the firmware's.
+RADIO_RANGES: dict[str, tuple[float, float, bool]] = {
+    "freq_mhz": (0.0, math.inf, False),
+    "sf": (lora.SF_MIN, lora.SF_MAX, True),
+    "bw_hz": (0.0, math.inf, False),
+    "cr": (1, 4, True),
+    "preamble_symbols": (6, 65535, True),
+    "payload_bytes": (1, 255, True),
+    "n_los": (0.0, math.inf, False),
+    "n_nlos": (0.0, math.inf, False),
+    "max_excess_loss_db": (0.0, math.inf, True),
+    "sigma_los_db": (0.0, math.inf, True),
+    "sigma_nlos_db": (0.0, math.inf, True),
+    "sigma_floor_los_db": (0.0, math.inf, True),
+    "sigma_floor_nlos_db": (0.0, math.inf, True),
+    "sigma_elevation_deg": (0.0, math.inf, False),
+    "decorrelation_m": (0.0, math.inf, False),
+    "nakagami_m_nlos": (0.5, math.inf, True),
+    "fading_samples_per_packet": (1.0, math.inf, True),
+    "noise_figure_db": (0.0, math.inf, True),
+    "snr_estimate_sigma_db": (0.0, math.inf, True),
+    "antenna_height_m": (0.0, math.inf, True),
+    "map_cell_m": (0.0, math.inf, True),
+}
+
+
+def radio_range_error(name: str, value) -> str | None:
+    """Why ``value`` is no valid ``RadioParams.<name>`` (e.g. "is out of range (0.0, inf)"), or None."""
+    if not math.isfinite(value):
+        return "is not finite"
+    lo, hi, lo_ok = RADIO_RANGES.get(name, (-math.inf, math.inf, True))
+    if (value < lo if lo_ok else value <= lo) or value > hi:
+        return f"is out of range {'[' if lo_ok else '('}{lo}, {hi}{']' if math.isfinite(hi) else ')'}"
+    return None
+
 
 @dataclass(frozen=True)
 class RadioParams:
-    """Every radio knob of a scenario, with published-order defaults."""
+    """Every radio knob of a scenario, with published-order defaults (ranges: ``RADIO_RANGES``)."""
 
     freq_mhz: float = 433.0
     """carrier frequency"""
@@ -92,6 +129,12 @@ class RadioParams:
     """node antenna above ground (a person lying or sitting)"""
     map_cell_m: float = 0.0
     """resolution of the precomputed map (0: twice the terrain cell, at least 20 m)"""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            why = radio_range_error(f.name, getattr(self, f.name))
+            if why:
+                raise ValueError(f"RadioParams.{f.name} = {getattr(self, f.name)} {why}")
 
     @property
     def wavelength_m(self) -> float:

@@ -20,6 +20,10 @@ DEMOD_FLOOR_DB = {6: -5.0, 7: -7.5, 8: -10.0, 9: -12.5, 10: -15.0, 11: -17.5, 12
 #: RSSI offset of the SX1278 low-frequency port (RFI_LF, 433 MHz band), dB
 RSSI_OFFSET_LF_DB = -164.0
 BOLTZMANN_DBM_HZ = -174.0
+#: the LoRa settings the node, FL and GL firmware are built for (firmware/src/sx1278.c,
+#: ``sx1278_default_config``; SPEC.md §1: SF9, 125 kHz, CR 4/5, 8-symbol preamble, 8-byte beacon),
+#: keyed like ``RadioParams``; the link's timing (``sitl.link.LoraLink``) is this configuration's
+FIRMWARE_RADIO = {"sf": 9, "bw_hz": 125e3, "cr": 1, "preamble_symbols": 8, "payload_bytes": 8}
 
 
 def demod_floor_db(sf: int) -> float:

@@ -2,10 +2,13 @@
 
 Built-ins live in ``sitl/scenarios/*.toml``; users pass a path instead of a name. Every
 key is checked: an unknown key, a wrong type or an out-of-range value raises
-``ScenarioError`` naming the file and the dotted key.
+``ScenarioError`` naming the file and the dotted key. The radio's LoRa settings must be the
+firmware's (``lora.FIRMWARE_RADIO``: SF9, 125 kHz, CR 4/5, 8-symbol preamble, 8-byte beacon).
 
-Frame: east/north metres around home (the launch point, ground level 0 m). The search
-area is the circle of radius ``area_radius_m`` around home; the person is placed either
+Frame: east/north metres around home (the launch point); heights, ``altitude_m`` and the
+vehicle's z are above the terrain's datum (about the lowest ground), not above the ground at
+home, which is 138 m up in canyon (docs/ARCHITECTURE.md, "Frames"). The terrain must cover the
+search area, the circle of radius ``area_radius_m`` around home; the person is placed either
 by ``person.east_m``/``north_m`` or by ``person.distance_fraction`` (of the area radius,
 the paper's 0.4 R and 0.8 R) and ``person.bearing_deg`` from the search start.
 """
@@ -20,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sitl.world.channel import Channel, RadioParams
+from sitl.wire.codec import REPORT_FRAME_LEN
+from sitl.world import lora
+from sitl.world.channel import Channel, RadioParams, radio_range_error
 from sitl.world.geodesy import dms_to_deg
 from sitl.world.terrain import GENERATORS, FrozenParams, Terrain, TerrainSpec, build_terrain
 
@@ -153,6 +158,8 @@ def _num(table: dict, key: str, where: str, src: str, default, lo=-math.inf, hi=
     if isinstance(v, bool) or not isinstance(v, int | float) or (integer and not isinstance(v, int)):
         kind = "an integer" if integer else "a number"
         raise ScenarioError(f"{src}: key '{where}{key}' must be {kind}, got {v!r}")
+    if not math.isfinite(v):
+        raise ScenarioError(f"{src}: key '{where}{key}' = {v} is not finite")
     if not lo <= v <= hi:
         raise ScenarioError(f"{src}: key '{where}{key}' = {v} is out of range [{lo}, {hi}]")
     return int(v) if integer else float(v)
@@ -203,6 +210,19 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     )
     if terrain.size_m / terrain.cell_m > 4000:
         raise ScenarioError(f"{src}: key 'terrain.cell_m' too small for terrain.size_m (>4000 cells a side)")
+    # the grid build_terrain makes: round(size / cell) cells a side, centred on home
+    cells = int(round(terrain.size_m / terrain.cell_m))
+    if cells < 1:
+        raise ScenarioError(f"{src}: key 'terrain.cell_m' = {terrain.cell_m} gives a 1 x 1 height grid for "
+                            f"terrain.size_m = {terrain.size_m}; a terrain needs at least 2 x 2 points")
+    half = cells * terrain.cell_m / 2.0
+    if half < area_r:
+        # off the map every lookup (heights, mean power, shadowing) is clamped to the edge
+        raise ScenarioError(f"{src}: key 'terrain.size_m' = {terrain.size_m}: the terrain spans east/north "
+                            f"-{half:.0f} .. {half:.0f} m around home, smaller than the search area (the "
+                            f"companion's geofence), a circle of flight.area_radius_m = {area_r:.0f} m around home "
+                            f"(-{area_r:.0f} .. {area_r:.0f} m); terrain.size_m must be at least {2.0 * area_r:.0f} "
+                            f"in whole cells of terrain.cell_m")
 
     st = _table(data, "start", src)
     _check_keys(st, _EN_KEYS, "start.", src)
@@ -210,6 +230,10 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     sta = _table(data, "station", src)
     _check_keys(sta, _EN_KEYS, "station.", src)
     station = (_num(sta, "east_m", "station.", src, 0.0), _num(sta, "north_m", "station.", src, 0.0))
+    for key, (e, n) in (("start", start), ("station", station)):
+        if max(abs(e), abs(n)) > half:
+            raise ScenarioError(f"{src}: key '{key}' = ({e:.0f}, {n:.0f}) m is off the terrain, which spans "
+                                f"east/north -{half:.0f} .. {half:.0f} m around home")
 
     pe = _table(data, "person", src)
     _check_keys(pe, _PERSON_KEYS, "person.", src)
@@ -231,18 +255,36 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     ra = _table(data, "radio", src)
     _check_keys(ra, RadioParams.field_names(), "radio.", src)
     radio_kw = {}
-    for f in RadioParams.field_names():
+    for f in sorted(RadioParams.field_names()):
         if f in ra:
             integer = f in {"sf", "cr", "preamble_symbols", "payload_bytes"}
-            radio_kw[f] = _num(ra, f, "radio.", src, None, integer=integer)
+            radio_kw[f] = v = _num(ra, f, "radio.", src, None, integer=integer)
+            why = radio_range_error(f, v)
+            if why:
+                raise ScenarioError(f"{src}: key 'radio.{f}' = {v} {why}")
+    for f, fixed in lora.FIRMWARE_RADIO.items():
+        # the link's frame timing and the gateways' firmware exist for one LoRa configuration only
+        if f in radio_kw and radio_kw[f] != fixed:
+            raise ScenarioError(f"{src}: key 'radio.{f}' = {radio_kw[f]}: the gateways' firmware and the link's "
+                                f"timing implement {f} = {fixed} only (SF9, 125 kHz, CR 4/5, 8-symbol preamble, "
+                                f"8-byte beacon: firmware/protocol/SPEC.md §1)")
+    map_cell = radio_kw.get("map_cell_m", 0.0)
+    if map_cell and not 2.0 * half / 4000 <= map_cell <= 2.0 * half:
+        raise ScenarioError(f"{src}: key 'radio.map_cell_m' = {map_cell}: must be 0 (automatic) or give the "
+                            f"{2.0 * half:.0f} m terrain 1 .. 4000 map cells a side")
     try:
         radio = RadioParams(**radio_kw)
         _ = radio.demod_floor_db, radio.time_on_air_s
     except ValueError as exc:
         raise ScenarioError(f"{src}: bad [radio]: {exc}") from None
-    if radio.time_on_air_s >= flight["slot_s"]:
-        raise ScenarioError(f"{src}: key 'radio' gives a beacon time on air of {radio.time_on_air_s:.3f} s, "
-                            f"not shorter than flight.slot_s = {flight['slot_s']}")
+    # The FL's radio is half duplex: it must have sent its REPORT before the next beacon comes, also
+    # a missed-beacon REPORT, which goes out half a slot after the beacon time (SPEC.md §4).
+    beacon_toa = radio.time_on_air_s
+    report_toa = lora.time_on_air_s(REPORT_FRAME_LEN, radio.sf, radio.bw_hz, radio.cr, radio.preamble_symbols)
+    if 2.0 * (beacon_toa + report_toa) >= flight["slot_s"]:
+        raise ScenarioError(f"{src}: key 'flight.slot_s' = {flight['slot_s']} is too short: the beacon "
+                            f"({beacon_toa * 1e3:.1f} ms on air) and the FL's REPORT ({report_toa * 1e3:.1f} ms) "
+                            f"must fit in half a slot, so slot_s must exceed {2.0 * (beacon_toa + report_toa):.3f} s")
 
     lo = _table(data, "loss", src)
     _check_keys(lo, _LOSS_KEYS, "loss.", src)

@@ -86,3 +86,20 @@ def test_missed_reports_carry_the_expected_sequence(range_channel, firmware_buil
 def test_bad_options_are_refused(range_channel, firmware_built) -> None:
     with pytest.raises(LinkConfigError, match="slot"):
         SimavrLink(range_channel(), np.random.default_rng(0), slot_s=1.0)
+
+
+def test_first_seq_the_firmware_cannot_honour_is_refused(range_channel, firmware_built) -> None:
+    """The node numbers its own beacons: slot 0 carries seq 1, whatever first_seq says."""
+    for bad in (0, 1000):
+        with pytest.raises(LinkConfigError, match="first_seq"):
+            SimavrLink(range_channel(), np.random.default_rng(0), first_seq=bad).close()
+    fw = SimavrLink(range_channel(range_m=1000.0), np.random.default_rng(1), utc_time_of_day_at_t0_s=UTC_T0_S)
+    py = LoraLink(range_channel(range_m=1000.0), np.random.default_rng(1), node_id=7, first_seq=1,
+                  utc_time_of_day_at_t0_s=UTC_T0_S)
+    try:
+        outs = [(fw.step(k, drone_at(k, 500.0)), py.step(k, drone_at(k, 500.0))) for k in range(3)]
+    finally:
+        fw.close()
+    assert fw.first_seq == 1
+    assert [b.seq for b, _ in outs] == [a.seq for _, a in outs] == [1, 2, 3]
+    assert [b.report for b, _ in outs] == [a.report for _, a in outs]

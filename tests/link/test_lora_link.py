@@ -151,6 +151,33 @@ def test_bad_options_are_refused(fake_channel) -> None:
         LinkFaults(blackout_slots=(5, 2))
 
 
+@pytest.mark.parametrize("radio", [{"sf": 12}, {"sf": 7}, {"bw_hz": 250e3}, {"cr": 4}, {"preamble_symbols": 12}])
+def test_a_channel_radio_the_link_timing_does_not_implement_is_refused(fake_channel, radio) -> None:
+    """The frame times (BEACON_TOA_S, REPORT_TOA_S) and the firmware are SF9 / 125 kHz / CR 4/5 / preamble 8."""
+    from dataclasses import replace
+
+    from sitl.world import RadioParams
+
+    ch = fake_channel()
+    ch.radio = replace(RadioParams(), **radio)
+    key = next(iter(radio))
+    with pytest.raises(LinkConfigError, match=f"channel's radio has {key} = "):
+        LoraLink(ch, np.random.default_rng(0))
+    station = fake_channel()
+    station.radio = ch.radio
+    with pytest.raises(LinkConfigError, match=f"station_channel's radio has {key} = "):
+        LoraLink(fake_channel(), np.random.default_rng(0), mode="ground", station_channel=station)
+    ch.radio = RadioParams()
+    LoraLink(ch, np.random.default_rng(0))  # the firmware's settings are fine
+
+
+@pytest.mark.parametrize("slot_s", [0.2, 0.5, 0.74])
+def test_a_slot_too_short_for_beacon_and_report_is_refused(fake_channel, slot_s) -> None:
+    """A missed-beacon REPORT goes out half a slot late: beacon + REPORT on air must fit in half a slot."""
+    with pytest.raises(LinkConfigError, match="slot_s must be > 0.7414"):
+        LoraLink(fake_channel(), np.random.default_rng(0), slot_s=slot_s)
+
+
 def test_serial_scheduler_writes_events_when_sim_time_reaches_them(fake_channel) -> None:
     from sitl.link.lora_link import SerialScheduler
 

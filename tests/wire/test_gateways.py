@@ -12,6 +12,7 @@ from sitl.wire.gateways import (
     GlGatewayTwin,
     GpsFix,
     nmea_gga,
+    nmea_rmc,
     registers_from_rssi_snr,
     rssi_dbm_from_registers,
     signed_snr,
@@ -74,3 +75,14 @@ def test_gl_twin_relays_only_whole_valid_reports() -> None:
                 codec.encode_relayed_report(RelayedReport(report, -1, 1))):
         assert gl.on_packet(bad, 100, 0) is None
     assert gl.bad_packets == 4
+
+
+@pytest.mark.parametrize(
+    "course_deg, field",
+    [(0.0, "0.0"), (359.94, "359.9"), (359.96, "0.0"), (-0.04, "0.0"), (-0.06, "359.9"), (720.0, "0.0"),
+     (90.04, "90.0")],
+)
+def test_rmc_course_is_within_0_and_359_9(course_deg, field) -> None:
+    """NMEA 0183's course over ground is 0.0 .. 359.9: a course that rounds to 360.0 prints 0.0."""
+    sentence = nmea_rmc(31.5, 50.0, 36_000.0, course_deg=course_deg).decode("ascii")
+    assert sentence.split(",")[8] == field

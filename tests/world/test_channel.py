@@ -116,3 +116,20 @@ def test_canyon_channel_mean_power_peaks_over_the_person():
     pts = np.array([[300.0, 200.0, 300.0], [-900.0, 1500.0, 300.0]])
     exact, _ = ch._exact(pts)
     assert np.allclose(ch.mean_power_dbm(pts), exact, atol=3.0)
+
+
+@pytest.mark.parametrize(
+    "knob, value",
+    [("bw_hz", 0.0), ("freq_mhz", -433.0), ("decorrelation_m", 0.0), ("map_cell_m", -20.0),
+     ("nakagami_m_nlos", 0.0), ("sigma_los_db", -5.0), ("sigma_floor_los_db", -0.1), ("sf", 13), ("cr", 5),
+     ("fading_samples_per_packet", 0.0), ("tx_power_dbm", float("nan"))],
+)
+def test_radio_params_refuse_values_outside_their_physical_range(knob, value):
+    with pytest.raises(ValueError, match=f"RadioParams.{knob} "):
+        RadioParams(**{knob: value})
+
+
+def test_radio_params_keep_other_spreading_factors_for_the_world_model():
+    """Only the scenario and the link hold the radio to the firmware's SF9; the model itself covers SF6..12."""
+    assert RadioParams(sf=12).demod_floor_db == -20.0
+    assert RadioParams(sigma_los_db=0.0, nakagami_m_nlos=0.5).sigma_los_db == 0.0
