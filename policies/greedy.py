@@ -81,10 +81,12 @@ class GreedyPolicy:
     def act(self, history: list[SlotObservation]) -> Command:
         newest = history[-1]
         self._record(newest)
+        # the slot before this call ends: one cooldown slot has passed, unless that slot was the
+        # failed look itself, which starts the count (no declaration in the next cooldown_slots)
+        self.cooldown = max(0, self.cooldown - 1)
         if self.declared:
             self.declared = False
             self.cooldown = self.cooldown_slots
-        self.cooldown = max(0, self.cooldown - 1)
         if not self.plan:
             if self.best is None or self.rng.random() < self.p_sense:
                 self.leg_power = {}

@@ -39,7 +39,9 @@ HOVER_SPEED_FRACTION = 0.1
 
 _CHANNEL_CACHE: OrderedDict[tuple, Any] = OrderedDict()
 _CHANNEL_CACHE_SIZE = 64
-_SHADOW_CACHE: OrderedDict[tuple, Any] = OrderedDict()
+#: (id of the source channel, shadow seed) -> (the source channel, its copy with that shadowing)
+_SHADOW_CACHE: OrderedDict[tuple, tuple[Any, Any]] = OrderedDict()
+_SHADOW_CACHE_SIZE = 8
 
 
 class TaskError(ValueError):
@@ -121,17 +123,24 @@ class Task:
         """
         if shadow_seed is None:
             return self
-        key = (id(self.channel), int(shadow_seed))
+        src = self.channel
+        # The entry keeps the channel it was built from and a hit must be that very object: an
+        # id alone could be a freed map's, reused by another channel (another map's copy).
+        key = (id(src), int(shadow_seed))
+        entry = _SHADOW_CACHE.get(key)
+        if entry is not None and entry[0] is src:
+            _SHADOW_CACHE.move_to_end(key)
+            return replace(self, channel=entry[1])
+        from sitl.world.shadowing import exponential_field
 
-        def build():
-            from sitl.world.shadowing import exponential_field
-
-            ch = copy.copy(self.channel)
-            rng = np.random.default_rng(np.random.SeedSequence([int(shadow_seed), 4]))
-            ch.shadow = exponential_field(self.channel.terrain.extent_m, self.channel.radio.decorrelation_m, rng)
-            return ch
-
-        return replace(self, channel=_cache_get(_SHADOW_CACHE, key, build, 8))
+        ch = copy.copy(src)
+        rng = np.random.default_rng(np.random.SeedSequence([int(shadow_seed), 4]))
+        ch.shadow = exponential_field(src.terrain.extent_m, src.radio.decorrelation_m, rng)
+        _SHADOW_CACHE[key] = (src, ch)
+        _SHADOW_CACHE.move_to_end(key)
+        while len(_SHADOW_CACHE) > _SHADOW_CACHE_SIZE:
+            _SHADOW_CACHE.popitem(last=False)
+        return replace(self, channel=ch)
 
     # -- slot physics, vectorised over drones sharing this task ---------------------------------
 

@@ -4,7 +4,9 @@
 Each call to :meth:`LearnedPolicy.act` encodes the slots it has not seen yet with
 :func:`policies.features.encode_rows` (the env's own encoding; positions relative to
 ``ctx.start_enu_m``), steps the LSTM once per slot, and samples the next move from the
-softmax with the policy's own generator (deterministic under the ``reset`` seed).
+softmax with the policy's own generator (deterministic under the ``reset`` seed). A call
+that brings no new slot (a repeated call with the same history) ingests nothing and
+returns the decision the first call with that history made; a shorter history restarts.
 
 Learning during the mission:
 * ``meta`` (Algorithm 2, on by default): every ``adapt_every`` slots the output layer is
@@ -28,6 +30,7 @@ least the free-space power at the slant range over the found radius minus
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Any
@@ -45,6 +48,8 @@ DEFAULT_WEIGHTS = {"rl": WEIGHTS_DIR / "rl.pt", "meta": WEIGHTS_DIR / "meta.pt"}
 #: demodulation floor assumed when the context carries no radio facts (SF9, 125 kHz, NF 6 dB)
 DEFAULT_FLOOR_DBM = -129.5
 
+#: loaded weights files, keyed by (resolved path, mtime): a relative and an absolute name of
+#: one file share an entry, and a rewritten file is read again
 _NET_CACHE: dict[tuple[str, float], tuple[PolicyNet, dict[str, Any], NumpyStepper]] = {}
 
 
@@ -52,11 +57,15 @@ def _load(path: Path, kind: str) -> tuple[PolicyNet, dict[str, Any], NumpySteppe
     if not path.is_file():
         raise WeightsError(f"policy {kind!r}: weights file {path} does not exist "
                            f"(train it: python -m policies train {kind} --out {path})")
-    key = (str(path), path.stat().st_mtime)
+    key = (str(path.resolve()), path.stat().st_mtime)
     if key not in _NET_CACHE:
         net, blob = load_weights(path, kind=kind)
         _NET_CACHE[key] = (net, blob, NumpyStepper(net))
-    return _NET_CACHE[key]
+    entry = _NET_CACHE[key]
+    # the kind is checked on every load: the entry may have been made for the other kind
+    if entry[1].get("kind") != kind:
+        raise WeightsError(f"weights file {path}: holds a {entry[1].get('kind')!r} policy, expected {kind!r}")
+    return entry
 
 
 def free_space_dbm(radio: dict[str, float], slant_m: float) -> float:
@@ -106,6 +115,7 @@ class LearnedPolicy:
         self.phi0 = {k: v.detach().clone() for k, v in self.net.phi().items()}
         self._set_phi({k: v.clone() for k, v in self.phi0.items()})
         self.seen = 0
+        self.last_cmd: Command | None = None
         self.feats: list[np.ndarray] = []
         self.actions: list[int] = []
         self.rewards: list[float] = []
@@ -133,7 +143,12 @@ class LearnedPolicy:
         for obs in history[self.seen:]:
             feat = self._ingest(obs)
         if feat is None:
-            feat = self.feats[-1] if self.feats else self._ingest(history[-1])
+            # no new slot (a repeated call): every slot is already ingested, none is again, and
+            # this history has had its decision: give the same one, leaving the state (the
+            # generator, the hold, the stored transition) as the first call left it
+            if self.last_cmd is not None:
+                return copy.deepcopy(self.last_cmd)
+            feat = self.h  # (not reached through act: the newest slot's LSTM output)
         logits = self.stepper.logits(feat, *self._phi_np)
         probs = np.exp(logits - logits.max())
         probs /= probs.sum()
@@ -146,8 +161,9 @@ class LearnedPolicy:
         newest = history[-1]
         found = move == Move.H and newest.received and math.isfinite(newest.prx_dbm) and \
             newest.prx_dbm >= self.target_dbm
-        return Command.from_move(move, self.ctx.speed_m_s, found=bool(found), p=[round(float(p), 4) for p in probs],
-                                 updates=self.n_updates)
+        self.last_cmd = Command.from_move(move, self.ctx.speed_m_s, found=bool(found),
+                                          p=[round(float(p), 4) for p in probs], updates=self.n_updates)
+        return copy.deepcopy(self.last_cmd)
 
     # -- internals -------------------------------------------------------------------------------
     def _ingest(self, obs: SlotObservation) -> np.ndarray:
