@@ -417,12 +417,20 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
             self.hist_n.append(float(o.pos_enu_m[1]))
             ok = bool(o.received) and math.isfinite(o.prx_dbm)
             self.hist_rec.append(ok)
-            self.hist_prx.append(o.prx_dbm if ok else 0.0)
+            self.hist_prx.append(self._signal_dbm(o) if ok else 0.0)
         k = len(new)
         arrays = (np.array(self.hist_e[-k:]), np.array(self.hist_n[-k:]), np.array(self.hist_prx[-k:]),
                   np.array(self.hist_rec[-k:]))
         self.heard += int(arrays[3].sum())
         return arrays
+
+    def _signal_dbm(self, o: SlotObservation) -> float:
+        """The power a heard report is scored at: its P_rx, with the whole-dB SNR the firmware
+        folded into the RSSI below 0 dB SNR taken back out (``BayesParams.low_snr_signal``)."""
+        if not (self.params.grid.low_snr_signal and o.snr_db < 0.0):
+            return float(o.prx_dbm)
+        q = int(round(o.snr_db * 4.0))  # the SNR register, quarter dB
+        return float(o.prx_dbm) - (q + 2) // 4
 
     def _set_tempers(self) -> None:
         """Over flat ground the grids' tempering follows the share of beacons heard so far."""

@@ -93,6 +93,17 @@ class BayesParams:
     """the NLoS path-loss exponent is the LoS one plus this"""
     los_fraction: float = 0.5
     """prior probability that a report came over line of sight"""
+    low_snr_signal: bool = True
+    """Score a report below 0 dB SNR at the signal power it measured, not at its P_rx. There the
+    SX1278's packet RSSI already holds the SNR (firmware/protocol/SPEC.md §3), so the paper's
+    P_rx = RSSI - 10 log10(1 + 10^(-SNR/10)) under-reads the signal by about |SNR| (12 dB near
+    the SF9 floor) and reads twice its slope: the whole-dB SNR the firmware added,
+    floor((q + 2) / 4) for the register's q < 0, is taken back out. Such reports are the NLoS
+    ones behind relief (35 % of the canyon's far field; none on the plains, whose searches are
+    unchanged to the slot). Paired, 200 searches, Δ mean slots: valley (untuned) 94.5 % ->
+    100 % found, median 228.5 -> 132.5, -110.6 +- 9.3; canyon -0.2 +- 0.7, seed 1 -1.0 +- 1.0,
+    30 % lost -2.3 +- 0.9, the SITL's kinematics -1.1 +- 1.1; 70 % lost (100) -2.1 +- 2.2
+    (docs/RESULTS.md, thirtieth round). False: score P_rx as reported (the rounds before)."""
     temper: float = 0.5
     """likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
     temper_flat: float | None = 0.25
