@@ -72,8 +72,8 @@ def _write(tmp_path, text):
 
 
 @pytest.mark.parametrize(
-    "text, key",
-    [
+    "text, key, why",
+    [(text, key, "") for text, key in [
         ("[radio]\nbw_hz = 0.0\n", "radio.bw_hz"),
         ("[radio]\nfreq_mhz = 0.0\n", "radio.freq_mhz"),
         ("[radio]\ndecorrelation_m = 0.0\n", "radio.decorrelation_m"),
@@ -94,32 +94,17 @@ def _write(tmp_path, text):
         ("[radio]\ntx_power_dbm = inf\n", "radio.tx_power_dbm"),
         ("[radio]\nrician_k_db = nan\n", "radio.rician_k_db"),
         ("[terrain]\nsize_m = 200.0\ncell_m = 500.0\n[flight]\narea_radius_m = 100.0\n", "terrain.cell_m"),
-    ],
+    ]]
+    # LoRa settings the gateways' firmware and LoraLink's frame times do not implement (they are
+    # SF9 / 125 kHz / CR 4/5 / preamble 8 only): the message also says it is the firmware's limit
+    + [(f"[radio]\n{setting}\n", f"radio.{setting.split()[0]}", "firmware") for setting in (
+        "sf = 12", "sf = 7", "bw_hz = 250000.0", "cr = 4", "preamble_symbols = 12", "payload_bytes = 20")],
 )
-def test_out_of_range_radio_and_terrain_values_name_the_file_and_key(tmp_path, text, key):
+def test_out_of_range_radio_and_terrain_values_name_the_file_and_key(tmp_path, text, key, why):
     f = _write(tmp_path, text)
     with pytest.raises(ScenarioError) as exc:
         load_scenario(f)
-    assert str(f) in str(exc.value) and f"'{key}'" in str(exc.value)
-
-
-@pytest.mark.parametrize(
-    "text, key",
-    [
-        ("[radio]\nsf = 12\n", "radio.sf"),
-        ("[radio]\nsf = 7\n", "radio.sf"),
-        ("[radio]\nbw_hz = 250000.0\n", "radio.bw_hz"),
-        ("[radio]\ncr = 4\n", "radio.cr"),
-        ("[radio]\npreamble_symbols = 12\n", "radio.preamble_symbols"),
-        ("[radio]\npayload_bytes = 20\n", "radio.payload_bytes"),
-    ],
-)
-def test_radio_settings_the_firmware_and_link_timing_do_not_implement_are_refused(tmp_path, text, key):
-    """LoraLink's frame times and the gateways' firmware are SF9 / 125 kHz / CR 4/5 / preamble 8 only."""
-    f = _write(tmp_path, text)
-    with pytest.raises(ScenarioError) as exc:
-        load_scenario(f)
-    assert str(f) in str(exc.value) and f"'{key}'" in str(exc.value) and "firmware" in str(exc.value)
+    assert str(f) in str(exc.value) and f"'{key}'" in str(exc.value) and why in str(exc.value)
 
 
 def test_the_firmware_settings_written_out_are_accepted(tmp_path):
