@@ -22,6 +22,7 @@ from collections.abc import Awaitable
 from pathlib import Path
 from typing import Any
 
+from companion.ending import HOLD_ATTEMPTS
 from companion.policy_loader import make_context
 from companion.vehicle import VehicleError
 
@@ -109,8 +110,6 @@ class StartupMixin:
     async def _hold_own_takeoff(self) -> None:
         """After an operator stop during a takeoff the companion began itself: Hold where the
         vehicle is (asked again, and reported, when it is not taken)."""
-        from companion.mission import HOLD_ATTEMPTS
-
         for attempt in range(1, HOLD_ATTEMPTS + 1):
             try:
                 await self.vehicle.hold()

@@ -76,7 +76,7 @@ def test_a_hold_that_never_comes_is_retried_then_reported(missions, capsys):
     k = Knobs(hold_raises=VehicleError("hold: no answer within 5.0 s"))
     m, fake = missions(k, policy=f"{POLICIES}:StallAt", max_mission_s=60.0)
     rc, res = fly(m, capsys)
-    from companion.mission import HOLD_ATTEMPTS
+    from companion.ending import HOLD_ATTEMPTS
 
     assert k.names().count("hold") == 1 + HOLD_ATTEMPTS  # the watchdog's, then the safe state's
     assert rc == 2 and "did not take Hold" in res["error"]
