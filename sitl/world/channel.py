@@ -321,6 +321,9 @@ class Channel:
     def sample(self, drone_enu_m, rng: np.random.Generator, extra_loss_probability: float = 0.0) -> PacketBatch:
         """One beacon heard at each drone position."""
         enu = np.atleast_2d(np.asarray(drone_enu_m, dtype=float))
+        if not np.isfinite(enu).all():
+            bad = enu[~np.isfinite(enu).all(axis=1)][0]
+            raise ValueError(f"Channel.sample: drone position must be finite (east, north, up m), got {bad.tolist()}")
         mean, los = self.mean_and_los(enu)
         r = self.radio
         signal = mean + self.shadowing_db(enu, los) + self.fading_db(los, rng)

@@ -133,3 +133,11 @@ def test_radio_params_keep_other_spreading_factors_for_the_world_model():
     """Only the scenario and the link hold the radio to the firmware's SF9; the model itself covers SF6..12."""
     assert RadioParams(sf=12).demod_floor_db == -20.0
     assert RadioParams(sigma_los_db=0.0, nakagami_m_nlos=0.5).sigma_los_db == 0.0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_position_that_is_not_finite_is_refused_naming_it(bad):
+    ch = _flat_channel()
+    pos = np.array([[100.0, 0.0, 300.0], [200.0, bad, 300.0]])
+    with pytest.raises(ValueError, match=r"drone position must be finite .*\[200\.0, (nan|inf), 300\.0\]"):
+        ch.sample(pos, np.random.default_rng(0))
