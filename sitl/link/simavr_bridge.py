@@ -11,9 +11,9 @@ SlotOutput``, the same constructor arguments, the same random draws in the same 
 beacon, the REPORT and the RELAYED_REPORT are made by the firmware: the node board beacons on
 its own 2 s timer, the FL board parses the NMEA the SITL writes for the drone's position, and
 the GL board relays. The firmware fixes three of the arguments at compile time, and they are
-SimavrLink's defaults: ``slot_s`` 2 s (SLOT_MS) and ``first_seq`` 1 (the node numbers its
-beacons from 0, and its seq-0 beacon goes out unheard while the boards start) are refused
-otherwise; another ``node_id`` is warned about and ignored (the frames carry 7, NODE_ID).
+SimavrLink's defaults, and any other value is refused: ``slot_s`` 2 s (SLOT_MS), ``first_seq`` 1
+(the node numbers its beacons from 0, and its seq-0 beacon goes out unheard while the boards
+start) and ``node_id`` 7 (NODE_ID: the frames carry it whatever the link was told).
 Given those three values, a ``LoraLink`` makes frames byte-identical to the firmware's for
 the same inputs (tested in ``tests/firmware``); ``LoraLink``'s own defaults differ
 (node 1, first seq 0). Call ``close()`` (or use it as a context manager) to stop lorasim.
@@ -247,7 +247,8 @@ class SimavrLink(LoraLink):
             raise LinkConfigError(f"SimavrLink: the node firmware numbers its own beacons; slot 0 carries seq "
                                   f"{FIRMWARE_FIRST_SEQ}, so first_seq must be {FIRMWARE_FIRST_SEQ}, got {first_seq}")
         if node_id != FIRMWARE_NODE_ID:
-            log.warning("SimavrLink: the node firmware sends node id %d, not %d", FIRMWARE_NODE_ID, node_id)
+            raise LinkConfigError(f"SimavrLink: the node firmware sends node id {FIRMWARE_NODE_ID} (NODE_ID), "
+                                  f"so node_id must be {FIRMWARE_NODE_ID}, got {node_id}")
         boards = {"node": elf_path("node"), "flgw": elf_path("flgw")}
         if mode == "ground":
             boards["glgw"] = elf_path("glgw")

@@ -86,6 +86,8 @@ def test_missed_reports_carry_the_expected_sequence(range_channel, firmware_buil
 def test_bad_options_are_refused(range_channel, firmware_built) -> None:
     with pytest.raises(LinkConfigError, match="slot"):
         SimavrLink(range_channel(), np.random.default_rng(0), slot_s=1.0)
+    with pytest.raises(LinkConfigError, match="node_id must be 7, got 1"):
+        SimavrLink(range_channel(), np.random.default_rng(0), node_id=1)
 
 
 def test_first_seq_the_firmware_cannot_honour_is_refused(range_channel, firmware_built) -> None:
