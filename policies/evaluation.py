@@ -2,8 +2,9 @@
 
 Episode ``i`` of a run seeded ``S`` on a scenario uses the world seed ``S + i`` (start
 bearing, fading, noise, losses) and a fresh shadowing field from ``shadow_seed = S * 7919
-+ i`` on the scenario's map; every policy flies exactly the same episodes, and the oracle
-always flies them too (it defines the ratio and the trajectory gap).
++ i`` on the scenario's map; each policy's own draws come from a stream of their own
+(``policies.rollout.policy_seed_for(S + i)``); every policy flies exactly the same episodes,
+and the oracle always flies them too (it defines the ratio and the trajectory gap).
 
 Metrics per policy and scenario:
 * ``success_rate``: found within ``max_slots``;

@@ -106,9 +106,21 @@ class _Multicopter:
         return self.state.pos_enu_m[0, :2].copy()
 
 
+POLICY_STREAM = 1
+"""the policy's spawn key beside the search's seed (:func:`policy_seed_for`)"""
+
+
+def policy_seed_for(seed: int) -> int:
+    """The policy's seed for a search seeded ``seed``: a stream of its own. The world's generator
+    is PCG64 seeded with ``seed`` itself, and so is a policy's given the same integer: the policy's
+    k-th draw would then be the world's k-th (the first picks the start bearing)."""
+    return int(np.random.SeedSequence([int(seed), POLICY_STREAM]).generate_state(1)[0])
+
+
 def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", policy_seed: int | None = None,
                 max_slots: int | None = None, dynamics: str = "ideal") -> EpisodeResult:
-    """Fly ``policy`` on ``task``; world randomness from ``seed``, the policy's from ``policy_seed``;
+    """Fly ``policy`` on ``task``; world randomness from ``seed``, the policy's from ``policy_seed``
+    (by default :func:`policy_seed_for` ``(seed)``, independent of the world's);
     ``dynamics``: "ideal" (the environment's slot move) or "multicopter" (the SITL vehicle's)."""
     if dynamics not in DYNAMICS:
         raise ValueError(f"run_episode: dynamics must be one of {DYNAMICS}, got {dynamics!r}")
@@ -120,7 +132,7 @@ def run_episode(policy, task: Task, seed: int, start_mode: str = "scenario", pol
     # its own, or the ideal move's (the velocity changed at once: an unbounded acceleration)
     vehicle = {"vehicle": _Multicopter.facts() if dynamics == "multicopter" else {"accel_m_s2": math.inf}}
     ctx = type(ctx)(**{**ctx.__dict__, "start_enu_m": (float(start[0]), float(start[1])), **vehicle})
-    policy.reset(ctx, seed=seed if policy_seed is None else policy_seed)
+    policy.reset(ctx, seed=policy_seed_for(seed) if policy_seed is None else int(policy_seed))
     pos = start.copy()
     vehicle = _Multicopter(task, start) if dynamics == "multicopter" else None
     rep = task.observe(pos[None], rng)

@@ -88,11 +88,12 @@ def test_after_a_failed_look_the_refined_grid_is_still_prepared_in_the_backgroun
     failed look refines to (a replay of the history, tens of milliseconds) is not built in
     act, and the search is the same as without background()."""
     task = episode_task(make_task("canyon"), 0, 32)
-    # (the far field's weight of a step closed and the cells' LoS samples as when this search
-    # was picked for its failed looks and refinements; the mechanism does not depend on them)
+    # (the far field's weight of a step closed, the cells' LoS samples and the policy's stream,
+    # the world's seed, as when this search was picked for its failed looks and refinements;
+    # the mechanism does not depend on them)
     picked = dict(info_progress=0.02, **PICKED)
     plain, bg = BayesPolicy(seed=0, **picked), _InTheBackground(seed=0, **picked)
-    kw = dict(seed=32, start_mode="scenario", dynamics="multicopter")
+    kw = dict(seed=32, policy_seed=32, start_mode="scenario", dynamics="multicopter")
     a = run_episode(plain, task, **kw)
     b = run_episode(bg, task, **kw)
     bg._thread.join()

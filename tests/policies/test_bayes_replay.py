@@ -60,10 +60,10 @@ def _fixed_start_search_58(**opts):
     """Canyon search 58 (seed 0) from the paper's fixed start: a refined grid sure of places
     that looks found nobody at, dropped and built again from the same evidence (with the far
     field's weight of a step closed and the LoS samples it was picked under, ``info_progress``
-    0.02 and ``PICKED``)."""
+    0.02 and ``PICKED``, and the policy's stream then, the world's seed)."""
     task = episode_task(make_task("canyon"), 0, 58)
     pol = BayesPolicy(seed=0, **{"info_progress": 0.02, **PICKED, **opts})
-    res = run_episode(pol, task, seed=58, start_mode="scenario", max_slots=250)
+    res = run_episode(pol, task, seed=58, policy_seed=58, start_mode="scenario", max_slots=250)
     return res, pol
 
 
