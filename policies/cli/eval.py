@@ -15,7 +15,8 @@ def add_parser(sub) -> None:
                    help="comma-separated policies (oracle, greedy, rl, meta, bayes)")
     p.add_argument("--scenario", default="canyon", help="comma-separated scenario names or TOML paths")
     p.add_argument("--episodes", type=int, default=20, help="seeded searches per scenario")
-    p.add_argument("--seed", type=int, default=0, help="base seed (episode i uses seed + i)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="base seed: episode i's world uses seed + i, its policy a stream of its own from it")
     p.add_argument("--loss", type=float, default=None, help="random beacon loss probability (overrides the scenario)")
     p.add_argument("--start-mode", choices=("bearing", "scenario"), default="bearing",
                    help="bearing: the scenario's range at a seeded random bearing; scenario: its fixed start")
@@ -30,8 +31,9 @@ def add_parser(sub) -> None:
                         "becomes a tuple) or else a string, e.g. --set bayes.temper=0.35 "
                         "--set bayes.exponent_prior=null (flat); the JSON rows then carry 'options'")
     p.add_argument("--per-episode", action="store_true",
-                   help="with --json, add each search's slots (601: not found) as 'slots', in episode "
-                        "order, for paired comparisons of two runs on the same seeds")
+                   help="with --json, add each search's slots (601: not found) as 'slots' and its last "
+                        "distance to the person (m) as 'final_distance_m', in episode order, for paired "
+                        "comparisons of two runs on the same seeds")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 
@@ -114,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
                 r["options"] = options[r["policy"]]
             if args.per_episode:
                 r["slots"] = [int(e.slots) for e in runs[r["policy"]].episodes]
+                r["final_distance_m"] = [round(float(e.distance_m[-1]), 1) for e in runs[r["policy"]].episodes]
         if args.json:
             for r in rows:
                 print(json.dumps(r), flush=True)

@@ -95,6 +95,7 @@ def test_eval_set_passes_an_option_to_one_policy_and_says_so():
     rows = [json.loads(x) for x in proc.stdout.splitlines() if x.strip()]
     assert rows[1]["options"] == {"p_sense": 1.0, "cooldown_slots": 3} and "options" not in rows[0]
     assert rows[0]["slots"] == [150] and "slots" not in plain[0]  # per episode only when asked
+    assert rows[0]["final_distance_m"][0] <= 50.0 < rows[1]["final_distance_m"][0]  # found / not found
     assert rows[0]["trajectory_gap_m"] == plain[0]["trajectory_gap_m"] == 0.0  # the oracle is untouched
     # always sensing, greedy no longer flies the default's path
     assert rows[1]["trajectory_gap_m"] != plain[1]["trajectory_gap_m"]
