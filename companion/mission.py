@@ -420,6 +420,8 @@ class Mission(StartupMixin, EndingMixin):
                         f"slots of history", slot=k)
         est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
         est_en = (est.east_m, est.north_m) if est is not None else None
+        vel = self.vehicle.state.vel_ned_m_s
+        ground_speed = math.hypot(vel[0], vel[1])  # measured now: a found is held only once still
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
                      found=bool(cmd.found))
         if est is not None:
@@ -448,7 +450,8 @@ class Mission(StartupMixin, EndingMixin):
         else:
             if accepted:
                 self._set_estimate(est, pos_en)
-            d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en)
+            d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en, ground_speed_m_s=ground_speed)
+            entry["ground_speed_m_s"] = ground_speed
         return d
 
     def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,

@@ -325,8 +325,11 @@ class Supervisor:
         return Directive(Action.VELOCITY, vel, reason)
 
     def on_policy(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float], found: bool,
-                  estimate_en_m: tuple[float, float] | None) -> Directive:
-        """The policy's decision for this slot, made safe."""
+                  estimate_en_m: tuple[float, float] | None, *, ground_speed_m_s: float) -> Directive:
+        """The policy's decision for this slot, made safe. ``ground_speed_m_s``: the vehicle's
+        measured horizontal speed; a found is held only once the vehicle is nearly still over the
+        estimate, also on the slot it is declared (a Hold entered at cruise speed brakes to a stop
+        tens of metres on, as PX4's Loiter does)."""
         if not self.commanding or self.phase is not Phase.SEARCH:
             return Directive(Action.NONE)
         if found:
@@ -337,7 +340,7 @@ class Supervisor:
             self.found_target_en_m = target
             self.phase = Phase.FOUND
             self._note(f"person found: hovering over ({target[0]:.0f}, {target[1]:.0f}) m")
-            return self.found_step(pos_en_m)
+            return self.found_step(pos_en_m, ground_speed_m_s)
         return self.fence_directive(pos_en_m, vel_en_m_s, "policy")
 
     def on_look(self, radius95_m: float, max_radius95_m: float) -> Directive:
@@ -357,7 +360,7 @@ class Supervisor:
         self._note(reason)
         return Directive(Action.VELOCITY, (0.0, 0.0), reason)
 
-    def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float = 0.0) -> Directive:
+    def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float) -> Directive:
         """Fly to the estimate, slowing down; once there and nearly still, Hold (or return, by option)."""
         if self.found_target_en_m is None:
             self.found_target_en_m = pos_en_m

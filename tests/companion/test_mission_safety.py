@@ -261,7 +261,7 @@ def test_the_fence_clip_covers_the_longest_a_setpoint_is_flown(missions):
     m.sup.start(0.0, (0.0, 0.0))
     r_lim = 1000.0 - cfg.speed_m_s * cfg.slot_s
     for east in (700.0, 850.0, 900.0, 950.0):
-        d = m.sup.on_policy((east, 0.0), (cfg.speed_m_s, 0.0), False, None)
+        d = m.sup.on_policy((east, 0.0), (cfg.speed_m_s, 0.0), False, None, ground_speed_m_s=cfg.speed_m_s)
         assert east + d.vel_en_m_s[0] * hold_s <= r_lim + 1e-6, east
     from companion.mission import longest_setpoint_hold_s
 

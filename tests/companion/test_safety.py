@@ -40,7 +40,7 @@ def test_always_east_never_leaves_the_fence():
     sup = searching()
     pos = (0.0, 0.0)
     for _ in range(200):
-        d = sup.on_policy(pos, (20.0, 0.0), False, None)
+        d = sup.on_policy(pos, (20.0, 0.0), False, None, ground_speed_m_s=20.0)
         assert d.action is Action.VELOCITY
         pos = (pos[0] + d.vel_en_m_s[0] * 2.0, pos[1] + d.vel_en_m_s[1] * 2.0)
         assert math.hypot(*pos) <= 1000.0 - 40.0 + 1e-6
@@ -62,7 +62,7 @@ def test_unrequested_mode_change_releases_for_good():
     # nothing afterwards brings commanding back
     assert sup.on_mode("OFFBOARD").action is Action.NONE
     assert sup.on_slot(20.0, (0.0, 0.0), True, 0.9).action is Action.NONE
-    assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None).action is Action.NONE
+    assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None, ground_speed_m_s=0.0).action is Action.NONE
     assert not sup.commanding
 
 
@@ -134,7 +134,7 @@ def test_battery_and_budget_return():
 
 def test_found_flies_to_estimate_then_holds():
     sup = searching(on_found="hold")
-    d = sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0))
+    d = sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0), ground_speed_m_s=0.0)
     assert sup.phase is Phase.FOUND and d.action is Action.VELOCITY
     assert math.hypot(*d.vel_en_m_s) == pytest.approx(0.35 * 50.0)
     assert d.vel_en_m_s[1] / d.vel_en_m_s[0] == pytest.approx(40.0 / 30.0)
@@ -142,6 +142,20 @@ def test_found_flies_to_estimate_then_holds():
     assert d.action is Action.VELOCITY and sup.phase is Phase.FOUND
     d = sup.on_slot(16.0, (29.0, 39.0), True, 0.9, ground_speed_m_s=1.0)
     assert d.action is Action.HOLD and "found" in sup.end_reason
+
+
+def test_a_found_declared_at_cruise_speed_over_the_estimate_slows_down_before_it_holds():
+    """The slot the found is declared on is judged like the next: nearly still, or no Hold yet.
+    A Hold entered at 20 m/s brakes to a stop tens of metres on (PX4's Loiter, the SITL's):
+    the drone would stand outside the found radius of the person it was over."""
+    sup = searching(on_found="hold")
+    d = sup.on_policy((30.0, 40.0), (20.0, 0.0), True, (32.0, 41.0), ground_speed_m_s=20.0)
+    assert d.action is Action.VELOCITY and sup.phase is Phase.FOUND and not sup.found
+    assert math.hypot(*d.vel_en_m_s) < 1.0  # towards the estimate 2 m off, slowly
+    d = sup.on_slot(14.0, (33.0, 41.0), True, 0.9, ground_speed_m_s=0.4)
+    assert d.action is Action.HOLD and sup.found
+    still = searching(on_found="hold")
+    assert still.on_policy((30.0, 40.0), (0.0, 0.0), True, (32.0, 41.0), ground_speed_m_s=0.5).action is Action.HOLD
 
 
 def test_an_unsure_found_is_a_look_and_the_search_goes_on():
@@ -157,7 +171,7 @@ def test_found_is_a_flag_set_by_the_found_hover_not_a_word_in_a_reason():
     sup.fail("policy bayes failed on slot 12: RuntimeError('no cell found with finite likelihood')")
     assert not sup.found
     sup = searching(on_found="return")
-    sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 0.0))
+    sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 0.0), ground_speed_m_s=0.0)
     assert not sup.found  # flying to the estimate: not yet
     d = sup.on_slot(14.0, (29.0, 0.0), True, 0.9, ground_speed_m_s=0.5)
     assert d.action is Action.RTL and sup.found
@@ -170,7 +184,7 @@ def test_the_clip_horizon_is_the_longest_a_setpoint_is_flown():
     r_lim = 1000.0 - 40.0
     pos = (0.0, 0.0)
     for _ in range(200):  # east for ever, each setpoint flown for the whole hold
-        d = sup.on_policy(pos, (20.0, 0.0), False, None)
+        d = sup.on_policy(pos, (20.0, 0.0), False, None, ground_speed_m_s=20.0)
         pos = (pos[0] + d.vel_en_m_s[0] * hold_s, pos[1] + d.vel_en_m_s[1] * hold_s)
         assert math.hypot(*pos) <= r_lim + 1e-6
     assert pos[0] > 900.0
