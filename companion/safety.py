@@ -277,8 +277,10 @@ class Supervisor:
 
     # -- slot events ------------------------------------------------------------------------
     def on_slot(self, t_s: float, pos_en_m: tuple[float, float], received: bool,
-                battery_fraction: float | None, ground_speed_m_s: float = 0.0) -> Directive:
-        """A slot boundary: budgets, lost-LoRa handling. ASK_POLICY means search normally."""
+                battery_fraction: float | None, ground_speed_m_s: float) -> Directive:
+        """A slot boundary: budgets, lost-LoRa handling. ASK_POLICY means search normally.
+        ``ground_speed_m_s``: the vehicle's measured horizontal speed (a found is held only once
+        the vehicle is nearly still; no default, lest a caller hold at cruise speed)."""
         if self.phase in (Phase.STANDBY, Phase.ENDED, Phase.LINK_LOST, Phase.CLIMB):
             return Directive(Action.NONE)
         if self.t_start_s is not None and t_s - self.t_start_s >= self.p.max_mission_s:

@@ -61,7 +61,7 @@ def test_unrequested_mode_change_releases_for_good():
     assert not sup.commanding and sup.phase is Phase.ENDED
     # nothing afterwards brings commanding back
     assert sup.on_mode("OFFBOARD").action is Action.NONE
-    assert sup.on_slot(20.0, (0.0, 0.0), True, 0.9).action is Action.NONE
+    assert sup.on_slot(20.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0).action is Action.NONE
     assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None, ground_speed_m_s=0.0).action is Action.NONE
     assert not sup.commanding
 
@@ -87,16 +87,16 @@ def test_watchdog_zero_then_hold_and_reset_on_time():
 def test_lost_lora_hover_pattern_resume():
     sup = searching(lost_lora_slots=3)
     pos = (100.0, 50.0)
-    assert sup.on_slot(12.0, pos, True, 0.9).action is Action.ASK_POLICY
-    assert sup.on_slot(14.0, (120.0, 50.0), False, 0.9).action is Action.ASK_POLICY
-    assert sup.on_slot(16.0, (140.0, 50.0), False, 0.9).action is Action.ASK_POLICY
-    d = sup.on_slot(18.0, (160.0, 50.0), False, 0.9)
+    assert sup.on_slot(12.0, pos, True, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    assert sup.on_slot(14.0, (120.0, 50.0), False, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    assert sup.on_slot(16.0, (140.0, 50.0), False, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    d = sup.on_slot(18.0, (160.0, 50.0), False, 0.9, ground_speed_m_s=0.0)
     assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and sup.phase is Phase.LORA_HOVER
-    d = sup.on_slot(20.0, (160.0, 50.0), False, 0.9)
+    d = sup.on_slot(20.0, (160.0, 50.0), False, 0.9, ground_speed_m_s=0.0)
     assert sup.phase is Phase.LORA_PATTERN
     assert sup.pattern.center_en_m == (100.0, 50.0)  # around the last good position
     assert d.action is Action.VELOCITY and math.hypot(*d.vel_en_m_s) == pytest.approx(20.0)
-    d = sup.on_slot(22.0, (150.0, 60.0), True, 0.9)
+    d = sup.on_slot(22.0, (150.0, 60.0), True, 0.9, ground_speed_m_s=0.0)
     assert d.action is Action.ASK_POLICY and sup.phase is Phase.SEARCH and sup.lost_slots == 0
 
 
@@ -113,7 +113,7 @@ def test_link_loss_pauses_and_resumes_only_in_offboard():
     sup = searching()
     d = sup.on_link(False, None)
     assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and sup.phase is Phase.LINK_LOST
-    assert sup.on_slot(30.0, (0.0, 0.0), True, 0.9).action is Action.NONE
+    assert sup.on_slot(30.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0).action is Action.NONE
     sup.on_link(True, "OFFBOARD")
     assert sup.phase is Phase.SEARCH and sup.commanding
     sup.on_link(False, None)
@@ -123,11 +123,11 @@ def test_link_loss_pauses_and_resumes_only_in_offboard():
 
 def test_battery_and_budget_return():
     sup = searching()
-    d = sup.on_slot(20.0, (0.0, 0.0), True, 0.2)
+    d = sup.on_slot(20.0, (0.0, 0.0), True, 0.2, ground_speed_m_s=0.0)
     assert d.action is Action.RTL and "battery" in d.reason
     sup = searching(max_mission_s=100.0)
-    assert sup.on_slot(109.0, (0.0, 0.0), True, 0.9).action is Action.ASK_POLICY
-    d = sup.on_slot(110.0, (0.0, 0.0), True, 0.9)
+    assert sup.on_slot(109.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    d = sup.on_slot(110.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0)
     assert d.action is Action.RTL and "budget" in d.reason
     assert sup.on_mode("RETURN_TO_LAUNCH").action is Action.NONE
 
@@ -163,7 +163,7 @@ def test_an_unsure_found_is_a_look_and_the_search_goes_on():
     d = sup.on_look(400.0, 150.0)
     assert d.action is Action.VELOCITY and d.vel_en_m_s == (0.0, 0.0) and "look" in d.reason
     assert sup.phase is Phase.SEARCH and sup.commanding
-    assert sup.on_slot(12.0, (0.0, 0.0), True, 0.9).action is Action.ASK_POLICY
+    assert sup.on_slot(12.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
 
 
 def test_found_is_a_flag_set_by_the_found_hover_not_a_word_in_a_reason():
