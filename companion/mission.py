@@ -164,6 +164,11 @@ class Mission(StartupMixin, EndingMixin):
         vd = self.cfg.alt_gain_per_s * (pos[2] - self.cfg.altitude_m)
         return max(-self.cfg.max_climb_m_s, min(self.cfg.max_climb_m_s, vd))
 
+    def _ground_speed_m_s(self) -> float:
+        """The vehicle's measured horizontal speed (the supervisor holds a found only once still)."""
+        vel = self.vehicle.state.vel_ned_m_s
+        return math.hypot(vel[0], vel[1])
+
     async def _send(self) -> None:
         async with self._send_lock:
             if not self.streaming:
@@ -359,8 +364,7 @@ class Mission(StartupMixin, EndingMixin):
                                   prx_dbm=summary["prx_dbm"], last_move=last_move)
             self.history.append(obs)
             pos_en = (pos[0], pos[1])
-            d = self.sup.on_slot(t_b, pos_en, obs.received, st.battery_fraction,
-                                 math.hypot(st.vel_ned_m_s[0], st.vel_ned_m_s[1]))
+            d = self.sup.on_slot(t_b, pos_en, obs.received, st.battery_fraction, self._ground_speed_m_s())
             entry: dict[str, Any] = {"asked_policy": False, "move": None, "policy_vel_en_m_s": None,
                                      "info": None, "late": False}
             if d.action is Action.ASK_POLICY:
@@ -420,8 +424,7 @@ class Mission(StartupMixin, EndingMixin):
                         f"slots of history", slot=k)
         est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
         est_en = (est.east_m, est.north_m) if est is not None else None
-        vel = self.vehicle.state.vel_ned_m_s
-        ground_speed = math.hypot(vel[0], vel[1])  # measured now: a found is held only once still
+        ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
                      found=bool(cmd.found))
         if est is not None:

@@ -10,7 +10,7 @@ RegPktSnrValue, it reaches another board.
 SlotOutput``, the same constructor arguments, the same random draws in the same order), but the
 beacon, the REPORT and the RELAYED_REPORT are made by the firmware: the node board beacons on
 its own 2 s timer, the FL board parses the NMEA the SITL writes for the drone's position, and
-the GL board relays. The firmware fixes three of the arguments at compile time, and they are
+the GL board relays. The firmware fixes three of the arguments at compile time; they are
 SimavrLink's defaults, and any other value is refused: ``slot_s`` 2 s (SLOT_MS), ``first_seq`` 1
 (the node numbers its beacons from 0, and its seq-0 beacon goes out unheard while the boards
 start) and ``node_id`` 7 (NODE_ID: the frames carry it whatever the link was told).
