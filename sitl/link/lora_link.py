@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, Protocol
 
 import numpy as np
@@ -22,7 +22,7 @@ import numpy as np
 from sitl.wire import codec
 from sitl.wire.codec import Beacon, encode_beacon
 from sitl.wire.gateways import FlGatewayTwin, GlGatewayTwin, GpsFix
-from sitl.world import lora
+from sitl.world import geodesy, lora
 
 log = logging.getLogger(__name__)
 
@@ -78,7 +78,7 @@ class LinkFaults:
 
 @dataclass(frozen=True)
 class DroneState:
-    """Where the drone (and its FL gateway) is when the slot's beacon goes out."""
+    """Where the drone (and its FL gateway) is when the slot's beacon goes out, and how fast it moves."""
 
     t_s: float
     """simulated time of the beacon transmission"""
@@ -89,6 +89,22 @@ class DroneState:
     alt_m: float
     """altitude above mean sea level (what the GPS reports)"""
     gps_valid: bool = True
+    vel_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """east/north/up velocity at ``t_s``, m/s (zero: a hovering drone, or a caller that does not know)"""
+
+    def at(self, t_s: float) -> DroneState:
+        """The state extrapolated to ``t_s`` at constant velocity: what the FL's GPS reports then.
+
+        The one rule both the Python twin (``LoraLink``) and the firmware bridge (``SimavrLink``)
+        use for a fix taken after the beacon (the missed-beacon REPORT), so that their bytes agree.
+        Latitude/longitude/altitude come from ``geodesy.enu_to_geodetic`` on the tangent plane at
+        the drone's own position; with zero velocity they are this state's, bit for bit.
+        """
+        dt = float(t_s) - self.t_s
+        d_enu = np.asarray(self.vel_enu_m_s, dtype=float) * dt
+        lat, lon, alt = geodesy.enu_to_geodetic(d_enu, self.lat_deg, self.lon_deg, self.alt_m)
+        enu = tuple(float(a + b) for a, b in zip(self.enu_m, d_enu, strict=True))
+        return replace(self, t_s=float(t_s), enu_m=enu, lat_deg=float(lat), lon_deg=float(lon), alt_m=float(alt))
 
 
 @dataclass(frozen=True)
@@ -191,9 +207,10 @@ class LoraLink:
             t_frame = drone.t_s + BEACON_TOA_S
             report = self.fl.on_beacon(beacon, pkt_rssi, pkt_snr, self.gps_fix(drone, drone.t_s))
         else:
-            # the firmware's deadline: 1.5 slots after the previous beacon's reception
+            # the firmware's deadline: 1.5 slots after the previous beacon's reception; the FL's
+            # GPS kept reporting while the drone flew on, so its fix is where the drone is then
             t_frame = drone.t_s + BEACON_TOA_S + 0.5 * self.slot_s
-            report = self.fl.on_slot_timeout(self.gps_fix(drone, t_frame))
+            report = self.fl.on_slot_timeout(self.gps_fix(drone.at(t_frame), t_frame))
         out = SlotOutput(slot, seq, received, pkt_rssi, pkt_snr, report)
         frame = report
         if self.mode == "ground" and report is not None:

@@ -337,12 +337,14 @@ class SimavrLink(LoraLink):
             report, t_us, fl_tx = self._collect("flgw", self.sim.now_us + window_us, want_tx=True)
         else:
             # the FL's missed-beacon deadline falls half a slot after this beacon's end;
-            # its GPS keeps talking, so the report carries the fix of that moment
+            # its GPS keeps talking, so the report carries the fix of that moment: the drone's
+            # position then (DroneState.at, the twin's rule), stamped with that time
             deadline_us = beacon.end_us + int(0.5 * self.slot_s * 1e6)
             frames: dict[str, list[tuple[int, bytes]]] = {}
             while self.sim.now_us < deadline_us - int(MISSED_NMEA_LEAD_S * 1e6):
                 self._absorb(self.sim.run(deadline_us - int(MISSED_NMEA_LEAD_S * 1e6)), frames)
-            self._feed_gps(drone, drone.t_s + BEACON_TOA_S + 0.5 * self.slot_s)
+            t_fix = drone.t_s + BEACON_TOA_S + 0.5 * self.slot_s
+            self._feed_gps(drone.at(t_fix), t_fix)
             report, t_us, fl_tx = self._collect("flgw", deadline_us + window_us, want_tx=True)
         out = SlotOutput(slot, seq, received, pkt_rssi, pkt_snr, report)
         frame, t_frame = report, t_of(t_us)

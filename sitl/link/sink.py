@@ -83,6 +83,7 @@ class LoraSink:
         drone = DroneState(
             t_s=float(snap.t_s), enu_m=tuple(float(v) for v in snap.pos_enu_m), lat_deg=float(snap.lat_deg),
             lon_deg=float(snap.lon_deg), alt_m=float(snap.alt_amsl_m), gps_valid=bool(getattr(snap, "gps_valid", True)),
+            vel_enu_m_s=tuple(float(v) for v in snap.vel_enu_m_s),
         )
         out = self.link.step(int(snap.slot), drone)
         self.scheduler.add(out)

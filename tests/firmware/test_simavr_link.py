@@ -16,18 +16,21 @@ from sitl.wire import codec
 UTC_T0_S = 36_000.0
 
 
-def drone_at(slot: int, east_m: float, north_m: float = 0.0, up_m: float = 300.0, gps_valid: bool = True):
+def drone_at(slot: int, east_m: float, north_m: float = 0.0, up_m: float = 300.0, gps_valid: bool = True,
+             vel_east_m_s: float = 0.0):
     lat = 47.0 + north_m / 111_111.0
     lon = 8.0 + east_m / (111_111.0 * math.cos(math.radians(47.0)))
     return DroneState(t_s=2.0 * slot, enu_m=(east_m, north_m, up_m), lat_deg=lat, lon_deg=lon,
-                      alt_m=500.0 + up_m, gps_valid=gps_valid)
+                      alt_m=500.0 + up_m, gps_valid=gps_valid, vel_enu_m_s=(vel_east_m_s, 0.0, 0.0))
 
 
 def path(n_slots: int):
-    """Out of range and back: received beacons with SNR from +10 to -25 dB, then misses, then back."""
+    """Out of range and back: received beacons with SNR from +10 to -25 dB, then misses, then back.
+
+    The drone flies the path at 30 m/s (60 m a slot), so the missed reports' fixes lie ahead of the beacon's."""
     for k in range(n_slots):
         east = 1200.0 + 60.0 * (k if k < n_slots // 2 else n_slots - k)
-        yield k, drone_at(k, east, gps_valid=(k != 3))
+        yield k, drone_at(k, east, gps_valid=(k != 3), vel_east_m_s=30.0 if k < n_slots // 2 else -30.0)
 
 
 def links(channel_cls, mode: str, faults=None, seed: int = 11):
@@ -81,6 +84,41 @@ def test_missed_reports_carry_the_expected_sequence(range_channel, firmware_buil
     assert [r.missed_beacon for r in reports] == [False, False, True, True]
     assert [r.seq for r in reports] == [outs[0].seq + k for k in range(4)]
     assert reports[0].rssi_dbm < 0 and reports[2].rssi_dbm == 0
+
+
+def test_missed_report_from_the_firmware_carries_the_position_at_its_gps_time(range_channel,
+                                                                             firmware_built) -> None:
+    """Flying east at 20 m/s, two beacons heard then lost: the FL firmware's missed REPORTs carry
+    where the drone is at their GPS time (NMEA written by SimavrLink), as the twin's do, byte for byte."""
+    speed, lat0, lon0 = 20.0, 47.0, 8.0
+    cos0 = math.cos(math.radians(lat0))
+
+    def flying(slot: int):
+        return drone_at(slot, speed * 2.0 * slot, vel_east_m_s=speed)
+
+    faults = LinkFaults(blackout_slots=(2, 3))
+    fw = SimavrLink(range_channel(range_m=1e9), np.random.default_rng(1), utc_time_of_day_at_t0_s=UTC_T0_S,
+                    faults=faults)
+    py = LoraLink(range_channel(range_m=1e9), np.random.default_rng(1), node_id=7, first_seq=1,
+                  utc_time_of_day_at_t0_s=UTC_T0_S, faults=faults)
+    try:
+        outs = [(fw.step(k, flying(k)), py.step(k, flying(k))) for k in range(5)]
+    finally:
+        fw.close()
+    assert [b.report for b, _ in outs] == [a.report for _, a in outs]
+    reports = [codec.decode_frame(b.report) for b, _ in outs]
+    assert [r.missed_beacon for r in reports] == [False, False, True, True, False]
+    for k, r in enumerate(reports):
+        t_fix_s = r.gps_time_ms / 1000.0 - UTC_T0_S
+        # drone_at's own flat-earth conversion, inverted
+        east = (r.lon_e7 * 1e-7 - lon0) * 111_111.0 * cos0
+        north = (r.lat_e7 * 1e-7 - lat0) * 111_111.0
+        assert math.hypot(east - speed * t_fix_s, north) < 1.0, (k, r.missed_beacon, t_fix_s, east)
+        if r.missed_beacon:
+            assert t_fix_s - 2.0 * k == pytest.approx(0.123904 + 1.0, abs=0.01)
+            assert east - speed * 2.0 * k > 20.0  # not the position at the beacon
+        else:
+            assert t_fix_s == pytest.approx(2.0 * k)
 
 
 def test_bad_options_are_refused(range_channel, firmware_built) -> None:

@@ -29,6 +29,7 @@ def fly(link_cls, task, policy_name: str, max_slots: int, seed: int = 3):
     policy = policies.make(policy_name, seed=0)
     policy.reset(task.context(simulation=True), seed=0)
     pos = np.array(task.start_en_m, dtype=float)
+    vel_en = np.zeros(2)  # what the drone flies as the slot's beacon goes out: the last slot's move
     decoder = FrameDecoder()
     history, trajectory, received = [], [], []
     last_move = int(Move.H)
@@ -37,7 +38,8 @@ def fly(link_cls, task, policy_name: str, max_slots: int, seed: int = 3):
         for slot in range(max_slots):
             enu = (float(pos[0]), float(pos[1]), task.altitude_m)
             lat, lon, alt = enu_to_geodetic(np.array(enu), sc.home_lat_deg, sc.home_lon_deg, 0.0)
-            out = link.step(slot, DroneState(task.slot_s * slot, enu, float(lat), float(lon), float(alt)))
+            out = link.step(slot, DroneState(task.slot_s * slot, enu, float(lat), float(lon), float(alt),
+                                             vel_enu_m_s=(float(vel_en[0]), float(vel_en[1]), 0.0)))
             frames = decoder.feed(b"".join(ev.data for ev in out.events))
             report = frames[-1] if frames else None
             ok = report is not None and not report.missed_beacon
@@ -54,7 +56,8 @@ def fly(link_cls, task, policy_name: str, max_slots: int, seed: int = 3):
                 break
             vel = np.zeros(2) if hover else np.asarray(cmd.vel_en_m_s, dtype=float)
             last_move = int(cmd.move) if cmd.move is not None else -1
-            pos = task.move(pos[None], vel[None])[0]
+            new_pos = task.move(pos[None], vel[None])[0]
+            vel_en, pos = (new_pos - pos) / task.slot_s, new_pos
     finally:
         if isinstance(link, SimavrLink):
             link.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ from sitl.link.lora_link import DroneState, LinkConfigError, LinkFaults, LoraLin
 from sitl.wire import codec
 from sitl.wire.codec import FrameDecoder, RelayedReport, Report
 from sitl.wire.gateways import GpsFix, rssi_dbm_from_registers
+from sitl.world.geodesy import enu_to_geodetic, geodetic_to_enu
 
 HOME_LAT, HOME_LON = 31.588333, 50.026944
 
@@ -124,6 +127,47 @@ def test_blackout_and_extra_loss(fake_channel) -> None:
     outs = [lossy.step(k, s) for k, s in enumerate(path(4, 10.0))]
     assert all(not o.beacon_received for o in outs)
     assert all(o.report is None for o in outs)  # nothing heard yet: the FL sends no missed report
+
+
+def flying_east(slot: int, speed_m_s: float = 20.0, slot_s: float = 2.0) -> DroneState:
+    """The drone at slot ``slot``'s beacon, flying east at ``speed_m_s`` (positions from sitl's geodesy)."""
+    t_s = slot * slot_s
+    enu = (speed_m_s * t_s, 0.0, 300.0)
+    lat, lon, alt = enu_to_geodetic(np.array(enu), HOME_LAT, HOME_LON, 0.0)
+    return DroneState(t_s, enu, float(lat), float(lon), float(alt), vel_enu_m_s=(speed_m_s, 0.0, 0.0))
+
+
+def test_missed_beacon_report_carries_the_position_at_its_gps_time(fake_channel) -> None:
+    """At the missed-beacon deadline (beacon + 1.12 s) the FL's GPS says where the drone is then,
+    not where it was at the beacon: ~22 m on at 20 m/s."""
+    utc_t0_s = 36_000.0
+    link = LoraLink(fake_channel(range_m=1e9), np.random.default_rng(0), utc_time_of_day_at_t0_s=utc_t0_s,
+                    faults=LinkFaults(blackout_slots=(2, 3)))
+    states = [flying_east(k) for k in range(5)]
+    outs = [link.step(k, s) for k, s in enumerate(states)]
+    reports = [codec.decode_frame(o.report) for o in outs]
+    assert [r.missed_beacon for r in reports] == [False, False, True, True, False]
+    for r, state in zip(reports, states, strict=True):
+        t_fix_s = r.gps_time_ms / 1000.0 - utc_t0_s
+        east, north, up = geodetic_to_enu(r.lat_e7 * 1e-7, r.lon_e7 * 1e-7, r.alt_mm * 1e-3, HOME_LAT, HOME_LON)
+        assert math.hypot(east - 20.0 * t_fix_s, north) < 1.0, (r.missed_beacon, t_fix_s, east, north)
+        assert abs(up - 300.0) < 0.1
+        if r.missed_beacon:
+            assert t_fix_s - state.t_s == pytest.approx(0.123904 + 1.0, abs=0.01)
+            assert east - state.enu_m[0] > 20.0  # not the beacon-time position
+        else:
+            assert t_fix_s == pytest.approx(state.t_s)  # a received beacon: the fix at the beacon
+
+
+def test_drone_state_at_extrapolates_with_the_velocity() -> None:
+    d = flying_east(3)
+    later = d.at(d.t_s + 1.5)
+    assert later.t_s == d.t_s + 1.5 and later.enu_m == pytest.approx((d.enu_m[0] + 30.0, 0.0, 300.0))
+    east, north, up = geodetic_to_enu(later.lat_deg, later.lon_deg, later.alt_m, HOME_LAT, HOME_LON)
+    assert (east, north, up) == pytest.approx(later.enu_m, abs=1e-3)
+    still = DroneState(4.0, (1.0, 2.0, 3.0), 47.0, 8.0, 500.0)
+    assert still.vel_enu_m_s == (0.0, 0.0, 0.0)
+    assert (still.at(9.0).lat_deg, still.at(9.0).lon_deg, still.at(9.0).alt_m) == (47.0, 8.0, 500.0)
 
 
 def test_garbage_and_corruption_raise_counters_but_good_frames_get_through(pty_reader, fake_channel, frame_reader) -> None:

@@ -15,7 +15,7 @@ from sitl_testlib import FAST_SCENARIO, command, free_udp_port, gcs
 
 from sitl.__main__ import build_parser
 from sitl.cli import run as run_cli
-from sitl.link.lora_link import BEACON_TOA_S
+from sitl.link.lora_link import BEACON_TOA_S, DroneState
 from sitl.vehicle import server as server_mod
 from sitl.wire.codec import FrameDecoder, Report
 from sitl.wire.gateways import rssi_dbm_from_registers
@@ -54,9 +54,14 @@ def test_pyserial_decodes_reports_that_match_the_vehicle_and_the_channel(sitl_fa
         lora = slot["lora"]
         assert report.node_id == node_id
         assert report.missed_beacon == (not lora["beacon_received"])
-        # the FL gateway's GPS fix is at NMEA resolution (1e-4 minute, 0.1 m)
-        assert report.lat_e7 == pytest.approx(slot["lat_deg"] * 1e7, abs=20)
-        assert report.alt_mm == pytest.approx(slot["alt_amsl_m"] * 1000, abs=100)
+        # the FL gateway's GPS fix is at NMEA resolution (1e-4 minute, 0.1 m): the vehicle's at the
+        # beacon, or, for a missed beacon, where it has flown by the deadline (DroneState.at)
+        fix = DroneState(slot["t_s"], tuple(slot["pos_enu_m"]), slot["lat_deg"], slot["lon_deg"],
+                         slot["alt_amsl_m"], vel_enu_m_s=tuple(slot["vel_enu_m_s"]))
+        if report.missed_beacon:
+            fix = fix.at(slot["t_s"] + BEACON_TOA_S + 0.5 * 2.0)
+        assert report.lat_e7 == pytest.approx(fix.lat_deg * 1e7, abs=20)
+        assert report.alt_mm == pytest.approx(fix.alt_m * 1000, abs=100)
         if lora["beacon_received"]:
             assert report.rssi_dbm == rssi_dbm_from_registers(lora["pkt_rssi"], lora["pkt_snr"])
             # the reading scatters around the channel's mean power by shadowing and fading only
