@@ -5,8 +5,9 @@ that arrived; build the observation from the *measured* position; let the Superv
 (budgets, lost LoRa) and, while homing, ask the policy (``PolicyWorker``: in a worker thread,
 so a stalled policy cannot stall the watchdog); command the velocity, then start the policy's
 background work; write the slot to the record. Independent tasks keep the setpoint's altitude
-term fresh, watch the heartbeat and watch the deadlines. The beginning (``companion.startup``) and
-the ending, the safe state (``companion.ending``), are mixins of their own.
+term fresh, watch the heartbeat and watch the deadlines. The beginning (``companion.startup``), the
+judgement of the policy's command (``companion.command``) and the ending, the safe state
+(``companion.ending``), are mixins of their own.
 """
 
 from __future__ import annotations
@@ -23,12 +24,12 @@ from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from typing import Any
 
+from companion.command import CommandMixin
 from companion.config import CompanionConfig, ConfigError
 from companion.ending import EndingMixin
 from companion.ingest import Reading, SerialIngest, summarize_slot
 from companion.policy_loader import (
     context_record,
-    en_to_latlon,
     load_policy,
     make_context,
     parse_policy_options,
@@ -38,7 +39,7 @@ from companion.record import FlightRecord
 from companion.safety import Action, Directive, Phase, SafetyParams, Supervisor
 from companion.startup import StartupMixin
 from companion.vehicle import Vehicle, VehicleError
-from policies.api import Estimate, Move, SlotObservation
+from policies.api import Move, SlotObservation
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +78,7 @@ EXIT_ERROR = 2
 """configuration, startup, link or internal error (the vehicle was put in Hold if we commanded it)"""
 
 
-class Mission(StartupMixin, EndingMixin):
+class Mission(StartupMixin, CommandMixin, EndingMixin):
     def __init__(self, cfg: CompanionConfig) -> None:
         self.cfg = cfg
         self.fence = cfg.fence()
@@ -411,52 +412,6 @@ class Mission(StartupMixin, EndingMixin):
             k += 1
             self.slot = k  # kept current: a loop ended by an exception still reports its slots
 
-    def _on_command(self, k: int, cmd: Any, pos_en: tuple[float, float], entry: dict[str, Any]) -> Directive:
-        """The supervisor's directive for the policy's command on slot k, the look (the policy's
-        "found") judged by the camera or by the estimate's radius; records what it saw in entry."""
-        cfg = self.cfg
-        # the history the command was computed on: shorter than this slot's when it
-        # is the late decision of an earlier slot carried over (replay asks at it)
-        entry["history_len"] = self.worker.history_len
-        if self.worker.history_len is not None and self.worker.history_len < len(self.history):
-            entry["carried_over"] = True
-            self._event(f"slot {k} flies the late decision made on {self.worker.history_len} "
-                        f"slots of history", slot=k)
-        est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
-        est_en = (est.east_m, est.north_m) if est is not None else None
-        ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
-        entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
-                     found=bool(cmd.found))
-        if est is not None:
-            entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
-                                 "radius95_m": est.radius95_m}
-        if cfg.look_confirm == "simulated-camera":
-            # the simulator's found rule as a sensor: the person within the found
-            # radius under the drone that hovers this slot
-            seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
-            accepted = bool(cmd.found) and seen
-            if cmd.found:
-                entry["look_seen"] = seen
-            if accepted:  # the camera saw the person within its footprint: keep the
-                # policy's point when it lies inside the footprint, else the drone's
-                inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
-                est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
-                est_en = (est.east_m, est.north_m)
-        else:
-            accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
-        entry["found_accepted"] = accepted
-        if cmd.found and not accepted:
-            if cfg.look_confirm == "simulated-camera":
-                d = self.sup.on_look_unseen()
-            else:
-                d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
-        else:
-            if accepted:
-                self._set_estimate(est, pos_en)
-            d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en, ground_speed_m_s=ground_speed)
-            entry["ground_speed_m_s"] = ground_speed
-        return d
-
     def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,
                     d: Directive) -> dict[str, Any]:
         st = self.vehicle.state
@@ -475,14 +430,6 @@ class Mission(StartupMixin, EndingMixin):
         prx = f"{obs.prx_dbm:6.1f} dBm" if obs.received else "  lost    "
         log.info("slot %3d  pos (%7.0f, %7.0f) m  P_rx %s  %-10s %s (%.1f, %.1f) m/s", k, obs.pos_enu_m[0],
                  obs.pos_enu_m[1], prx, self.sup.phase.value, d.action.value, d.vel_en_m_s[0], d.vel_en_m_s[1])
-
-    def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:
-        st = self.vehicle.state
-        east, north = (est.east_m, est.north_m) if est is not None else pos_en
-        radius = est.radius95_m if est is not None else self.cfg.found_radius_m
-        lat, lon = (en_to_latlon(east, north, st.home_lat_deg, st.home_lon_deg)
-                    if math.isfinite(st.home_lat_deg) else (math.nan, math.nan))
-        self.estimate = {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}
 
     # -- the whole mission ---------------------------------------------------------------------
     async def _body(self) -> None:

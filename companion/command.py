@@ -1,0 +1,75 @@
+"""The judgement of the policy's command each slot: a move, or a look (the policy declaring
+"found") that the simulated camera or the estimate's 95% radius confirms (the found: the
+Supervisor flies to the estimate and holds) or not (hover this slot, the search goes on). It asks
+the Supervisor for the slot's directive, writes the judgement to the slot's record entry and keeps
+the confirmed estimate (``Mission.estimate``, reported at the mission's end).
+
+A mixin of :class:`companion.mission.Mission` (it uses the mission's config, policy and worker,
+vehicle state, supervisor and events), as :mod:`companion.startup` and :mod:`companion.ending`
+are; kept apart so that each file reads in one sitting.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from companion.policy_loader import en_to_latlon
+from companion.safety import Directive
+from policies.api import Estimate
+
+
+class CommandMixin:
+    def _on_command(self, k: int, cmd: Any, pos_en: tuple[float, float], entry: dict[str, Any]) -> Directive:
+        """The supervisor's directive for the policy's command on slot k, the look (the policy's
+        "found") judged by the camera or by the estimate's radius; records what it saw in entry."""
+        cfg = self.cfg
+        # the history the command was computed on: shorter than this slot's when it
+        # is the late decision of an earlier slot carried over (replay asks at it)
+        entry["history_len"] = self.worker.history_len
+        if self.worker.history_len is not None and self.worker.history_len < len(self.history):
+            entry["carried_over"] = True
+            self._event(f"slot {k} flies the late decision made on {self.worker.history_len} "
+                        f"slots of history", slot=k)
+        est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
+        est_en = (est.east_m, est.north_m) if est is not None else None
+        ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
+        entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
+                     found=bool(cmd.found))
+        if est is not None:
+            entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
+                                 "radius95_m": est.radius95_m}
+        if cfg.look_confirm == "simulated-camera":
+            # the simulator's found rule as a sensor: the person within the found
+            # radius under the drone that hovers this slot
+            seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
+            accepted = bool(cmd.found) and seen
+            if cmd.found:
+                entry["look_seen"] = seen
+            if accepted:  # the camera saw the person within its footprint: keep the
+                # policy's point when it lies inside the footprint, else the drone's
+                inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
+                est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
+                est_en = (est.east_m, est.north_m)
+        else:
+            accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
+        entry["found_accepted"] = accepted
+        if cmd.found and not accepted:
+            if cfg.look_confirm == "simulated-camera":
+                d = self.sup.on_look_unseen()
+            else:
+                d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
+        else:
+            if accepted:
+                self._set_estimate(est, pos_en)
+            d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en, ground_speed_m_s=ground_speed)
+            entry["ground_speed_m_s"] = ground_speed
+        return d
+
+    def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:
+        st = self.vehicle.state
+        east, north = (est.east_m, est.north_m) if est is not None else pos_en
+        radius = est.radius95_m if est is not None else self.cfg.found_radius_m
+        lat, lon = (en_to_latlon(east, north, st.home_lat_deg, st.home_lon_deg)
+                    if math.isfinite(st.home_lat_deg) else (math.nan, math.nan))
+        self.estimate = {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}
