@@ -34,22 +34,24 @@ class CommandMixin:
         est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
         est_en = (est.east_m, est.north_m) if est is not None else None
         ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
+        entry["ground_speed_m_s"] = ground_speed
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
                      found=bool(cmd.found))
         if est is not None:
             entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
                                  "radius95_m": est.radius95_m}
         if cfg.look_confirm == "simulated-camera":
-            # the simulator's found rule as a sensor: the person within the found
-            # radius under the drone that hovers this slot
-            seen = math.dist(pos_en, cfg.truth_en_m) <= cfg.found_radius_m
+            # the simulator's found rule as a sensor, judged where the drone will hover for the
+            # found: the policy's point when it lies within the footprint around the drone
+            # (where the Supervisor then flies and holds), else the drone's own position
+            inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
+            hold_en = est_en if inside else pos_en
+            seen = math.dist(hold_en, cfg.truth_en_m) <= cfg.found_radius_m
             accepted = bool(cmd.found) and seen
             if cmd.found:
                 entry["look_seen"] = seen
-            if accepted:  # the camera saw the person within its footprint: keep the
-                # policy's point when it lies inside the footprint, else the drone's
-                inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
-                est = Estimate(*(est_en if inside else pos_en), cfg.found_radius_m)
+            if accepted:  # the person within the found radius of the point held
+                est = Estimate(*hold_en, cfg.found_radius_m)
                 est_en = (est.east_m, est.north_m)
         else:
             accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
@@ -63,7 +65,6 @@ class CommandMixin:
             if accepted:
                 self._set_estimate(est, pos_en)
             d = self.sup.on_policy(pos_en, cmd.vel_en_m_s, accepted, est_en, ground_speed_m_s=ground_speed)
-            entry["ground_speed_m_s"] = ground_speed
         return d
 
     def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:

@@ -78,7 +78,8 @@ class SearchContext:
     look_feedback: bool = False
     """true where a look (hover + ``Command.found``) that finds nobody is reported back by the
     search going on (the simulator's judge, or a camera / rescuer confirming): a policy asked
-    again after a look may then treat the place as searched. False in the companion today:
+    again after a look may then treat the place as searched. In the companion it is true only
+    with ``look_confirm = "simulated-camera"`` (``companion.policy_loader``); without a camera
     nothing confirms a look, so being asked again says nothing about the place."""
     terrain: Any = field(default=None, compare=False, repr=False)
     """optional height map of the search area in the same (east, north) frame, home at
