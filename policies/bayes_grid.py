@@ -104,6 +104,7 @@ class LikelihoodGrid(CellSamples):
             if self._make_fan is not None:
                 self._fan = self._make_fan(self.tx_cells, self.altitude_m, self.wavelength_m,
                                            samples=params.terrain_samples, geometric_from_m=5.0)
+        self._set_vertical()
         k, s, c = len(params.exponents), len(params.sigma_scales), self.e.size
         self.nk10 = 10.0 * np.asarray(params.exponents)[None, :, None]  # (1, K, 1)
         self.scales = np.asarray(params.sigma_scales, dtype=float)[:, None, None]  # (S, 1, 1)
@@ -173,7 +174,7 @@ class LikelihoodGrid(CellSamples):
         predictions, variances and spreads, the log LoS and NLoS priors, the chance of a
         lost beacon); the grid itself is left as it is (``absorb_one`` takes them)."""
         p = self.p
-        d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.alt2
+        d2 = (self.e - pe) ** 2 + (self.n - pn) ** 2 + self.v2
         logd = 0.5 * np.log10(d2)
         a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
         terr = self._terrain_excess(pe, pn)
@@ -183,7 +184,7 @@ class LikelihoodGrid(CellSamples):
         else:
             excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
         a_n = self._nlos_loss(a_l, logd, excess)
-        s_l, s_n = self._sigmas(d2)
+        s_l, s_n = self._sigmas(d2, self.v2)
         s_l = s_l * self.scales  # (S, 1, C)
         s_n = s_n * self.scales
         # the shadowing state carried to the new position: AR(1) along the drone's path
@@ -281,10 +282,24 @@ class LikelihoodGrid(CellSamples):
         """NLoS path loss from the LoS one (10 n log10 d): steeper, plus the diffraction excess."""
         return a_los + (10.0 * self.p.nlos_extra_exponent) * logd + excess
 
-    def _sigmas(self, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Shadowing spread of a report at every cell, LoS and NLoS (elevation profile), dB."""
+    def _set_vertical(self) -> None:
+        """``v2``: the squared height of the drone above each cell's node antenna. With a map
+        (``node_height_from_map``) the antenna stands 1 m above the cell's ground, averaged over
+        its LoS sample points by their weights (where in the cell the person likelier is: the
+        floor's, in a canyon cell), as the world places the node; without a map (or with the
+        option off) the flight altitude above every cell."""
+        v = np.full(self.e.size, self.altitude_m)
+        if self.terrain is not None and self.p.node_height_from_map:
+            w = self.sub_w if self.sub_w is not None else 1.0 / self.sub_n[self.sub_owner]
+            node_z = np.bincount(self.sub_owner, weights=w * self.tx_cells[:, 2], minlength=self.e.size)
+            v = np.maximum(self.altitude_m - node_z, 1.0)
+        self.v2 = v ** 2
+
+    def _sigmas(self, d2: np.ndarray, v2) -> tuple[np.ndarray, np.ndarray]:
+        """Shadowing spread of a report at every cell, LoS and NLoS (elevation profile), dB:
+        ``d2`` the squared distance to the drone, ``v2`` its squared height above the node."""
         p = self.p
-        elev = np.degrees(np.arctan2(self.altitude_m, np.sqrt(np.maximum(d2 - self.alt2, 0.0))))
+        elev = np.degrees(np.arctan2(np.sqrt(v2), np.sqrt(np.maximum(d2 - v2, 0.0))))
         decay = np.exp(-elev / p.sigma_elevation_deg)
         s_l = p.sigma_los_db[1] + (p.sigma_los_db[0] - p.sigma_los_db[1]) * decay
         s_n = p.sigma_nlos_db[1] + (p.sigma_nlos_db[0] - p.sigma_nlos_db[1]) * decay
@@ -345,7 +360,7 @@ class LikelihoodGrid(CellSamples):
             fld.score0 += np.log1p(-np.minimum(p_lost, 1.0 - 1e-9))
             # the shared covariance's spread: LoS, at the elevation of the posterior's mean
             ce, cn = self.center_en_m if self.center_en_m is not None else (float(self.e.mean()), float(self.n.mean()))
-            sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]))[0][0])
+            sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]), self.alt2)[0][0])
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
 
@@ -432,7 +447,8 @@ class LikelihoodGrid(CellSamples):
         p = self.p
         pts = np.atleast_2d(np.asarray(points_en_m, dtype=float))
         ce, cn = self.e[cells], self.n[cells]
-        d2 = (ce[None, :] - pts[:, 0:1]) ** 2 + (cn[None, :] - pts[:, 1:2]) ** 2 + self.alt2  # (P, M)
+        v2 = self.v2[cells][None, :]
+        d2 = (ce[None, :] - pts[:, 0:1]) ** 2 + (cn[None, :] - pts[:, 1:2]) ** 2 + v2  # (P, M)
         logd = 0.5 * np.log10(d2)
         nk10 = self.nk10[0, k_idx, 0][None, :]
         a_l = nk10 * logd
@@ -465,7 +481,7 @@ class LikelihoodGrid(CellSamples):
         else:
             excess, pl = self.nlos_offset, np.full(d2.shape, self.pi_l)
         a_n = self._nlos_loss(a_l, logd, excess)
-        s_l, s_n = self._sigmas(d2)
+        s_l, s_n = self._sigmas(d2, v2)
         sc = self.scales[s_idx, 0, 0][None, :]
         m0 = self.m0[s_idx, k_idx, cells][None, :]
         p00 = self.p00[s_idx, k_idx, cells][None, :]

@@ -31,6 +31,12 @@ class BayesParams:
     """the error falls from grazing to overhead as exp(-elevation / this)"""
     fading_db: float = 1.0
     """small-scale fading and RSSI rounding left in a report, added in quadrature"""
+    node_height_from_map: bool = True
+    """with a height map, the drone's height above a cell is the flight altitude less the
+    cell's ground and the node's 1 m antenna (its LoS samples' ground, weighed as they are), as
+    the world has it, in the distance and the elevation angle; False: the flight altitude above
+    every cell (the rounds before the thirty-second), which predicts a cell on a canyon's plateau
+    (150 m up) 2-7 dB too weak within 300 m of the drone"""
     use_terrain: bool = True
     """use SearchContext.terrain (when there is one) for per-cell LoS and knife-edge loss"""
     terrain_los_prior: float = 0.9

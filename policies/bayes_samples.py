@@ -118,5 +118,6 @@ class CellSamples:
         h = self.tx_cells[:, 2] - 1.0
         w = 1.0 + weight * np.exp(-(h - lowest_m) / scale_m)
         self.sub_w = w / np.bincount(self.sub_owner, weights=w, minlength=self.e.size)[self.sub_owner]
+        self._set_vertical()  # (the node's height in a cell is the weighted samples')
         self._report_ready = None
         self._pred_rows = None

@@ -81,20 +81,22 @@ def test_over_flat_ground_a_step_closed_is_worth_info_progress_flat_and_over_rel
     task = make_task("plain")
     person = np.array([-3000.0, -5000.0])
     leg = np.array([[4000.0, -2000.0 + 40.0 * k] for k in range(60)])
-    closing = {}
-    for w in (0.0, 10.0):
-        pol = BayesPolicy(seed=3, info_progress_flat=w)
-        pol.reset(task.context(simulation=True))
-        prx = pol.p0_nominal - 22.0 * np.log10(np.hypot(np.hypot(*(leg - person).T), 300.0))
-        pol.grid.absorb(leg[:, 0], leg[:, 1], prx, np.ones(len(leg), dtype=bool))
-        post = pol._post = pol.grid.position_posterior()
-        here = leg[-1]
-        heading = pol._info_heading(post, here)
-        g = pol.grid
-        mean = np.array([(post * g.e).sum(), (post * g.n).sum()])
-        closing[w] = float(heading @ (mean - here) / np.hypot(*(mean - here)))
-    assert closing[10.0] > 0.95  # nearly straight at the posterior's mean
-    assert closing[10.0] > closing[0.0] + 0.05
+    # (over four policy streams: which leg wins depends on the candidates drawn)
+    closing = {0.0: [], 10.0: []}
+    for seed in (3, 4, 5, 6):
+        for w in (0.0, 10.0):
+            pol = BayesPolicy(seed=seed, info_progress_flat=w)
+            pol.reset(task.context(simulation=True))
+            prx = pol.p0_nominal - 22.0 * np.log10(np.hypot(np.hypot(*(leg - person).T), 300.0))
+            pol.grid.absorb(leg[:, 0], leg[:, 1], prx, np.ones(len(leg), dtype=bool))
+            post = pol._post = pol.grid.position_posterior()
+            here = leg[-1]
+            heading = pol._info_heading(post, here)
+            g = pol.grid
+            mean = np.array([(post * g.e).sum(), (post * g.n).sum()])
+            closing[w].append(float(heading @ (mean - here) / np.hypot(*(mean - here))))
+    assert min(closing[10.0]) > 0.75, closing  # within about 40 degrees of the posterior's mean
+    assert np.mean(closing[10.0]) > np.mean(closing[0.0]) + 0.5, closing
 
 
 @pytest.mark.parametrize("prior", [None, (1.0, 2.0, 1.0), (3.0, 1.0, 1.0)])
@@ -142,7 +144,7 @@ def test_the_field_model_scores_like_the_direct_gaussian_marginal():
     direct = []
     hyps = [(0, 0, 3), (0, 1, 150), (0, 2, 333), (0, 1, 400)]
     for s, k, c in hyps:
-        d = np.sqrt((g.e[c] - path[:, 0]) ** 2 + (g.n[c] - path[:, 1]) ** 2 + g.alt2)
+        d = np.sqrt((g.e[c] - path[:, 0]) ** 2 + (g.n[c] - path[:, 1]) ** 2 + g.v2[c])  # (above the node)
         r = prx + 10.0 * g.p.exponents[k] * np.log10(d) - f.m0[s, k, c]
         full = cov + f.p00[s, k, c]
         direct.append(-0.5 * r @ np.linalg.solve(full, r) - 0.5 * np.linalg.slogdet(full)[1])

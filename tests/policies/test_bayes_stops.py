@@ -122,10 +122,11 @@ def _looks(plan_stops: bool) -> list[float]:
     """Distance from each look bayes declares to where the vehicle is when it is judged
     (the end of the look slot), in a canyon search flown with the SITL's kinematics."""
     task = episode_task(make_task("canyon"), 0, 2)
-    # (the search of the eighteenth round, with its uniform prior and its reports scored at P_rx:
-    # with the low-ground prior the search without the plan ends in a braking hover over the
-    # person before any look is declared)
-    pol = BayesPolicy(seed=0, plan_stops=plan_stops, low_ground_prior=0.0, low_snr_signal=False)
+    # (the search of the eighteenth round, with its uniform prior, its reports scored at P_rx and
+    # the flight altitude above every cell: with the low-ground prior the search without the
+    # plan ends in a braking hover over the person before any look is declared)
+    pol = BayesPolicy(seed=0, plan_stops=plan_stops, low_ground_prior=0.0, low_snr_signal=False,
+                      node_height_from_map=False)
     declared, judged = [], []
     orig = pol.act
 

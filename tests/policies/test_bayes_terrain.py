@@ -74,7 +74,7 @@ def test_the_information_score_separates_hypotheses_only_where_their_reports_dif
     pts = np.array([[mid, 3000.0], [ae + 100.0, 0.0]])
     mu, var = g.predictive_at(pts, np.array([a, b]), np.array([1, 1]), np.array([0, 0]))
     assert mu.shape == var.shape == (2, 2)
-    assert abs(mu[0, 0] - mu[0, 1]) < 1e-6  # equidistant: nothing to learn there
+    assert abs(mu[0, 0] - mu[0, 1]) < 1e-3  # equidistant (bar the grass's centimetres): nothing to learn there
     assert mu[1, 0] - mu[1, 1] > 10.0  # 300 m slant range against ~2 km: the reports differ by >10 dB
     assert np.all(var > 0)
 
