@@ -327,6 +327,8 @@ class LikelihoodGrid(CellSamples):
             if self._eps is not None:
                 self.rate_lost += np.log(self._eps + (1.0 - self._eps) * under) - np.log(p_lost)
                 self._sum_rates()
+            if p.lost_censored_update and fld is None:
+                self._censored_update(pred, var, sig, log_pl, p_lost)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -363,6 +365,36 @@ class LikelihoodGrid(CellSamples):
             sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]), self.alt2)[0][0])
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
+
+    def _censored_update(self, pred, var, sig, log_pl, p_lost) -> None:
+        """A lost beacon's update of the [P0, z] state (``lost_censored_update``): either a
+        dropout (rate ``loss_eps``: nothing learnt) or, per class, a signal under the floor,
+        whose report is the predictive truncated there. Its moments (the logistic that
+        scores the loss, whose inverse Mills ratio is 1.702 (1 - Phi)) move the state as a
+        Kalman update with that pseudo-report would (assumed-density filtering), the branches
+        mixed by their responsibilities: so a loss pulls the shadowing down where the cell
+        said the power was near the floor, and the next report from 40 m on expects it."""
+        p = self.p
+        pl = np.exp(log_pl[0])
+        old = (self.m0, self.mz, self.p00, self.p0z, self.pzz)
+        w_drop = p.loss_eps / p_lost
+        new = [w_drop * x for x in old]
+        for j, share in ((0, pl), (1, 1.0 - pl)):
+            sg, v = sig[j], var[j]
+            sd = np.sqrt(v)
+            alpha = (self.floor_dbm - pred[j]) / sd
+            below = 1.0 / (1.0 + np.exp(np.clip(-1.702 * alpha, -50.0, 50.0)))
+            w = (1.0 - p.loss_eps) * share * below / p_lost
+            lam = 1.702 * (1.0 - below)  # the logistic's f / F at alpha
+            shift = -sd * lam  # E[y | y < floor] - the prediction
+            shrink = v * np.clip(alpha * lam + lam * lam, 0.0, 0.95)  # v - Var[y | y < floor]
+            k0 = (self.p00 + sg * self.p0z) / v
+            k1 = (self.p0z + sg * self.pzz) / v
+            parts = (self.m0 + k0 * shift, self.mz + k1 * shift, self.p00 - k0 * k0 * shrink,
+                     self.p0z - k0 * k1 * shrink, self.pzz - k1 * k1 * shrink)
+            for acc, part in zip(new, parts, strict=True):
+                acc += w * part
+        self.m0, self.mz, self.p00, self.p0z, self.pzz = new
 
     def _sum_rates(self) -> None:
         """``loss_term`` from the rates' terms (``loss_eps_alternatives``): log(1 + sum over the

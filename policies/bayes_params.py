@@ -31,6 +31,11 @@ class BayesParams:
     """the error falls from grazing to overhead as exp(-elevation / this)"""
     fading_db: float = 1.0
     """small-scale fading and RSSI rounding left in a report, added in quadrature"""
+    lost_censored_update: bool = False
+    """a lost beacon also updates each hypothesis's [P0, shadowing] state, as a report under the
+    demodulation floor (truncated predictive, moments matched) mixed with a dropout, not only
+    its score: in the world a loss means the shadowing there is low (-4 to -10 dB in the canyon
+    and the valley 1-3 km out), and still low 40 m on (the round-32 audit)"""
     node_height_from_map: bool = True
     """with a height map, the drone's height above a cell is the flight altitude less the
     cell's ground and the node's 1 m antenna (its LoS samples' ground, weighed as they are), as
