@@ -351,11 +351,7 @@ class LikelihoodGrid(CellSamples):
             sg, v, nu = sig[j], var[j], nus[j]
             lim = 2.5 * np.sqrt(v)
             nu = np.clip(nu, -lim, lim)
-            k0 = (self.p00 + sg * self.p0z) / v
-            k1 = (self.p0z + sg * self.pzz) / v
-            parts = (self.m0 + k0 * nu, self.mz + k1 * nu, self.p00 - k0 * k0 * v,
-                     self.p0z - k0 * k1 * v, self.pzz - k1 * k1 * v)
-            for acc, part in zip(new, parts, strict=True):
+            for acc, part in zip(new, self._updated(sg, v, nu, v), strict=True):
                 acc += r * part
         self.m0, self.mz, self.p00, self.p0z, self.pzz = new
         if fld is not None:  # the density of this report comes from the field model instead
@@ -388,13 +384,18 @@ class LikelihoodGrid(CellSamples):
             lam = 1.702 * (1.0 - below)  # the logistic's f / F at alpha
             shift = -sd * lam  # E[y | y < floor] - the prediction
             shrink = v * np.clip(alpha * lam + lam * lam, 0.0, 0.95)  # v - Var[y | y < floor]
-            k0 = (self.p00 + sg * self.p0z) / v
-            k1 = (self.p0z + sg * self.pzz) / v
-            parts = (self.m0 + k0 * shift, self.mz + k1 * shift, self.p00 - k0 * k0 * shrink,
-                     self.p0z - k0 * k1 * shrink, self.pzz - k1 * k1 * shrink)
-            for acc, part in zip(new, parts, strict=True):
+            for acc, part in zip(new, self._updated(sg, v, shift, shrink), strict=True):
                 acc += w * part
         self.m0, self.mz, self.p00, self.p0z, self.pzz = new
+
+    def _updated(self, sg, v, shift, shrink) -> tuple[np.ndarray, ...]:
+        """The [P0, z] state (m0, mz, p00, p0z, pzz) after a report of predictive variance ``v``
+        and shadowing spread ``sg`` moved its prediction by ``shift`` and took ``shrink`` off
+        its variance (a Kalman update: the innovation and ``v``)."""
+        k0 = (self.p00 + sg * self.p0z) / v
+        k1 = (self.p0z + sg * self.pzz) / v
+        return (self.m0 + k0 * shift, self.mz + k1 * shift, self.p00 - k0 * k0 * shrink,
+                self.p0z - k0 * k1 * shrink, self.pzz - k1 * k1 * shrink)
 
     def _sum_rates(self) -> None:
         """``loss_term`` from the rates' terms (``loss_eps_alternatives``): log(1 + sum over the
