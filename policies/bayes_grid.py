@@ -2,7 +2,9 @@
 
 Model, for a drone at horizontal position p_t and altitude z and a person at cell c:
 
-    P_rx,t = P0 - 10 n log10 d_t(c) - L_t(c) + sigma_t(c) z_t + f_t,   d_t(c) = |(p_t, z) - (c, 0)|
+    P_rx,t = P0 - 10 n log10 d_t(c) - L_t(c) + sigma_t(c) z_t + f_t,   d_t(c) = |(p_t, z) - (c, h_c)|
+
+(h_c: the node's antenna, 1 m above the cell's ground where there is a height map, else 0)
 
 * P0, the reference power (dBm at 1 m), is unknown, with a prior at the nominal
   free-space value; the path-loss exponent n is on a small grid.
