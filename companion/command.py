@@ -33,6 +33,7 @@ class CommandMixin:
                         f"slots of history", slot=k)
         est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
         est_en = (est.east_m, est.north_m) if est is not None else None
+        est_finite = est is None or all(math.isfinite(v) for v in (est.east_m, est.north_m, est.radius95_m))
         ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
         entry["ground_speed_m_s"] = ground_speed
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
@@ -40,12 +41,16 @@ class CommandMixin:
         if est is not None:
             entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
                                  "radius95_m": est.radius95_m}
+        if not cmd.found and not all(math.isfinite(v) for v in cmd.vel_en_m_s):
+            # a NaN would go through the fence clip as NaN and on to the vehicle as its setpoint
+            self.policy_error = f"policy {cfg.policy} gave a velocity that is not finite on slot {k}: {cmd.vel_en_m_s}"
+            return self.sup.fail(self.policy_error)
         if cfg.look_confirm == "simulated-camera":
             # the simulator's found rule as a sensor, judged where the drone will hover for the
-            # found: the policy's point when it lies within the footprint around the drone
-            # (where the Supervisor then flies and holds), else the drone's own position
-            inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m
-            hold_en = est_en if inside else pos_en
+            # found: the policy's point when it lies within the footprint around the drone, else
+            # the drone's own position, brought inside the fence as the Supervisor will
+            inside = est is not None and math.dist(est_en, pos_en) <= cfg.found_radius_m  # (False for NaN)
+            hold_en = self.sup.found_target(pos_en, est_en if inside else pos_en)
             seen = math.dist(hold_en, cfg.truth_en_m) <= cfg.found_radius_m
             accepted = bool(cmd.found) and seen
             if cmd.found:
@@ -54,13 +59,15 @@ class CommandMixin:
                 est = Estimate(*hold_en, cfg.found_radius_m)
                 est_en = (est.east_m, est.north_m)
         else:
-            accepted = bool(cmd.found) and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
+            # an estimate that is not finite is no found: it would end the search on a NaN position
+            accepted = bool(cmd.found) and est_finite and (est is None or est.radius95_m <= cfg.found_max_radius95_m)
         entry["found_accepted"] = accepted
         if cmd.found and not accepted:
             if cfg.look_confirm == "simulated-camera":
                 d = self.sup.on_look_unseen()
             else:
-                d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m)
+                d = self.sup.on_look(est.radius95_m, cfg.found_max_radius95_m,
+                                     None if est_finite else f"an estimate that is not finite ({est})")
         else:
             if accepted:
                 self._set_estimate(est, pos_en)

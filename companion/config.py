@@ -217,6 +217,9 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
         raise bad("alt_gain_per_s", f"must be a finite number >= 0, got {cfg.alt_gain_per_s}")
     if cfg.baud <= 0:
         raise bad("baud", f"must be a baud rate > 0, got {cfg.baud}")
+    if not cfg.handover_confirm.strip():
+        # as a file path, "" is the working directory, which exists: a handover nobody confirmed
+        raise bad("handover_confirm", "must be 'offboard', 'key' or a file path, got an empty string")
     if cfg.start not in ("takeoff", "handover"):
         raise bad("start", f"must be 'takeoff' or 'handover', got {cfg.start!r}")
     if cfg.on_found not in ("hold", "return"):
@@ -352,7 +355,10 @@ def from_args(args: argparse.Namespace) -> CompanionConfig:
             values[name] = _coerce(name, value, "command line")
             origins[name] = "command line"
     if "geofence" in values and values.get("geofence") is not None:
-        load_geofence(values["geofence"])
+        try:
+            load_geofence(values["geofence"])
+        except ConfigError as exc:  # the fence file's own error, and where the setting pointed at it
+            raise ConfigError(f"{origins.get('geofence', 'configuration')}: key 'geofence': {exc}") from exc
     return validate(CompanionConfig(**values), "built-in default", origins)
 
 

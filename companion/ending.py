@@ -61,15 +61,19 @@ class EndingMixin:
             self.streaming = False
             return  # the Hold or return the vehicle accepted has taken over
         await self._stop_streaming()
+        self.sup.requested_mode = "HOLD"  # (a mode other than it is someone else's from now on)
         why = "the vehicle still reports OFFBOARD"
         for attempt in range(1, HOLD_ATTEMPTS + 1):
+            if self.sup.released:
+                self._event(f"safe state: the vehicle was taken meanwhile ({st.mode}): no Hold sent")
+                return
             if attempt > 1 and st.mode != "OFFBOARD":
                 # it left offboard meanwhile (a late answer, the pilot, a failsafe): not asked again,
                 # lest a Hold land on a pilot who has taken over
                 self._event(f"safe state: the vehicle left offboard ({st.mode})")
                 return
             try:
-                await self.vehicle.hold()
+                await self.vehicle.hold(still_ours=self._still_ours)
             except Exception as exc:  # noqa: BLE001 - asked again, and reported if it never takes
                 why = str(exc)
                 self._vehicle_refused(f"safe state: Hold attempt {attempt}/{HOLD_ATTEMPTS} failed: {exc}")

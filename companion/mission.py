@@ -65,8 +65,9 @@ def longest_setpoint_hold_s(slot_s: float, watchdog_fraction: float) -> float:
     replaces the setpoint with zero velocity ``watchdog_fraction`` of a slot after that boundary.
     So a setpoint lives at most (REPORT_WINDOW_SLOTS + 1 + watchdog_fraction) slots: 2.5 slots,
     100 m at 20 m/s with the defaults, where a one-slot horizon had let the drone cross the fence
-    margin by up to 1.5 slots of flight. (The watchdog looks every 20 ms of wall time and the
-    vehicle needs its braking distance: the fence margin covers those.)"""
+    margin by up to 1.5 slots of flight. (The stop that follows is in the clip too, from the
+    vehicle's acceleration limit, where it is known; the fence margin covers the watchdog's 20 ms
+    of wall time between looks and the velocity loop's lag.)"""
     return slot_s * (REPORT_WINDOW_SLOTS + 1.0 + watchdog_fraction)
 
 
@@ -232,12 +233,15 @@ class Mission(StartupMixin, CommandMixin, EndingMixin):
         """A slot's decision not carried out by its deadline: zero velocity, then Hold."""
         while True:
             await asyncio.sleep(0.02)
-            t = self.vehicle.state.t_boot_s
+            st = self.vehicle.state
+            t = st.deadline_clock(time.monotonic())  # carried on when the clock stopped, the link alive
             if self.deadline_t_s is None or t is None or not self.sup.commanding:
                 continue
             if t > self.deadline_t_s and self.decided_slot < self.deadline_slot:
                 d = self.sup.on_late_decision()
-                self._event(f"watchdog: slot {self.deadline_slot} decision late: {d.action.value}",
+                stalled = "" if t == st.t_boot_s else (
+                    f" (the vehicle clock stands at {st.t_boot_s:.1f} s: no LOCAL_POSITION_NED, or it jumped back)")
+                self._event(f"watchdog: slot {self.deadline_slot} decision late: {d.action.value}{stalled}",
                             slot=self.deadline_slot)
                 self.deadline_t_s += self.cfg.slot_s
                 self.deadline_slot += 1
@@ -256,8 +260,10 @@ class Mission(StartupMixin, CommandMixin, EndingMixin):
         elif d.action is Action.HOLD:
             self._event(f"Hold: {d.reason}")
             await self._stop_streaming()
+            if self._taken_meanwhile("Hold"):
+                return
             try:
-                await self.vehicle.hold()
+                await self.vehicle.hold(still_ours=self._still_ours)
             except Exception as exc:  # noqa: BLE001 - retried by the safe state
                 self._vehicle_refused(f"Hold not taken ({exc}); the safe state asks again")
             else:
@@ -265,6 +271,8 @@ class Mission(StartupMixin, CommandMixin, EndingMixin):
         elif d.action is Action.RTL:
             self._event(f"return to launch: {d.reason}")
             await self._stop_streaming()
+            if self._taken_meanwhile("return to launch"):
+                return
             try:
                 await self.vehicle.return_to_launch()
             except Exception as exc:  # noqa: BLE001 - the safe state puts the vehicle in Hold instead
@@ -275,6 +283,18 @@ class Mission(StartupMixin, CommandMixin, EndingMixin):
                 self.safe_mode_requested = "RETURN_TO_LAUNCH"
         elif d.action is Action.RELEASE:
             self.streaming = False
+
+    def _still_ours(self) -> bool:
+        """No one else has taken the vehicle (the pilot, a failsafe): a Hold may still be sent."""
+        return not self.sup.released
+
+    def _taken_meanwhile(self, what: str) -> bool:
+        """The pilot or a failsafe took the vehicle while our Hold or return was on its way (the
+        supervisor had ended, the mode change came after): nothing is sent over them."""
+        if self._still_ours():
+            return False
+        self._event(f"{what} not sent: the vehicle was taken meanwhile ({self.vehicle.state.mode})")
+        return True
 
     def _vehicle_refused(self, text: str) -> None:
         log.error("%s", text)
@@ -376,6 +396,8 @@ class Mission(StartupMixin, CommandMixin, EndingMixin):
                     log.exception("policy %s failed on slot %d", cfg.policy, k)
                     self.policy_error = f"policy {cfg.policy} failed on slot {k}: {exc!r}"
                     await self._execute(self.sup.fail(self.policy_error))
+                    break
+                if self.stop_event.is_set():  # the operator stop came while the policy worked: Hold, not this
                     break
                 self.decision_s.append(time.perf_counter() - t_ask)
                 entry["decision_ms"] = self.decision_s[-1] * 1e3

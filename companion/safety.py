@@ -69,8 +69,14 @@ class Directive:
 
 
 def clip_to_fence(fence: Geofence, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float],
-                  horizon_s: float, margin_m: float) -> tuple[tuple[float, float], bool]:
+                  horizon_s: float, margin_m: float, accel_m_s2: float | None = None,
+                  speed_now_m_s: float | None = None) -> tuple[tuple[float, float], bool]:
     """Clip a velocity so that flying it for ``horizon_s`` stays ``margin_m`` inside the fence.
+
+    With the vehicle's acceleration limit ``accel_m_s2`` the stop that follows counts too: the
+    braking distance from the faster of the new setpoint and the vehicle's speed now
+    (``speed_now_m_s``; default: the commanded speed) must fit inside as well. At cruise speed it
+    is as long as the margin itself (40 m from 20 m/s at 5 m/s^2, 67 m at PX4's default 3 m/s^2).
 
     Returns (velocity, clipped). Outside the allowed disc, any non-zero command becomes a
     return toward the centre, fast enough to be back inside within the horizon (at most the
@@ -88,16 +94,32 @@ def clip_to_fence(fence: Geofence, pos_en_m: tuple[float, float], vel_en_m_s: tu
         # back inside within one horizon, no faster than commanded (no bang-bang at the edge)
         inward = min(speed, max((dist - r_lim) / horizon_s, 1.0))
         return (-px / dist * inward, -py / dist * inward), True
-    dx, dy = vx * horizon_s, vy * horizon_s
-    if math.hypot(px + dx, py + dy) <= r_lim:
+    v_now = speed if speed_now_m_s is None else speed_now_m_s
+    brake = (lambda u: max(u, v_now) ** 2 / (2.0 * accel_m_s2)) if accel_m_s2 else (lambda u: 0.0)
+    ux, uy = vx / speed, vy / speed
+    reach = speed * horizon_s + brake(speed)
+    if math.hypot(px + ux * reach, py + uy * reach) <= r_lim:
         return (vx, vy), False
-    # largest s in [0, 1] with |p + s d| = r_lim (p is inside, so one root is >= 0)
-    a = dx * dx + dy * dy
-    b = 2.0 * (px * dx + py * dy)
+    # the longest way L >= 0 along the command with |p + L u| = r_lim (p is inside: one root is >= 0)
+    b = 2.0 * (px * ux + py * uy)
     c = px * px + py * py - r_lim * r_lim
-    s = (-b + math.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a)
-    s = min(max(s, 0.0), 1.0)
-    return (vx * s, vy * s), True
+    way = min(max((-b + math.sqrt(max(b * b - 4 * c, 0.0))) / 2.0, 0.0), reach)
+    # the speed u whose flight over the horizon and stop take that way: u h + brake(u) = L
+    u = (way - brake(0.0)) / horizon_s
+    if accel_m_s2 and u > v_now:
+        u = accel_m_s2 * (-horizon_s + math.sqrt(horizon_s ** 2 + 2.0 * way / accel_m_s2))
+    u = min(max(u, 0.0), speed)
+    return (ux * u, uy * u), True
+
+
+def within_disc(point_en_m: tuple[float, float], center_en_m: tuple[float, float],
+                radius_m: float) -> tuple[float, float]:
+    """The point, or the nearest point of the disc when it lies beyond it."""
+    de, dn = point_en_m[0] - center_en_m[0], point_en_m[1] - center_en_m[1]
+    d = math.hypot(de, dn)
+    if d <= radius_m:
+        return point_en_m
+    return center_en_m[0] + de / d * radius_m, center_en_m[1] + dn / d * radius_m
 
 
 @dataclass
@@ -108,6 +130,9 @@ class ExpandingSquare:
     leg_m: float
     reach_m: float
     """a waypoint counts as reached within this distance"""
+    allowed: tuple[tuple[float, float], float] | None = None
+    """(centre, radius) of the disc the fence clip keeps the drone in: a corner beyond it is flown
+    to the nearest point of the disc instead (the clip would stop the drone short of it for good)"""
     _index: int = 0
     _waypoint: tuple[float, float] | None = None
 
@@ -124,7 +149,7 @@ class ExpandingSquare:
     def velocity(self, pos_en_m: tuple[float, float], speed_m_s: float) -> tuple[float, float]:
         """Velocity toward the current corner; advances to the next corner when it is reached."""
         if self._waypoint is None:
-            self._waypoint = self.waypoint(self._index)
+            self._waypoint = self._reachable(self.waypoint(self._index))
         for _ in range(4):
             de = self._waypoint[0] - pos_en_m[0]
             dn = self._waypoint[1] - pos_en_m[1]
@@ -132,8 +157,11 @@ class ExpandingSquare:
             if d > self.reach_m:
                 return de / d * speed_m_s, dn / d * speed_m_s
             self._index += 1
-            self._waypoint = self.waypoint(self._index)
+            self._waypoint = self._reachable(self.waypoint(self._index))
         return 0.0, 0.0
+
+    def _reachable(self, corner: tuple[float, float]) -> tuple[float, float]:
+        return corner if self.allowed is None else within_disc(corner, *self.allowed)
 
 
 @dataclass(frozen=True)
@@ -156,6 +184,10 @@ class SafetyParams:
     zero) replaces it: the fence clip's horizon (default: one slot). The mission derives it from
     its loop's timing (``companion.mission.longest_setpoint_hold_s``): a setpoint clipped for one
     slot but flown for two and more would carry the drone past the margin"""
+    brake_accel_m_s2: float | None = None
+    """the vehicle's horizontal acceleration limit (MPC_ACC_HOR, or vehicle_accel_m_s2): the fence
+    clip leaves room for the stop from the vehicle's speed (None: not known, the stop is left
+    to the margin)"""
 
     @property
     def margin_m(self) -> float:
@@ -237,19 +269,33 @@ class Supervisor:
 
     # -- vehicle events ---------------------------------------------------------------------
     def on_mode(self, mode: str) -> Directive:
-        """A flight mode report. A change we did not request while commanding ends commanding at once."""
-        if self.phase in (Phase.STANDBY, Phase.LINK_LOST):
+        """A flight mode report. A change we did not request while commanding ends commanding at once;
+        so does one while the link is lost (the heartbeats that bring it end the loss) or while our
+        Hold or return is on its way (the pilot or a failsafe took the vehicle meanwhile)."""
+        if self.phase is Phase.STANDBY:
             return Directive(Action.NONE)
         if self.phase is Phase.ENDED:
-            return Directive(Action.NONE)
+            if self.released or self.requested_mode is None or mode in (self.requested_mode, "OFFBOARD"):
+                return Directive(Action.NONE)
+            return self._release(mode, f"we had asked for {self.requested_mode}: not sending anything more")
+        if self.phase is Phase.LINK_LOST:
+            if mode == "OFFBOARD":
+                return Directive(Action.NONE)  # the heartbeat watch resumes
+            return self._release(mode, "during the autopilot link loss: not taking control back")
         if mode == self.requested_mode:
             return Directive(Action.NONE)
+        return self._release(mode, f"we had requested {self.requested_mode}")
+
+    def _release(self, mode: str, context: str) -> Directive:
         # a pilot selects a manual mode; the autopilot's own failsafes go to Hold, RTL or Land
         who = "pilot override" if mode in {"POSCTL", "ALTCTL", "MANUAL", "STABILIZED", "ACRO"} else (
             "the autopilot took over (failsafe or operator)")
-        reason = (f"control released: {who}, flight mode changed to {mode} "
-                  f"(we had requested {self.requested_mode})")
-        d = self._end(Action.RELEASE, reason)
+        reason = f"control released: {who}, flight mode changed to {mode} ({context})"
+        if self.phase is Phase.ENDED:
+            self._note(reason)  # the search had ended already: its end reason stays
+            d = Directive(Action.RELEASE, reason=reason)
+        else:
+            d = self._end(Action.RELEASE, reason)
         self.requested_mode = None
         self.released = True
         return d
@@ -308,18 +354,34 @@ class Supervisor:
         if self.phase is Phase.LORA_HOVER:
             self.phase = Phase.LORA_PATTERN
             centre = self.last_good_en_m or pos_en_m
-            self.pattern = ExpandingSquare(centre, self.p.pattern_leg_m, self.p.speed_m_s * self.p.slot_s / 2)
+            self.pattern = ExpandingSquare(centre, self.p.pattern_leg_m, self.p.speed_m_s * self.p.slot_s / 2,
+                                           self._allowed())
             self._note(f"still no LoRa: expanding-square search around ({centre[0]:.0f}, {centre[1]:.0f}) m")
         if self.pattern is None:
             self.pattern = ExpandingSquare(self.last_good_en_m or pos_en_m, self.p.pattern_leg_m,
-                                           self.p.speed_m_s * self.p.slot_s / 2)
+                                           self.p.speed_m_s * self.p.slot_s / 2, self._allowed())
         vel = self.pattern.velocity(pos_en_m, self.p.speed_m_s)
-        return self.fence_directive(pos_en_m, vel, "lost LoRa: search pattern")
+        return self.fence_directive(pos_en_m, vel, "lost LoRa: search pattern", ground_speed_m_s)
+
+    def _allowed(self) -> tuple[tuple[float, float], float]:
+        """The disc the fence clip keeps the drone in: the fence less its margin."""
+        return self.p.fence.center_en_m, max(self.p.fence.radius_m - self.p.margin_m, 0.0)
+
+    def found_target(self, pos_en_m: tuple[float, float],
+                     estimate_en_m: tuple[float, float] | None) -> tuple[float, float]:
+        """Where a found is held: the estimate; the drone's position when there is none or it
+        lies outside the fence; and the nearest point the fence clip lets the drone reach when
+        that lies in the fence's margin (the approach would stop short of it for good)."""
+        inside = estimate_en_m is not None and self.p.fence.contains(*estimate_en_m)  # (False for NaN)
+        return within_disc(estimate_en_m if inside else pos_en_m, *self._allowed())
 
     def fence_directive(self, pos_en_m: tuple[float, float], vel_en_m_s: tuple[float, float],
-                        reason: str) -> Directive:
-        """A velocity directive after the own geofence has clipped it (the clip is logged)."""
-        vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.horizon_s, self.p.margin_m)
+                        reason: str, ground_speed_m_s: float | None = None) -> Directive:
+        """A velocity directive after the own geofence has clipped it (the clip is logged).
+        ``ground_speed_m_s``: the vehicle's speed now, which its stop starts from (default: the
+        commanded speed)."""
+        vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.horizon_s, self.p.margin_m,
+                                     self.p.brake_accel_m_s2, ground_speed_m_s)
         if clipped:
             reason = (f"{reason}; geofence clip ({vel_en_m_s[0]:.1f}, {vel_en_m_s[1]:.1f}) -> "
                       f"({vel[0]:.1f}, {vel[1]:.1f}) m/s")
@@ -335,22 +397,20 @@ class Supervisor:
         if not self.commanding or self.phase is not Phase.SEARCH:
             return Directive(Action.NONE)
         if found:
-            target = estimate_en_m if estimate_en_m is not None else pos_en_m
-            inside = self.p.fence.contains(*target)
-            if not inside:
-                target = pos_en_m
+            target = self.found_target(pos_en_m, estimate_en_m)
             self.found_target_en_m = target
             self.phase = Phase.FOUND
             self._note(f"person found: hovering over ({target[0]:.0f}, {target[1]:.0f}) m")
             return self.found_step(pos_en_m, ground_speed_m_s)
-        return self.fence_directive(pos_en_m, vel_en_m_s, "policy")
+        return self.fence_directive(pos_en_m, vel_en_m_s, "policy", ground_speed_m_s)
 
-    def on_look(self, radius95_m: float, max_radius95_m: float) -> Directive:
-        """The policy says "found" but is not sure enough: a look (hover this slot; the search goes on)."""
+    def on_look(self, radius95_m: float, max_radius95_m: float, why: str | None = None) -> Directive:
+        """The policy says "found" but is not sure enough: a look (hover this slot; the search goes on).
+        ``why``: another reason than the radius (an estimate that is not finite)."""
         if not self.commanding or self.phase is not Phase.SEARCH:
             return Directive(Action.NONE)
-        reason = (f"look: found declared with a 95% radius of {radius95_m:.0f} m > {max_radius95_m:.0f} m; "
-                  "hovering this slot, the search goes on")
+        why = why or f"a 95% radius of {radius95_m:.0f} m > {max_radius95_m:.0f} m"
+        reason = f"look: found declared with {why}; hovering this slot, the search goes on"
         self._note(reason)
         return Directive(Action.VELOCITY, (0.0, 0.0), reason)
 
@@ -377,7 +437,8 @@ class Supervisor:
         if d < 1e-6:
             return Directive(Action.VELOCITY, (0.0, 0.0), "found: over the estimate, slowing")
         speed = min(self.p.speed_m_s, FOUND_GAIN_PER_S * d)
-        return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate")
+        return self.fence_directive(pos_en_m, (de / d * speed, dn / d * speed), "found: to the estimate",
+                                    ground_speed_m_s)
 
     def fail(self, reason: str) -> Directive:
         """Something inside the companion failed (e.g. the policy raised): Hold and end."""

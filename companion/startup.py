@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import threading
 import time
@@ -31,10 +32,14 @@ log = logging.getLogger(__name__)
 TAKEOFF_ALT_M = 20.0
 """takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
 
+FAILSAFE_MODES = frozenset({"RETURN_TO_LAUNCH", "LAND"})
+"""modes the autopilot's failsafes put the vehicle in: the companion never takes offboard from them"""
+
 
 class StartupMixin:
     async def _startup(self) -> None:
         cfg = self.cfg
+        self._startup_unix_s = time.time()
         deadline = time.monotonic() + cfg.health_timeout_s
         while self.ingest is not None and not self.ingest.connected.is_set():
             if self._stopped("waiting for the LoRa port"):
@@ -53,6 +58,8 @@ class StartupMixin:
                         "the vehicle will fly slower; the history holds measured positions", cfg.speed_m_s, limit)
             self._event("speed above MPC_XY_VEL_MAX", speed_m_s=cfg.speed_m_s, mpc_xy_vel_max=limit)
         self.vehicle_facts = await self._vehicle_facts()
+        if self.vehicle_facts.get("accel_m_s2"):  # the fence clip leaves room for the stop too
+            self.sup.p = dataclasses.replace(self.sup.p, brake_accel_m_s2=self.vehicle_facts["accel_m_s2"])
         if not await self._policy_can_start():
             return
         if self._stopped("before arming" if cfg.start == "takeoff" else "before the handover"):
@@ -158,11 +165,13 @@ class StartupMixin:
     async def _enter_offboard(self, attempts: int = 5) -> bool:
         """Stream, then ask for offboard; False (offboard never asked for) when an operator stop
         comes first."""
+        self._not_in_failsafe()
         if not await self._prestream():
             return False
         for attempt in range(1, attempts + 1):
             if self.stop_event.is_set():
                 return False
+            self._not_in_failsafe()
             try:
                 await self.vehicle.start_offboard()
                 break
@@ -175,6 +184,7 @@ class StartupMixin:
                     return False
         deadline = time.monotonic() + 5.0
         while self.vehicle.state.mode != "OFFBOARD":
+            self._not_in_failsafe()
             await self.vehicle.set_velocity((0.0, 0.0, self._down_m_s()))
             if time.monotonic() > deadline:
                 raise VehicleError(f"offboard accepted but the vehicle reports {self.vehicle.state.mode}")
@@ -183,6 +193,14 @@ class StartupMixin:
         self.sup.begin_offboard()
         self._event("offboard active")
         return True
+
+    def _not_in_failsafe(self) -> None:
+        """VehicleError when the autopilot's failsafe has the vehicle (a return, a landing): offboard
+        is never asked for over it (nor is a Hold: the error leaves the vehicle alone)."""
+        mode = self.vehicle.state.mode
+        if mode in FAILSAFE_MODES:
+            raise VehicleError(f"the vehicle is in {mode} (the autopilot's failsafe, or the operator's): "
+                               "the companion does not take control")
 
     async def _handover(self) -> bool:
         """Wait until the pilot has flown up and the operator confirms; False when an operator stop
@@ -217,7 +235,12 @@ class StartupMixin:
                 self._stopped("at the handover prompt")
                 return False
         else:
-            while not Path(cfg.handover_confirm).exists():
+            # a touch since the companion started: a flag file left from before (an earlier flight,
+            # a restart after an error) is no confirmation of this handover
+            flag = Path(cfg.handover_confirm)
+            if flag.exists():
+                log.warning("handover flag file %s exists from before the start: touch it again to confirm", flag)
+            while not _touched_since(flag, self._startup_unix_s):
                 if self._stopped("while waiting for the handover flag file"):
                     return False
                 await asyncio.sleep(0.2)
@@ -230,6 +253,13 @@ class StartupMixin:
             if not self.sup.commanding or self.stop_event.is_set():
                 return
             await asyncio.sleep(0.05)
+
+
+def _touched_since(path: Path, unix_s: float) -> bool:
+    try:
+        return path.stat().st_mtime >= unix_s
+    except OSError:  # not there (yet)
+        return False
 
 
 async def _operator_enter() -> None:

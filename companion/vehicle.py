@@ -80,6 +80,18 @@ class VehicleState:
     last_heartbeat_wall_s: float = 0.0
     clock_samples: list[tuple[float, float]] = field(default_factory=list)
     """(wall, vehicle) pairs for the clock-rate estimate"""
+    clock_top: tuple[float, float, float] | None = None
+    """(wall, vehicle, rate) when the clock last advanced past every earlier sample"""
+
+    def add_clock_sample(self, wall_s: float, t_s: float) -> None:
+        """A new reading of the vehicle clock (LOCAL_POSITION_NED's time_boot_ms), arrived at ``wall_s``."""
+        self.t_boot_s = t_s
+        samples = self.clock_samples
+        samples.append((wall_s, t_s))
+        if len(samples) > 200:
+            del samples[:100]
+        if self.clock_top is None or t_s > self.clock_top[1]:
+            self.clock_top = (wall_s, t_s, self.clock_rate())
 
     @property
     def pos_enu_m(self) -> tuple[float, float, float] | None:
@@ -126,6 +138,21 @@ class VehicleState:
         recent = self.clock_samples[-CLOCK_OFFSET_SAMPLES:]
         offset = max(v - rate * w for w, v in recent)
         return offset + rate * min(wall_s, recent[-1][0] + CLOCK_EXTRAPOLATE_WALL_S)
+
+    def deadline_clock(self, wall_s: float) -> float | None:
+        """The vehicle clock the watchdog's deadlines are judged on: ``t_boot_s``, carried on from
+        the clock's latest advance at the rate measured then, when the clock has stopped while the
+        link lives (a heartbeat came more than CLOCK_EXTRAPOLATE_WALL_S after that advance):
+        LOCAL_POSITION_NED no longer coming (its stream ended, the estimator stopped publishing)
+        or a clock that jumped back would otherwise stop every deadline, and the last setpoint
+        would be flown for as long. A link that falls silent (the heartbeats stop with the clock)
+        is the heartbeat watch's: zero velocity, then wait."""
+        if self.t_boot_s is None or self.clock_top is None:
+            return self.t_boot_s
+        w_top, v_top, rate = self.clock_top
+        if self.last_heartbeat_wall_s - w_top <= CLOCK_EXTRAPOLATE_WALL_S:
+            return self.t_boot_s
+        return max(self.t_boot_s, v_top + rate * (wall_s - w_top))
 
 
 class Vehicle:
@@ -201,11 +228,7 @@ class Vehicle:
             except (KeyError, ValueError, TypeError) as exc:
                 log.warning("LOCAL_POSITION_NED unreadable (%s): %s", exc, msg.fields_json[:120])
                 continue
-            self.state.t_boot_s = t
-            samples = self.state.clock_samples
-            samples.append((time.monotonic(), t))
-            if len(samples) > 200:
-                del samples[:100]
+            self.state.add_clock_sample(time.monotonic(), t)
             self._clock_event.set()
             if self.wake is not None:
                 self.wake.set()
@@ -320,12 +343,17 @@ class Vehicle:
         except OffboardError as exc:
             raise VehicleError(f"offboard start refused by the vehicle: {exc}") from exc
 
-    async def hold(self) -> None:
-        """Leave offboard into Hold (MAVSDK's offboard stop requests Hold); fall back to action.hold."""
+    async def hold(self, still_ours: Callable[[], bool] | None = None) -> None:
+        """Leave offboard into Hold (MAVSDK's offboard stop requests Hold); fall back to action.hold,
+        unless ``still_ours()`` says that the pilot or a failsafe took the vehicle meanwhile (the
+        offboard stop can wait for its answer for seconds)."""
         try:
             await timed(self.offboard.stop(), CALL_TIMEOUT_S, "offboard stop")
         except Exception as exc:  # noqa: BLE001 - try the other way to Hold
             log.warning("offboard stop failed (%s); requesting Hold", exc)
+        if still_ours is not None and not still_ours():
+            log.info("the vehicle is no longer ours (%s): no Hold sent over it", self.state.mode)
+            return
         if self.state.mode != "HOLD":
             await commanded(self.action.hold(), CALL_TIMEOUT_S, "hold")
 

@@ -59,7 +59,17 @@ class Knobs:
     """send ``stop_signal`` when the takeoff begins"""
     stop_signal: int = signal.SIGTERM
     report_offset_s: float = 1.0
+    clock_stall_after_t_s: float | None = None
+    """from this vehicle time on no clock sample (LOCAL_POSITION_NED) comes any more; the vehicle
+    flies on and its heartbeats go on (the position stream ended, the estimator stopped publishing)"""
+    clock_jump_at_t_s: float | None = None
+    clock_jump_s: float = 0.0
+    """from ``clock_jump_at_t_s`` on the vehicle's clock reads this much more (negative: back)"""
+    after_takeoff_mode: str = "HOLD"
+    """the mode the takeoff ends in (PX4: Hold; a failsafe: RETURN_TO_LAUNCH, LAND)"""
     calls: list = field(default_factory=list)
+    setpoints: list = field(default_factory=list)
+    """every velocity setpoint handed over: (vehicle time, (north, east, down), mode then)"""
 
     def names(self) -> list[str]:
         return [c[0] for c in self.calls]
@@ -74,12 +84,14 @@ class FakeVehicle(Vehicle):
         self.vel_cmd = (0.0, 0.0, 0.0)
         self.resending = False
         self.holds = 0
+        self.t_s = 0.0
+        """the vehicle's own time (what its clock reads, unless the clock stalls or jumps)"""
         self.state.mode = "UNKNOWN"
 
     async def connect(self, timeout_s: float) -> None:
         st = self.state
         st.last_heartbeat_wall_s = time.monotonic()
-        st.t_boot_s = 100.0
+        st.t_boot_s = self.t_s = 100.0
         st.pos_ned_m = self.k.start_pos_ned_m
         st.home_lat_deg, st.home_lon_deg = 47.0, 8.0
         st.lat_deg, st.lon_deg = 47.0, 8.0
@@ -115,9 +127,11 @@ class FakeVehicle(Vehicle):
         while True:
             await asyncio.sleep(dt)
             st = self.state
-            t = st.t_boot_s + dt * self.k.rate
+            t = self.t_s = self.t_s + dt * self.k.rate
             st.last_heartbeat_wall_s = time.monotonic()
-            st.t_boot_s = t
+            stalled = self.k.clock_stall_after_t_s is not None and t >= self.k.clock_stall_after_t_s
+            jumped = self.k.clock_jump_at_t_s is not None and t >= self.k.clock_jump_at_t_s
+            t_clock = t + (self.k.clock_jump_s if jumped else 0.0)
             n, e, d = st.pos_ned_m
             if st.mode == "OFFBOARD":
                 vn, ve, vd = self.vel_cmd
@@ -125,12 +139,11 @@ class FakeVehicle(Vehicle):
                 st.vel_ned_m_s = (vn, ve, vd)
             else:
                 st.vel_ned_m_s = (0.0, 0.0, 0.0)
-            st.clock_samples.append((time.monotonic(), t))
-            if len(st.clock_samples) > 200:
-                del st.clock_samples[:100]
-            self._clock_event.set()
-            if self.wake is not None:
-                self.wake.set()
+            if not stalled:
+                st.add_clock_sample(time.monotonic(), t_clock)
+                self._clock_event.set()
+                if self.wake is not None:
+                    self.wake.set()
             if self.k.stop_at_t_s is not None and t >= self.k.stop_at_t_s:
                 self.k.stop_at_t_s = None
                 os.kill(os.getpid(), self.k.stop_signal)
@@ -157,15 +170,15 @@ class FakeVehicle(Vehicle):
         self._set_mode("TAKEOFF")
         if self.k.stop_on_takeoff:
             os.kill(os.getpid(), self.k.stop_signal)
-        t_end = st.t_boot_s + self.k.takeoff_s
-        while st.t_boot_s < t_end:
+        t_end = self.t_s + self.k.takeoff_s
+        while self.t_s < t_end:
             if stop is not None and stop.is_set():
                 return False
             await asyncio.sleep(0.02)
         n, e, d = st.pos_ned_m
         de, dn = self.k.takeoff_drift_en_m
         st.pos_ned_m = (n + dn, e + de, min(d, -takeoff_alt_m))  # (one already up there stays up)
-        self._set_mode("HOLD")
+        self._set_mode(self.k.after_takeoff_mode)
         return True
 
     async def set_velocity(self, vel_ned_m_s) -> None:
@@ -174,6 +187,7 @@ class FakeVehicle(Vehicle):
             await self._mavsdk_refuses(self.k.velocity_exc, "offboard velocity setpoint")
         self.vel_cmd = tuple(vel_ned_m_s)
         self.resending = True
+        self.k.setpoints.append((self.t_s, self.vel_cmd, self.state.mode))
 
     @staticmethod
     async def _mavsdk_refuses(exc: BaseException, what: str) -> None:
@@ -191,7 +205,7 @@ class FakeVehicle(Vehicle):
         self.k.calls.append(("start_offboard", self.state.t_boot_s))
         self._set_mode("OFFBOARD")
 
-    async def hold(self) -> None:
+    async def hold(self, still_ours=None) -> None:
         self.holds += 1
         self.k.calls.append(("hold", self.state.t_boot_s, self.vel_cmd))
         if self.k.hold_raises is not None and (self.k.hold_failures is None or self.holds <= self.k.hold_failures):

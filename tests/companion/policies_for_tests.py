@@ -156,3 +156,28 @@ class RecordsResets(AlwaysEast):
     def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
         super().reset(ctx, seed)
         self.starts.append(tuple(ctx.start_enu_m))
+
+
+class StopSignalOnThird:
+    """East each slot; while it works out its third decision (north) the operator's SIGTERM
+    comes: the companion must not fly that decision, it Holds."""
+
+    name = "stop_signal_on_third"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.calls = 0
+        self.speed = ctx.speed_m_s
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        import os
+        import signal
+
+        self.calls += 1
+        if self.calls == 3:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.3)  # the signal is handled before this decision is handed back
+            return Command.from_move(Move.N, self.speed)
+        return Command.from_move(Move.E, self.speed)
+
+    def estimate(self) -> Estimate | None:
+        return None

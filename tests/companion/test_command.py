@@ -5,6 +5,8 @@ judged by the estimate's 95 % radius. A real Supervisor makes the directives."""
 import math
 from types import SimpleNamespace
 
+import pytest
+
 from companion.command import CommandMixin
 from companion.config import Geofence
 from companion.safety import Action, Phase, SafetyParams, Supervisor
@@ -17,7 +19,7 @@ class _Mission(CommandMixin):
     def __init__(self, est: Estimate | None, look_confirm: str = "simulated-camera",
                  truth=(0.0, 0.0), ground_speed=0.0):
         self.cfg = SimpleNamespace(look_confirm=look_confirm, truth_en_m=truth, found_radius_m=50.0,
-                                   found_max_radius95_m=60.0)
+                                   found_max_radius95_m=60.0, policy="test_policy")
         self.policy = SimpleNamespace(estimate=lambda: est)
         self.worker = SimpleNamespace(history_len=3)
         self.history = [None] * 3
@@ -28,6 +30,7 @@ class _Mission(CommandMixin):
         self.sup.begin_offboard()
         self.sup.start(0.0, (500.0, 0.0))
         self.estimate = None
+        self.policy_error = None
         self.events = []
         self._speed = ground_speed
 
@@ -115,3 +118,40 @@ def test_a_late_decision_carried_over_is_marked():
     m._on_command(9, _cmd(False, (0.0, 20.0)), (0.0, 0.0), entry)
     assert entry["carried_over"] is True and entry["history_len"] == 3
     assert "late decision" in m.events[-1]
+
+
+def test_a_velocity_that_is_not_finite_is_a_policy_error_and_holds():
+    """A NaN in the policy's velocity went through the fence clip as NaN and on to the vehicle as
+    the setpoint; it is the policy's error (exit 2): Hold, with the error named."""
+    for vel in ((math.nan, 0.0), (20.0, math.inf)):
+        m = _Mission(est=None)
+        entry = {}
+        d = m._on_command(3, _cmd(False, vel), (100.0, 0.0), entry)
+        assert d.action is Action.HOLD and m.sup.phase is Phase.ENDED, d
+        assert m.policy_error is not None and "not finite" in m.policy_error
+
+
+def test_a_found_whose_estimate_is_not_finite_is_not_a_found():
+    """Without a camera a found was accepted on a NaN position with a small radius: the search
+    ended and PERSON FOUND went out with lat/lon NaN. It is a look (hover, search on) instead."""
+    m = _Mission(est=Estimate(math.nan, math.nan, 40.0), look_confirm="none", truth=None)
+    entry = {}
+    d = m._on_command(8, _cmd(True), (5.0, 0.0), entry)
+    assert entry["found_accepted"] is False and m.estimate is None
+    assert m.sup.phase is Phase.SEARCH and d.vel_en_m_s == (0.0, 0.0)
+    assert "not finite" in m.sup.events[-1]
+
+
+def test_the_camera_judges_a_look_near_the_fence_where_the_drone_can_hold():
+    """The estimate lies in the fence's margin: the drone holds at the nearest point the clip lets
+    it reach (40 m short of it), so the camera is asked there, not at the estimate."""
+    # fence 2000 m, margin 40 m: the drone can go to 1960 m east; the person 75 m beyond that
+    m = _Mission(est=Estimate(1995.0, 0.0, 30.0), truth=(2035.0, 0.0), ground_speed=0.5)
+    entry = {}
+    d = m._on_command(9, _cmd(True), (1950.0, 0.0), entry)
+    assert entry["look_seen"] is False and not entry["found_accepted"], entry
+    assert m.sup.phase is Phase.SEARCH and d.vel_en_m_s == (0.0, 0.0)
+    seen = _Mission(est=Estimate(1995.0, 0.0, 30.0), truth=(1985.0, 0.0), ground_speed=0.5)
+    seen._on_command(9, _cmd(True), (1950.0, 0.0), {})
+    assert seen.sup.found and seen.sup.found_target_en_m == pytest.approx((1960.0, 0.0))  # (10 m: held)
+    assert seen.estimate["east_m"] == pytest.approx(1960.0)

@@ -248,3 +248,26 @@ def test_top_level_help_lists_every_fly_option():
         assert "--" + f.name.replace("_", "-") in text, f.name
     for flag in ("--takeoff", "--wait-for-handover", "--simulation", "--truth-en-m", "fly --help", "replay"):
         assert flag in text
+
+
+def test_a_bad_geofence_file_is_named_with_the_setting_and_the_place_that_named_it(tmp_path):
+    """The fence file's own error named the fence file, not the ``geofence`` setting nor the config
+    file (or command line) that pointed at it."""
+    f = tmp_path / "site.toml"
+    f.write_text(f'geofence = "{tmp_path / "missing_fence.toml"}"\n')
+    with pytest.raises(ConfigError) as err:
+        parse("--config", str(f))
+    assert str(err.value).startswith(f"{f}: key 'geofence': ") and "missing_fence.toml" in str(err.value)
+    g = tmp_path / "fence.toml"
+    g.write_text("radius_m = -1\n")
+    with pytest.raises(ConfigError) as err:
+        parse("--config", str(f), "--geofence", str(g))
+    assert str(err.value).startswith("command line: key 'geofence': ") and "key 'radius_m'" in str(err.value)
+
+
+@pytest.mark.parametrize("value", ["", "  "])
+def test_an_empty_handover_confirmation_is_refused(value):
+    """``handover_confirm = ""`` was taken as a file path, Path("") is the working directory, which
+    exists: the handover was confirmed as soon as the vehicle was airborne, with nobody asked."""
+    with pytest.raises(ConfigError, match="key 'handover_confirm'"):
+        parse("--wait-for-handover", "--handover-confirm", value)

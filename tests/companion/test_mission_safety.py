@@ -271,3 +271,146 @@ def test_the_fence_clip_covers_the_longest_a_setpoint_is_flown(missions):
 def test_a_mission_config_without_validation_still_gets_the_hold_horizon(tmp_path):
     m = Mission(CompanionConfig(lora=str(tmp_path / "none"), slot_s=3.0, watchdog_fraction=0.3))
     assert m.sup.p.horizon_s == pytest.approx(3.0 * 2.3)
+
+
+# -- the review's edge cases: time, stops, takeovers, failsafes, the handover ------------------------
+def _fly_guarded(mission, capsys, wall_s: float):
+    """Fly, with a SIGTERM after ``wall_s`` wall seconds to end a mission that would fly on."""
+    guard = threading.Timer(wall_s, os.kill, (os.getpid(), signal.SIGTERM))
+    guard.start()
+    try:
+        return fly(mission, capsys)
+    finally:
+        guard.cancel()
+
+
+def _first_zero_after(k: Knobs, t_s: float) -> float | None:
+    return next((t for t, vel, _ in k.setpoints if t >= t_s and vel[:2] == (0.0, 0.0)), None)
+
+
+def test_a_vehicle_clock_that_stops_while_the_link_lives_still_ends_in_hold(missions, capsys):
+    """LOCAL_POSITION_NED stops (its stream ended, the estimator stopped publishing) while the
+    heartbeats go on: the slot loop and the watchdog both ran on that clock, so no deadline ever
+    passed and the last cruise setpoint was flown on until someone stopped the companion."""
+    k = Knobs(clock_stall_after_t_s=112.0)
+    m, fake = missions(k, policy=EAST, max_mission_s=600.0, search_radius_m=FAR)
+    rc, res = _fly_guarded(m, capsys, 9.0)
+    assert rc == 1 and res["reason"].startswith("watchdog"), res
+    t_zero = _first_zero_after(k, 112.0)
+    # within the clip's horizon (2.5 slots), and the wall time it takes to see the stall (0.5 s)
+    assert t_zero is not None and t_zero - 112.0 <= 5.0 + 0.5 * k.rate + 0.5, t_zero
+    assert fake.state.mode == "HOLD"
+
+
+def test_a_vehicle_clock_that_jumps_back_still_ends_in_hold(missions, capsys):
+    """The vehicle's clock jumps back 60 s: the boundary the loop waits for and the watchdog's
+    deadline were a minute away, and the cruise setpoint was flown on meanwhile."""
+    k = Knobs(clock_jump_at_t_s=112.0, clock_jump_s=-60.0)
+    m, fake = missions(k, policy=EAST, max_mission_s=600.0, search_radius_m=FAR)
+    rc, res = _fly_guarded(m, capsys, 9.0)
+    assert rc == 1 and res["reason"].startswith("watchdog"), res
+    t_zero = _first_zero_after(k, 112.0)
+    assert t_zero is not None and t_zero - 112.0 <= 5.0 + 0.5 * k.rate + 0.5, t_zero
+    assert fake.state.mode == "HOLD"
+
+
+@pytest.mark.parametrize("ending", ["budget", "sigterm"])
+def test_a_pilot_who_takes_over_as_the_companion_ends_is_left_alone(missions, capsys, ending):
+    """The pilot flips the switch just as the companion's own return (budget) or Hold (SIGTERM) is
+    on its way: the supervisor had ended, the mode change was ignored, and the return or the Hold
+    was then sent over the pilot's Position mode."""
+    k = Knobs(stop_at_t_s=130.0 if ending == "budget" else 110.0)  # (budget: the exit once released)
+    m, fake = missions(k, policy=EAST, max_mission_s=6.0 if ending == "budget" else 600.0, search_radius_m=FAR)
+    stop_streaming = m._stop_streaming
+
+    async def the_pilot_takes_over_meanwhile():
+        fake._set_mode("POSCTL")
+        await stop_streaming()
+
+    m._stop_streaming = the_pilot_takes_over_meanwhile
+    rc, res = fly(m, capsys)
+    i = k.calls.index(next(c for c in k.calls if c[:2] == ("mode", "POSCTL")))
+    after = [c[0] for c in k.calls[i:]]
+    assert "hold" not in after and "rtl" not in after, k.calls[i:]
+    assert fake.state.mode == "POSCTL" and rc == 0 and res["error"] is None, res
+    assert any("control released" in e for e in res["events"])
+
+
+def test_the_companion_does_not_take_offboard_over_a_failsafe(missions, capsys):
+    """The takeoff ends in a failsafe's return (or land): the companion streamed, asked for
+    offboard (five times if refused) and took the vehicle from the failsafe."""
+    k = Knobs(armed=False, in_air=False, start_pos_ned_m=(0.0, 0.0, 0.0), after_takeoff_mode="RETURN_TO_LAUNCH",
+              stop_at_t_s=115.0)
+    m, fake = missions(k, start="takeoff", altitude_m=20.0)
+    rc, res = fly(m, capsys)
+    assert "start_offboard" not in k.names() and "hold" not in k.names(), k.calls
+    assert fake.state.mode == "RETURN_TO_LAUNCH"
+    assert rc == 2 and "RETURN_TO_LAUNCH" in res["error"], res
+
+
+def test_a_handover_flag_file_left_from_before_does_not_confirm(missions, capsys, tmp_path):
+    """A flag file that exists when the companion starts (touched for an earlier flight, before a
+    restart) confirmed the handover at once: only a touch after the start is a confirmation."""
+    import time as time_mod
+
+    flag = tmp_path / "handover"
+    flag.touch()
+    old = time_mod.time() - 600.0
+    os.utime(flag, (old, old))
+    k = Knobs(stop_at_t_s=125.0)
+    m, fake = missions(k, start="handover", handover_confirm=str(flag))
+
+    def touch():
+        k.calls.append(("touch", fake.t_s))
+        flag.touch()
+
+    toucher = threading.Timer(3.0, touch)
+    toucher.start()
+    try:
+        rc, res = fly(m, capsys)
+    finally:
+        toucher.cancel()
+    names = k.names()
+    assert "touch" in names and "start_offboard" in names, k.calls
+    assert names.index("start_offboard") > names.index("touch"), k.calls
+    assert rc == 0 and res["error"] is None, res
+
+
+def test_a_decision_that_comes_after_the_operator_stop_is_not_flown(missions, capsys):
+    """SIGTERM while the policy works out a decision: that decision (north) was flown before the
+    Hold."""
+    k = Knobs()
+    m, fake = missions(k, policy=f"{POLICIES}:StopSignalOnThird", max_mission_s=600.0, search_radius_m=FAR)
+    rc, res = fly(m, capsys)
+    assert rc == 0 and "SIGTERM" in res["reason"], res
+    assert not any(vel[0] > 0.0 for _, vel, _ in k.setpoints), "the decision after the stop was flown"
+    assert fake.state.mode == "HOLD"
+
+
+def test_the_hold_fallback_is_not_sent_over_a_pilot_who_took_over():
+    """``Vehicle.hold``: offboard stop failed (a slow link) and the pilot took over meanwhile; the
+    fallback Hold (action.hold) went out over the pilot's mode."""
+    sent = []
+    v = Vehicle("udpin://127.0.0.1:1")
+
+    class Offboard:
+        async def stop(self):
+            v.state.mode = "POSCTL"  # the pilot's switch, while the request waits for its answer
+            raise OffboardError(OffboardResult.TIMEOUT, "stop()")
+
+    class Action:
+        async def hold(self):
+            sent.append("hold")
+
+    v.offboard, v.action = Offboard(), Action()
+    v.state.mode = "OFFBOARD"
+    asyncio.run(v.hold(still_ours=lambda: v.state.mode == "OFFBOARD"))
+    assert sent == []
+    v.state.mode = "OFFBOARD"
+    Offboard.stop = lambda self: _raise(OffboardError(OffboardResult.TIMEOUT, "stop()"))
+    asyncio.run(v.hold(still_ours=lambda: v.state.mode == "OFFBOARD"))
+    assert sent == ["hold"]  # still ours: the fallback goes out
+
+
+async def _raise(exc: BaseException) -> None:
+    raise exc

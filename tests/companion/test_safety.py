@@ -191,3 +191,110 @@ def test_the_clip_horizon_is_the_longest_a_setpoint_is_flown():
     # the lost-LoRa search pattern and the approach to an estimate are clipped the same way
     d = sup.fence_directive((950.0, 0.0), (20.0, 0.0), "lost LoRa: search pattern")
     assert 950.0 + d.vel_en_m_s[0] * hold_s <= r_lim + 1e-6
+
+
+# -- the review's edge cases -------------------------------------------------------------------------
+def _fly_slots(sup, pos, d, slots, t0=12.0, received=True):
+    """Fly each directive for one slot (the ideal move) and hand the supervisor the next slot."""
+    track = [pos]
+    for i in range(slots):
+        if d.action is not Action.VELOCITY:
+            break
+        pos = (pos[0] + d.vel_en_m_s[0] * 2.0, pos[1] + d.vel_en_m_s[1] * 2.0)
+        track.append(pos)
+        d = sup.on_slot(t0 + 2.0 * i, pos, received, 0.9, ground_speed_m_s=math.hypot(*d.vel_en_m_s))
+    return d, pos, track
+
+
+def test_a_found_just_inside_the_fence_is_held_as_near_as_the_clip_lets_the_drone_go():
+    """An estimate in the fence's margin (inside the fence, beyond the disc the clip keeps the drone
+    in) could never be reached: the drone stood at the margin, more than the hold tolerance away,
+    until the mission budget ran out, and the found was never held nor reported."""
+    sup = searching(setpoint_hold_s=5.0, max_mission_s=1e4)  # fence 1000 m, margin 40 m
+    d = sup.on_policy((800.0, 0.0), (0.0, 0.0), True, (990.0, 0.0), ground_speed_m_s=0.0)
+    d, pos, track = _fly_slots(sup, (800.0, 0.0), d, 60)
+    assert d.action is Action.HOLD and sup.found, (d, pos)
+    assert all(math.hypot(*p) <= 960.0 + 1e-6 for p in track)
+    assert math.dist(pos, (990.0, 0.0)) <= 30.0 + 10.0  # as near as the margin allows
+
+
+def test_the_lost_lora_pattern_near_the_fence_goes_on_round_the_square():
+    """A corner of the expanding square beyond the clip's disc was never reached: the drone stood
+    at the margin for the rest of the blackout instead of searching."""
+    sup = searching(lost_lora_slots=1, setpoint_hold_s=5.0, max_mission_s=1e4)
+    pos = (900.0, 0.0)
+    assert sup.on_slot(12.0, pos, True, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    d = sup.on_slot(14.0, pos, False, 0.9, ground_speed_m_s=0.0)
+    assert sup.phase is Phase.LORA_HOVER
+    d, pos, track = _fly_slots(sup, pos, d, 80, t0=16.0, received=False)
+    assert sup.phase is Phase.LORA_PATTERN and sup.pattern._index >= 6, (sup.pattern._index, pos)
+    assert all(math.hypot(*p) <= 960.0 + 1e-6 for p in track)
+
+
+def test_a_pilot_mode_seen_during_a_link_loss_releases_at_once():
+    """The heartbeats that end a link loss carry the mode: a pilot's (or a failsafe's) mode is a
+    release there and then, not ~0.4 s later when the heartbeat watch looks (zero setpoints
+    streamed meanwhile)."""
+    sup = searching()
+    sup.on_link(False, None)
+    d = sup.on_mode("POSCTL")
+    assert d.action is Action.RELEASE and sup.released and not sup.commanding
+    assert "not taking control back" in d.reason
+    assert sup.on_link(True, "POSCTL").action is Action.NONE and sup.phase is Phase.ENDED
+    still = searching()
+    still.on_link(False, None)
+    assert still.on_mode("OFFBOARD").action is Action.NONE and still.phase is Phase.LINK_LOST
+
+
+def test_a_pilot_who_takes_over_while_our_hold_or_return_is_on_its_way_is_left_alone():
+    """Once the supervisor has ended (Hold or return asked for), a mode other than the one asked
+    for is someone else's: released, so that nothing more is sent (not the Hold, not a retry)."""
+    sup = searching()
+    sup.stop("operator stop (SIGTERM)")
+    assert sup.on_mode("OFFBOARD").action is Action.NONE and not sup.released  # not left it yet
+    d = sup.on_mode("POSCTL")
+    assert d.action is Action.RELEASE and sup.released and "pilot override" in d.reason
+    assert sup.end_reason.startswith("operator stop")  # why the search ended is kept
+    sup = searching()
+    sup.on_slot(110.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0)  # the budget: return
+    assert sup.on_mode("RETURN_TO_LAUNCH").action is Action.NONE and not sup.released
+    sup = searching()
+    sup.on_late_decision()
+    sup.on_late_decision()  # the watchdog's Hold
+    assert sup.on_mode("HOLD").action is Action.NONE and not sup.released
+    assert sup.on_mode("LAND").action is Action.RELEASE and sup.released  # a failsafe after it
+
+
+def test_the_fence_clip_leaves_room_to_brake_from_cruise_speed():
+    """Flying east at cruise, slot by slot, until one decision is flown for the whole hold horizon
+    (the watchdog's case) and then stopped: the stop must stay inside the margin, left for the
+    lags. The clip left no room for the braking distance (40 m from 20 m/s at the SITL's 5 m/s^2,
+    67 m at PX4's default MPC_ACC_HOR of 3 m/s^2): the SITL's own kinematics stopped at 988 m and
+    1007 m, past the 1000 m fence."""
+    np = pytest.importorskip("numpy")
+    from sitl.world.kinematics import STEP_S, MulticopterParams, MulticopterState, step
+
+    def fly(s, vel, secs, p):
+        for _ in range(round(secs / STEP_S)):
+            s = step(s, np.array([vel]), STEP_S, p, alt_sp_m=300.0)
+        return s
+
+    hold_s = 5.0
+    for accel in (5.0, 3.0):
+        p = MulticopterParams(accel_xy_m_s2=accel)
+        worst = 0.0
+        for k in range(4, 24):  # the decision of slot k is the one flown for the whole hold
+            sup = searching(setpoint_hold_s=hold_s, brake_accel_m_s2=accel)
+            s = MulticopterState.at((600.0, 0.0), p, alt_m=300.0)
+            s = MulticopterState(s.pos_enu_m, np.array([[20.0, 0.0, 0.0]]), s.battery_j, s.battery_capacity_j)
+            for i in range(k + 1):
+                pos = (float(s.pos_enu_m[0, 0]), float(s.pos_enu_m[0, 1]))
+                d = sup.on_policy(pos, (20.0, 0.0), False, None,
+                                  ground_speed_m_s=float(np.hypot(*s.vel_enu_m_s[0, :2])))
+                s = fly(s, d.vel_en_m_s, 2.0 if i < k else hold_s, p)
+            s = fly(s, (0.0, 0.0), 12.0, p)  # then zero velocity until it stands
+            worst = max(worst, float(s.pos_enu_m[0, 0]))
+        assert worst <= 1000.0 - 40.0 + 2.0, (accel, worst)
+    # far from the fence nothing changes: the policy's cruise is not slowed
+    sup = searching(setpoint_hold_s=hold_s, brake_accel_m_s2=3.0)
+    assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None, ground_speed_m_s=20.0).vel_en_m_s == (20.0, 0.0)

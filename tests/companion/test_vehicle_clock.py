@@ -59,3 +59,24 @@ def test_the_clock_is_not_carried_on_far_past_the_latest_sample():
     feed(state, times, np.zeros(times.size))
     far = times[-1] / RATE + 10.0  # the telemetry has been silent for 10 s of wall
     assert state.clock_at(far) == pytest.approx(times[-1] + RATE * CLOCK_EXTRAPOLATE_WALL_S)
+
+
+def test_the_watchdogs_clock_goes_on_when_the_clock_stops_while_the_link_lives():
+    """The deadlines' clock: the latest sample while samples come; carried on at the rate once
+    heartbeats show the link outlived the clock (its stream ended, or it jumped back); left to the
+    heartbeat watch when the heartbeats stopped with it (a lost link)."""
+    state = VehicleState()
+    times = np.arange(0.0, 20.0, PERIOD_S)
+    for v in times:
+        state.add_clock_sample(v / RATE, v)
+    w_last = times[-1] / RATE
+    state.last_heartbeat_wall_s = w_last
+    assert state.deadline_clock(w_last + 0.05) == times[-1]
+    assert state.deadline_clock(w_last + 5.0) == times[-1]  # the link fell silent with the clock
+    state.last_heartbeat_wall_s = w_last + 2.0  # heartbeats go on, the clock does not
+    assert state.deadline_clock(w_last + 2.5) == pytest.approx(times[-1] + 2.5 * RATE, rel=1e-3)
+    # the clock jumps back a minute: the deadlines go on from where it was
+    state.add_clock_sample(w_last + 2.6, times[-1] - 60.0)
+    state.last_heartbeat_wall_s = w_last + 3.0
+    assert state.deadline_clock(w_last + 3.0) == pytest.approx(times[-1] + 3.0 * RATE, rel=1e-3)
+    assert state.t_boot_s == times[-1] - 60.0
