@@ -48,7 +48,9 @@ import numpy as np
 
 from policies.bayes_cells import disc_share
 from policies.bayes_field import FlownGroundField
+from policies.bayes_losses import LostBeacons
 from policies.bayes_params import BayesParams
+from policies.bayes_place import GroundPrior
 from policies.bayes_samples import CellSamples
 from sitl.world.terrain import knife_edge_loss_db
 
@@ -62,7 +64,7 @@ by under 0.15 dB"""
 LN10 = math.log(10.0)
 
 
-class LikelihoodGrid(CellSamples):
+class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
     """Scores and filter states over (sigma scale, exponent, cell) for one set of cells.
 
     Each report is LoS or NLoS (NLoS: steeper, plus the knife-edge loss); the class is
@@ -234,46 +236,6 @@ class LikelihoodGrid(CellSamples):
         excess = np.where(frac < 1.0, loss / hidden, self.p.terrain_unseen_excess_db)
         return excess, frac
 
-    def cell_heights_m(self, probes: int) -> np.ndarray:
-        """The map's ground at ``probes`` x ``probes`` points inside each cell, (C, probes²)."""
-        off = (np.arange(probes) + 0.5) / probes * self.cell_m - 0.5 * self.cell_m
-        oe, on = np.meshgrid(off, off)
-        h = np.asarray(self.terrain.height_at((self.e[:, None] + oe.ravel()[None, :]).ravel(),
-                                              (self.n[:, None] + on.ravel()[None, :]).ravel()), dtype=float)
-        return h.reshape(self.e.size, -1)
-
-    def set_place_prior(self, lowest_m: float, scale_m: float, weight: float,
-                        heights_m: np.ndarray | None = None) -> None:
-        """The person's prior over this grid's cells: a density proportional to
-        1 + weight exp(-(h - lowest_m) / scale_m) over the map's ground h, averaged over each
-        cell (probed about every 10 m, or ``heights_m`` as ``cell_heights_m`` gives them). The
-        same density on every grid of a search (its terms fixed by the whole-area grid,
-        ``start_place_prior``), so a refined grid's prior is the whole-area one's, sharper."""
-        if heights_m is None:
-            heights_m = self.cell_heights_m(self._place_probes())
-        dens = 1.0 + weight * np.exp(-(heights_m - lowest_m) / scale_m).mean(axis=1)
-        self.log_place = np.log(dens)
-
-    def start_place_prior(self, share: float, scale_m: float) -> tuple[float, float, float]:
-        """The whole-area grid's low-ground prior (``low_ground_prior``): its terms (lowest
-        ground m, scale m, weight), the weight putting ``share`` of the area's mass on the
-        low-ground term, set on this grid and returned for the refined grids."""
-        h = self.cell_heights_m(self._place_probes())
-        lowest = float(h[self.inside].min())
-        low = float(np.exp(-(h[self.inside] - lowest) / scale_m).mean())
-        terms = (lowest, float(scale_m), share / (1.0 - share) / max(low, 1e-12))
-        self.set_place_prior(*terms, heights_m=h)
-        return terms
-
-    def _place_probes(self) -> int:
-        """Ground probes a cell side for the place prior: about every 10 m, 2 to 8."""
-        return int(np.clip(round(self.cell_m / 10.0), 2, 8))
-
-    def cell_relief_m(self, probes: int = 8) -> np.ndarray:
-        """How far the map's ground spans (highest less lowest) inside each cell, probed at
-        ``probes`` x ``probes`` points."""
-        return np.ptp(self.cell_heights_m(probes), axis=1)
-
     def _general_nu(self, tx: np.ndarray, pe: float, pn: float) -> np.ndarray:
         """Fresnel nu from ``tx`` (N, 3) to the drone at (pe, pn) through the documented map
         interface (``fresnel_nu``), for a map without ``fresnel_fan``."""
@@ -364,32 +326,6 @@ class LikelihoodGrid(CellSamples):
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
 
-    def _censored_update(self, pred, var, sig, log_pl, p_lost) -> None:
-        """A lost beacon's update of the [P0, z] state (``lost_censored_update``): either a
-        dropout (rate ``loss_eps``: nothing learnt) or, per class, a signal under the floor,
-        whose report is the predictive truncated there. Its moments (the logistic that
-        scores the loss, whose inverse Mills ratio is 1.702 (1 - Phi)) move the state as a
-        Kalman update with that pseudo-report would (assumed-density filtering), the branches
-        mixed by their responsibilities: so a loss pulls the shadowing down where the cell
-        said the power was near the floor, and the next report from 40 m on expects it."""
-        p = self.p
-        pl = np.exp(log_pl[0])
-        old = (self.m0, self.mz, self.p00, self.p0z, self.pzz)
-        w_drop = p.loss_eps / p_lost
-        new = [w_drop * x for x in old]
-        for j, share in ((0, pl), (1, 1.0 - pl)):
-            sg, v = sig[j], var[j]
-            sd = np.sqrt(v)
-            alpha = (self.floor_dbm - pred[j]) / sd
-            below = 1.0 / (1.0 + np.exp(np.clip(-1.702 * alpha, -50.0, 50.0)))
-            w = (1.0 - p.loss_eps) * share * below / p_lost
-            lam = 1.702 * (1.0 - below)  # the logistic's f / F at alpha
-            shift = -sd * lam  # E[y | y < floor] - the prediction
-            shrink = v * np.clip(alpha * lam + lam * lam, 0.0, 0.95)  # v - Var[y | y < floor]
-            for acc, part in zip(new, self._updated(sg, v, shift, shrink), strict=True):
-                acc += w * part
-        self.m0, self.mz, self.p00, self.p0z, self.pzz = new
-
     def _updated(self, sg, v, shift, shrink) -> tuple[np.ndarray, ...]:
         """The [P0, z] state (m0, mz, p00, p0z, pzz) after a report of predictive variance ``v``
         and shadowing spread ``sg`` moved its prediction by ``shift`` and took ``shrink`` off
@@ -398,17 +334,6 @@ class LikelihoodGrid(CellSamples):
         k1 = (self.p0z + sg * self.pzz) / v
         return (self.m0 + k0 * shift, self.mz + k1 * shift, self.p00 - k0 * k0 * shrink,
                 self.p0z - k0 * k1 * shrink, self.pzz - k1 * k1 * shrink)
-
-    def _sum_rates(self) -> None:
-        """``loss_term`` from the rates' terms (``loss_eps_alternatives``): log(1 + sum over the
-        alternatives of exp(their log prior odds and likelihood ratio))."""
-        t = self.rate_lost + self.rate_kept[:, None, None, None]
-        top = np.maximum(t.max(axis=0), 0.0)
-        self.loss_term = top + np.log(np.exp(-top) + np.exp(t - top).sum(axis=0))
-
-    def _scores(self) -> np.ndarray:
-        """The scores the posterior reads: ``score``, the dropout rate summed out where it is weighed."""
-        return self.score if self.loss_term is None else self.score + self.loss_term
 
     def start_field(self) -> None:
         """Score the received reports from now on under the field model (``field_cell_m``,
@@ -564,20 +489,6 @@ class LikelihoodGrid(CellSamples):
         if self.p.field_cell_m > 0.0:  # the field model's shared spread is taken there
             self.center_en_m = (float(w @ self.e), float(w @ self.n))
         return w
-
-    def loss_rate_posterior(self, w_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(the dropout rates weighed, ``loss_eps`` first, and their posterior) at the position
-        posterior ``w_pos``: per hypothesis the rates' weights from the reports
-        (``loss_eps_alternatives``), averaged over the hypotheses as the grid weighs them."""
-        rates = np.array([self.p.loss_eps, *self.p.loss_eps_alternatives])
-        if self._eps is None:
-            return rates, np.ones(1)
-        t = np.concatenate([np.zeros((1, *self.score.shape)),
-                            self.rate_lost + self.rate_kept[:, None, None, None]])
-        t = np.exp(t - t.max(axis=0))
-        t /= t.sum(axis=0)
-        w = self._radio_weights() * w_pos[None, None]
-        return rates, (t * w[None]).sum(axis=(1, 2, 3))
 
     def radio_posterior(self, w_pos: np.ndarray) -> tuple[float, float, float]:
         """Posterior-mean (P0, n, sigma scale) at the position posterior ``w_pos``."""
