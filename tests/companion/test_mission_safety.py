@@ -288,28 +288,22 @@ def _first_zero_after(k: Knobs, t_s: float) -> float | None:
     return next((t for t, vel, _ in k.setpoints if t >= t_s and vel[:2] == (0.0, 0.0)), None)
 
 
-def test_a_vehicle_clock_that_stops_while_the_link_lives_still_ends_in_hold(missions, capsys):
-    """LOCAL_POSITION_NED stops (its stream ended, the estimator stopped publishing) while the
-    heartbeats go on: the slot loop and the watchdog both ran on that clock, so no deadline ever
-    passed and the last cruise setpoint was flown on until someone stopped the companion."""
-    k = Knobs(clock_stall_after_t_s=112.0)
+@pytest.mark.parametrize("fault", [
+    # LOCAL_POSITION_NED stops (its stream ended, the estimator stopped publishing) while the
+    # heartbeats go on: the slot loop and the watchdog both ran on that clock, so no deadline ever
+    # passed and the last cruise setpoint was flown on until someone stopped the companion
+    {"clock_stall_after_t_s": 112.0},
+    # the clock jumps back 60 s: the boundary the loop waits for and the watchdog's deadline were a
+    # minute away, and the cruise setpoint was flown on meanwhile
+    {"clock_jump_at_t_s": 112.0, "clock_jump_s": -60.0},
+], ids=["stops", "jumps_back"])
+def test_a_vehicle_clock_that_stops_or_jumps_back_while_the_link_lives_still_ends_in_hold(missions, capsys, fault):
+    k = Knobs(**fault)
     m, fake = missions(k, policy=EAST, max_mission_s=600.0, search_radius_m=FAR)
     rc, res = _fly_guarded(m, capsys, 9.0)
     assert rc == 1 and res["reason"].startswith("watchdog"), res
     t_zero = _first_zero_after(k, 112.0)
     # within the clip's horizon (2.5 slots), and the wall time it takes to see the stall (0.5 s)
-    assert t_zero is not None and t_zero - 112.0 <= 5.0 + 0.5 * k.rate + 0.5, t_zero
-    assert fake.state.mode == "HOLD"
-
-
-def test_a_vehicle_clock_that_jumps_back_still_ends_in_hold(missions, capsys):
-    """The vehicle's clock jumps back 60 s: the boundary the loop waits for and the watchdog's
-    deadline were a minute away, and the cruise setpoint was flown on meanwhile."""
-    k = Knobs(clock_jump_at_t_s=112.0, clock_jump_s=-60.0)
-    m, fake = missions(k, policy=EAST, max_mission_s=600.0, search_radius_m=FAR)
-    rc, res = _fly_guarded(m, capsys, 9.0)
-    assert rc == 1 and res["reason"].startswith("watchdog"), res
-    t_zero = _first_zero_after(k, 112.0)
     assert t_zero is not None and t_zero - 112.0 <= 5.0 + 0.5 * k.rate + 0.5, t_zero
     assert fake.state.mode == "HOLD"
 
