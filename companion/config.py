@@ -164,16 +164,26 @@ def load_geofence(path: str) -> Geofence:
     return Geofence((values["center_east_m"], values["center_north_m"]), values["radius_m"])
 
 
-def _coerce(name: str, value: Any, source: str) -> Any:
-    """Convert a TOML or CLI value to the field's type, or raise ConfigError naming the key."""
+def _coerce(name: str, value: Any, source: str, typed: bool = False) -> Any:
+    """Convert a TOML or CLI value to the field's type, or raise ConfigError naming the key.
+    ``typed``: the value comes typed (TOML), so a quoted number is a mistake, not a number:
+    ``speed_m_s = "20"`` is refused rather than read as 20 (a command line's are all text)."""
     ftype = str(_FIELDS[name].type)
+
+    def number(v: Any, what: str) -> Any:
+        if typed and isinstance(v, str):
+            raise TypeError(f"expected {what}, got the string {v!r} (write it without quotes)")
+        return v
+
     try:
         if value is None:
             if "None" in ftype:
                 return None
             raise TypeError("may not be empty")
         if name == "truth_en_m":
-            pair = tuple(float(v) for v in value)
+            if isinstance(value, str):
+                raise TypeError(f"expected two numbers [east, north], got the string {value!r}")
+            pair = tuple(float(number(v, "a number")) for v in value)
             if len(pair) != 2:
                 raise ValueError("needs two numbers (east, north)")
             return pair
@@ -184,11 +194,11 @@ def _coerce(name: str, value: Any, source: str) -> Any:
         if ftype.startswith("int"):
             if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
                 raise TypeError(f"expected an integer, got {value!r}")
-            return int(value)
+            return int(number(value, "an integer"))
         if ftype.startswith("float"):
             if isinstance(value, bool):
                 raise TypeError(f"expected a number, got {value!r}")
-            return float(value)
+            return float(number(value, "a number"))
         if not isinstance(value, str):
             raise TypeError(f"expected a string, got {value!r}")
         return value
@@ -298,7 +308,7 @@ def load_toml(path: str) -> dict[str, Any]:
         name = key.replace("-", "_")
         if name not in _FIELDS:
             raise ConfigError(f"{path}: key '{key}': unknown setting (see python -m companion --help)")
-        out[name] = _coerce(name, value, path)
+        out[name] = _coerce(name, value, path, typed=True)
     return out
 
 

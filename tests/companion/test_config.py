@@ -44,6 +44,22 @@ def test_bad_config_names_key_and_file(tmp_path, text, key):
     assert key in str(err.value) and "bad.toml" in str(err.value)
 
 
+@pytest.mark.parametrize("text, key", [
+    ("speed_m_s = '20'\n", "speed_m_s"),
+    ("lost_lora_slots = \"7\"\n", "lost_lora_slots"),
+    ("simulation = true\ntruth_en_m = ['1', '2']\n", "truth_en_m"),
+    ("simulation = true\ntruth_en_m = '1 2'\n", "truth_en_m"),
+])
+def test_quoted_number_in_toml_is_refused(tmp_path, text, key):
+    """A TOML value is typed: a quoted number is a slip (float('20') would read it as 20), not a
+    number; the error names the key and the file and tells how to write it."""
+    f = tmp_path / "quoted.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        parse("--config", str(f))
+    assert key in str(err.value) and "quoted.toml" in str(err.value) and "string" in str(err.value)
+
+
 def test_geofence_file(tmp_path):
     g = tmp_path / "fence.toml"
     g.write_text("center_east_m = 100.0\ncenter_north_m = -50.0\nradius_m = 800.0\n")
