@@ -152,6 +152,8 @@ def load_geofence(path: str) -> Geofence:
         try:
             if isinstance(raw, bool):
                 raise TypeError(f"expected a number, got {raw!r}")
+            if isinstance(raw, str):  # TOML is typed: a quoted number is a slip, not a number
+                raise TypeError(f"expected a number, got the string {raw!r} (write it without quotes)")
             values[key] = float(raw)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{path}: key '{key}': must be a number: {exc}") from exc

@@ -65,6 +65,9 @@ def test_geofence_file(tmp_path):
     g.write_text("center_east_m = 100.0\ncenter_north_m = -50.0\nradius_m = 800.0\n")
     fence = parse("--geofence", str(g)).fence()
     assert fence.center_en_m == (100.0, -50.0) and fence.radius_m == 800.0
+    g.write_text("radius_m = '800'\n")
+    with pytest.raises(ConfigError, match="fence.toml: key 'radius_m'.*string"):
+        parse("--geofence", str(g))
     g.write_text("radius = 3\n")
     with pytest.raises(ConfigError, match="fence.toml: key 'radius'"):
         parse("--geofence", str(g))
