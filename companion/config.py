@@ -95,6 +95,9 @@ class CompanionConfig:
     """a slot decision is late when not ready this fraction of a slot after its boundary"""
     found_hover_tolerance_m: float = 10.0
     """distance to the estimate at which the found-hover is reached and Hold is requested"""
+    found_settle_s: float = 30.0
+    """the found approach's time limit beyond its flight to the estimate at cruise speed,
+    seconds: then the drone holds where it is and the find is reported with its offset"""
     alt_gain_per_s: float = 0.5
     """proportional gain of the altitude-holding down velocity, 1/s"""
     max_climb_m_s: float = 5.0
@@ -220,7 +223,7 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
 
     for key in ("altitude_m", "speed_m_s", "slot_s", "search_radius_m", "max_mission_s", "link_timeout_s",
                 "health_timeout_s", "pattern_leg_m", "found_radius_m", "found_max_radius95_m",
-                "found_hover_tolerance_m", "max_climb_m_s"):
+                "found_hover_tolerance_m", "found_settle_s", "max_climb_m_s"):
         # finite too: TOML and float() read inf and nan, and an infinite search radius is no fence
         value = getattr(cfg, key)
         if not (value > 0 and math.isfinite(value)):

@@ -89,7 +89,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             fence=self.fence, speed_m_s=cfg.speed_m_s, slot_s=cfg.slot_s, max_mission_s=cfg.max_mission_s,
             battery_reserve=cfg.battery_reserve, lost_lora_slots=cfg.lost_lora_slots,
             pattern_leg_m=cfg.pattern_leg_m, on_found=cfg.on_found,
-            found_hover_tolerance_m=cfg.found_hover_tolerance_m,
+            found_hover_tolerance_m=cfg.found_hover_tolerance_m, found_settle_s=cfg.found_settle_s,
             setpoint_hold_s=longest_setpoint_hold_s(cfg.slot_s, cfg.watchdog_fraction)))
         self.vehicle = Vehicle(cfg.mavlink)
         self.vehicle.on_mode = self._on_mode

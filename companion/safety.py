@@ -177,6 +177,11 @@ class SafetyParams:
     pattern_leg_m: float
     on_found: str = "hold"
     found_hover_tolerance_m: float = 10.0
+    found_settle_s: float | None = 30.0
+    """the found approach's time limit beyond its flight at cruise speed (from where the found
+    was declared): past it the drone holds where it is, the find and its estimate standing
+    (a vehicle that cannot settle within the tolerance, in gusts or with a wandering position,
+    would otherwise fly the approach until the mission budget ran out); None: no limit"""
     fence_margin_m: float | None = None
     """keep this far inside the fence (default: one slot of flight)"""
     setpoint_hold_s: float | None = None
@@ -212,6 +217,10 @@ class Supervisor:
     last_good_en_m: tuple[float, float] | None = None
     pattern: ExpandingSquare | None = None
     found_target_en_m: tuple[float, float] | None = None
+    found_deadline_s: float | None = None
+    """when the found approach gives up settling and holds where it is (``found_settle_s``)"""
+    t_slot_s: float | None = None
+    """the time of the last slot boundary (``on_slot``)"""
     misses: int = 0
     released: bool = False
     """commanding ended because someone else has the vehicle (pilot override, failsafe)"""
@@ -329,12 +338,15 @@ class Supervisor:
         the vehicle is nearly still; no default, lest a caller hold at cruise speed)."""
         if self.phase in (Phase.STANDBY, Phase.ENDED, Phase.LINK_LOST, Phase.CLIMB):
             return Directive(Action.NONE)
+        self.t_slot_s = t_s
         if self.t_start_s is not None and t_s - self.t_start_s >= self.p.max_mission_s:
             return self._end(Action.RTL, f"mission budget of {self.p.max_mission_s:.0f} s spent: returning")
         if battery_fraction is not None and battery_fraction < self.p.battery_reserve:
             return self._end(Action.RTL, f"battery {battery_fraction:.0%} below the reserve "
                                          f"{self.p.battery_reserve:.0%}: returning")
         if self.phase is Phase.FOUND:
+            if self.found_deadline_s is not None and t_s >= self.found_deadline_s:
+                return self._found_unsettled(pos_en_m)
             return self.found_step(pos_en_m, ground_speed_m_s)
         if received:
             self.lost_slots = 0
@@ -400,6 +412,10 @@ class Supervisor:
             target = self.found_target(pos_en_m, estimate_en_m)
             self.found_target_en_m = target
             self.phase = Phase.FOUND
+            t_now = self.t_slot_s if self.t_slot_s is not None else self.t_start_s
+            if self.p.found_settle_s is not None and t_now is not None:
+                flight_s = math.dist(target, pos_en_m) / max(self.p.speed_m_s, 1e-6)
+                self.found_deadline_s = t_now + flight_s + self.p.found_settle_s
             self._note(f"person found: hovering over ({target[0]:.0f}, {target[1]:.0f}) m")
             return self.found_step(pos_en_m, ground_speed_m_s)
         return self.fence_directive(pos_en_m, vel_en_m_s, "policy", ground_speed_m_s)
@@ -421,6 +437,18 @@ class Supervisor:
         reason = "look: the camera sees nobody here; hovering this slot, the search goes on"
         self._note(reason)
         return Directive(Action.VELOCITY, (0.0, 0.0), reason)
+
+    def _found_unsettled(self, pos_en_m: tuple[float, float]) -> Directive:
+        """The found approach ran past its limit: the find stands, the drone holds where it is
+        (or returns, by option), and the reason says how far from the estimate."""
+        self.found = True
+        tgt = self.found_target_en_m or pos_en_m
+        off = math.dist(tgt, pos_en_m)
+        why = (f"person found: the approach did not settle within {self.p.found_hover_tolerance_m:.0f} m of the "
+               f"estimate in time ({off:.0f} m off)")
+        if self.p.on_found == "return":
+            return self._end(Action.RTL, f"{why}: returning to launch")
+        return self._end(Action.HOLD, f"{why}: holding here")
 
     def found_step(self, pos_en_m: tuple[float, float], ground_speed_m_s: float) -> Directive:
         """Fly to the estimate, slowing down; once there and nearly still, Hold (or return, by option)."""

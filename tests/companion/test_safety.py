@@ -144,6 +144,30 @@ def test_found_flies_to_estimate_then_holds():
     assert d.action is Action.HOLD and "found" in sup.end_reason
 
 
+@pytest.mark.parametrize("on_found, action", [("hold", Action.HOLD), ("return", Action.RTL)])
+def test_a_found_approach_that_cannot_settle_holds_where_it_is_after_its_limit(on_found, action):
+    """A vehicle that never settles within the tolerance (gusts, a wandering position) would
+    otherwise fly the approach until the mission budget ran out. The limit is the flight at
+    cruise speed (50 m: 2.5 s) plus found_settle_s (30 s) from the slot the find was declared in."""
+    sup = searching(on_found=on_found, max_mission_s=1000.0)
+    assert sup.on_slot(12.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0).action is Action.ASK_POLICY
+    sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0), ground_speed_m_s=0.0)
+    for t in range(14, 45, 2):  # 15 m off and drifting: never within the 10 m tolerance
+        d = sup.on_slot(float(t), (30.0 - 15.0, 40.0), True, 0.9, ground_speed_m_s=0.5)
+        assert d.action is Action.VELOCITY and sup.phase is Phase.FOUND and not sup.found, t
+    d = sup.on_slot(46.0, (15.0, 40.0), True, 0.9, ground_speed_m_s=0.5)
+    assert d.action is action and sup.found and sup.phase is Phase.ENDED
+    assert "did not settle" in sup.end_reason and "15 m off" in sup.end_reason
+
+
+def test_a_found_approach_without_a_limit_goes_on_until_it_settles():
+    sup = searching(on_found="hold", max_mission_s=1000.0, found_settle_s=None)
+    sup.on_slot(12.0, (0.0, 0.0), True, 0.9, ground_speed_m_s=0.0)
+    sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (30.0, 40.0), ground_speed_m_s=0.0)
+    assert sup.on_slot(200.0, (15.0, 40.0), True, 0.9, ground_speed_m_s=0.5).action is Action.VELOCITY
+    assert sup.on_slot(202.0, (29.0, 40.0), True, 0.9, ground_speed_m_s=0.5).action is Action.HOLD and sup.found
+
+
 def test_a_found_declared_at_cruise_speed_over_the_estimate_slows_down_before_it_holds():
     """The slot the found is declared on is judged like the next: nearly still, or no Hold yet.
     A Hold entered at 20 m/s brakes to a stop tens of metres on (PX4's Loiter, the SITL's):
