@@ -300,8 +300,33 @@ def load_terrain(source: str, seed: int | None = None):
     return sc.build_terrain()
 
 
+def _relative_to(base: Path, name: str, value: Any) -> Any:
+    """A path a config file sets, resolved against the file's folder when relative (as one
+    would read it in the file: a service whose working directory is elsewhere finds the same
+    file). Not paths, left as they are: a built-in scenario name for ``terrain``, 'offboard' or
+    'key' for ``handover_confirm``, a registry name or ``module:Class`` for ``policy``."""
+    if not isinstance(value, str) or not value:
+        return value
+    if name == "policy":
+        target, sep, cls = value.rpartition(":")
+        if sep and target.endswith(".py") and not Path(target).is_absolute():
+            return f"{base / target}:{cls}"
+        return value
+    if name == "terrain" and not (Path(value).suffix or "/" in value):
+        return value  # a built-in scenario's name
+    if name == "handover_confirm" and value in ("offboard", "key"):
+        return value
+    return value if Path(value).is_absolute() else str(base / value)
+
+
+#: settings whose value is a path (or may be one); a config file's relative ones are its folder's
+_PATH_KEYS = ("weights", "geofence", "record", "terrain", "handover_confirm", "policy")
+
+
 def load_toml(path: str) -> dict[str, Any]:
-    """Read a companion TOML file into {field: value}; unknown keys are errors naming the file."""
+    """Read a companion TOML file into {field: value}; unknown keys are errors naming the file.
+    A relative path in it (``_PATH_KEYS``) is taken from the file's folder, not the working
+    directory."""
     try:
         raw = tomllib.loads(Path(path).read_text())
     except FileNotFoundError as exc:
@@ -314,6 +339,8 @@ def load_toml(path: str) -> dict[str, Any]:
         if name not in _FIELDS:
             raise ConfigError(f"{path}: key '{key}': unknown setting (see python -m companion --help)")
         out[name] = _coerce(name, value, path, typed=True)
+        if name in _PATH_KEYS:
+            out[name] = _relative_to(Path(path).parent, name, out[name])
     return out
 
 

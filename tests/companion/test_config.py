@@ -60,6 +60,32 @@ def test_quoted_number_in_toml_is_refused(tmp_path, text, key):
     assert key in str(err.value) and "quoted.toml" in str(err.value) and "string" in str(err.value)
 
 
+def test_relative_paths_in_a_config_file_are_taken_from_its_folder(tmp_path, monkeypatch):
+    """A service runs from its own working directory (the example unit: /opt/lorasar), so
+    "fence.toml" next to /etc/lorasar/companion.toml must mean that file, not one in the cwd.
+    Names that are not paths stay as they are."""
+    etc = tmp_path / "etc"
+    etc.mkdir()
+    (etc / "fence.toml").write_text("radius_m = 700.0\n")
+    (etc / "companion.toml").write_text(
+        'geofence = "fence.toml"\nrecord = "flights/{utc}"\nterrain = "canyon"\n'
+        'handover_confirm = "offboard"\nweights = "/abs/w.pt"\n')
+    elsewhere = tmp_path / "cwd"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    cfg = parse("--config", str(etc / "companion.toml"))
+    assert cfg.geofence == str(etc / "fence.toml") and cfg.fence().radius_m == 700.0
+    assert cfg.record == str(etc / "flights/{utc}")
+    assert cfg.terrain == "canyon" and cfg.handover_confirm == "offboard" and cfg.weights == "/abs/w.pt"
+    (etc / "c2.toml").write_text('handover_confirm = "go.flag"\npolicy = "mine.py:P"\n')
+    from companion.config import load_toml
+    got = load_toml(str(etc / "c2.toml"))
+    assert got["handover_confirm"] == str(etc / "go.flag") and got["policy"] == f"{etc / 'mine.py'}:P"
+    # on the command line a relative path is the working directory's, as in any tool
+    (elsewhere / "fence.toml").write_text("radius_m = 600.0\n")
+    assert parse("--geofence", "fence.toml").fence().radius_m == 600.0
+
+
 def test_geofence_file(tmp_path):
     g = tmp_path / "fence.toml"
     g.write_text("center_east_m = 100.0\ncenter_north_m = -50.0\nradius_m = 800.0\n")
