@@ -61,6 +61,7 @@ while a look is declared it is the look point. No ground truth is used.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -390,11 +391,15 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         return est
 
     # -- internals -------------------------------------------------------------------------------
-    def _make_grid(self, center, half_span, cell, temper: float | None = None) -> LikelihoodGrid:
+    def _make_grid(self, center, half_span, cell, temper: float | None = None,
+                   refined: bool = False) -> LikelihoodGrid:
         ctx = self.ctx
+        gp = self.params.grid
+        if refined and gp.terrain_samples_refined is not None:
+            gp = dataclasses.replace(gp, terrain_samples=gp.terrain_samples_refined)
         e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
         freq = float(ctx.radio.get("freq_mhz", 433.0))
-        return LikelihoodGrid(e, n, inside, cell, shape, self.params.grid, self.p0_nominal, self.floor_dbm,
+        return LikelihoodGrid(e, n, inside, cell, shape, gp, self.p0_nominal, self.floor_dbm,
                               ctx.altitude_m, terrain=ctx.terrain, wavelength_m=299.792458 / freq,
                               temper=temper)
 

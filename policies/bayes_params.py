@@ -51,8 +51,20 @@ class BayesParams:
     """cap on the knife-edge loss the filter predicts"""
     terrain_unseen_excess_db: float = 20.0
     """NLoS loss assumed for a cell whose sample points are all in view"""
-    terrain_samples: int = 24
-    """ray samples per cell and report, spaced geometrically from 5 m off the cell"""
+    terrain_samples: int = 48
+    """ray samples per cell and report, spaced geometrically from 5 m off the cell to where
+    the ray clears the map's highest ground. 24 (the rounds before the thirty-third) gave the
+    wrong LoS verdict for 9 % of the valley's paths 1-2 km out (the thirty-second round's
+    audit): their spacing there, 150-300 m, steps over a ridge. Paired against 24 (Δ mean
+    slots): canyon -2.2 +- 1.3 and -0.2 +- 0.8 on two seed sets of 200, +0.3 +- 1.1 with 30 %
+    of the beacons lost, -1.4 +- 1.2 with the SITL's kinematics; the plain search for search
+    the same (flat ground: one sample a cell); the valley (untuned) -16.0 +- 4.0 on 200, median
+    128 -> 110 and 133 -> 113.5 on its two sets of 100 (docs/RESULTS.md, thirty-third round).
+    ``act()`` p99 4.5 -> 5.3 ms offline, ``background()`` median 7 -> 12 ms"""
+    terrain_samples_refined: int | None = None
+    """ray samples of a refined grid (None: ``terrain_samples``): a companion short of time can
+    give its near field's ``act()`` fewer (24 with 48 for the whole-area grid: the valley's
+    gain halved, -10.1 +- 5.6; ``act()`` p90 back to 24's)"""
     terrain_flat_m: float = 20.0
     """terrain whose relief over the grid is below this gets one LoS sample per cell"""
     terrain_subcell_m: float = 22.0
@@ -228,6 +240,12 @@ class BayesParams:
         x = self.temper_flat_loss_exponent
         if not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")
+        for key in ("terrain_samples", "terrain_samples_refined"):
+            x = getattr(self, key)
+            if x is None and key == "terrain_samples_refined":
+                continue
+            if isinstance(x, bool) or not isinstance(x, int) or x < 2:
+                raise ValueError(f"BayesParams.{key}: a whole number of ray samples >= 2 expected, got {x!r}")
         x = self.terrain_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")

@@ -125,7 +125,7 @@ class RefinedGrids:
         (``replay``) or the grid in use's state interpolated, the prior and the misses."""
         gp, pp = self.params.grid, self.params
         g = self._make_grid((est.east_m, est.north_m), half_span, cell,
-                            temper=self.coarse.temper * self.fine_temper_scale)
+                            temper=self.coarse.temper * self.fine_temper_scale, refined=True)
         if self._place_prior is not None and gp.los_low_ground:
             g.weigh_samples(*self._place_prior)
         if g.terrain is not None and gp.predict_subcells:

@@ -41,7 +41,9 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"terrain_steep_subcells_max": 0}, "terrain_steep_subcells_max"),
                                       ({"low_ground_prior": 1.0}, "low_ground_prior"),
                                       ({"low_ground_prior": -0.1}, "low_ground_prior"),
-                                      ({"low_ground_scale_m": 0.0}, "low_ground_scale_m")])
+                                      ({"low_ground_scale_m": 0.0}, "low_ground_scale_m"),
+                                      ({"terrain_samples": 1}, "terrain_samples"),
+                                      ({"terrain_samples_refined": 2.5}, "terrain_samples_refined")])
 def test_a_bad_grid_option_names_its_key(bad, key):
     with pytest.raises(ValueError, match=key):
         BayesParams(**bad)
@@ -263,3 +265,19 @@ def test_the_low_ground_prior_puts_its_share_of_the_mass_on_the_canyon_floor():
     plain = BayesPolicy(seed=0, low_ground_prior=w)
     plain.reset(make_task("plain").context(simulation=True))
     assert plain._place_prior is None and np.all(plain.coarse.log_place == 0.0)
+
+
+def test_a_refined_grid_traces_its_rays_with_terrain_samples_refined():
+    """The whole-area grid's rays take ``terrain_samples``, a refined grid's
+    ``terrain_samples_refined`` (None: the same)."""
+    from policies.evaluation import episode_task
+    from policies.rollout import run_episode
+
+    grids = {}
+    for refined in (None, 12):
+        pol = make("bayes", terrain_samples=30, terrain_samples_refined=refined)
+        task = episode_task(make_task("canyon"), 0, 0)
+        run_episode(pol, task, 0, max_slots=60)
+        assert pol.coarse.p.terrain_samples == 30 and pol.grid is not pol.coarse  # refined by slot 60
+        grids[refined] = pol.grid.p.terrain_samples
+    assert grids == {None: 30, 12: 12}
