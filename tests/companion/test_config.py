@@ -27,37 +27,27 @@ def test_toml_then_command_line_wins(tmp_path):
     assert cfg.altitude_m == 320.0 and cfg.start == "handover"
 
 
-@pytest.mark.parametrize("text, key", [
-    ("altitude_m = 'high'\n", "altitude_m"),
-    ("no_such_thing = 1\n", "no_such_thing"),
-    ("speed_m_s = -3\n", "speed_m_s"),
-    ("on_found = 'dance'\n", "on_found"),
-    ("lost_lora_slots = 2.5\n", "lost_lora_slots"),
-    ("policy = 'bayes'\npolicy_options = 'low_ground_prior'\n", "policy_options"),
-    ("policy = 'x.py:P'\npolicy_options = 'low_ground_prior=0'\n", "policy_options"),
+@pytest.mark.parametrize("text, key, also", [
+    ("altitude_m = 'high'\n", "altitude_m", ""),
+    ("no_such_thing = 1\n", "no_such_thing", ""),
+    ("speed_m_s = -3\n", "speed_m_s", ""),
+    ("on_found = 'dance'\n", "on_found", ""),
+    ("lost_lora_slots = 2.5\n", "lost_lora_slots", ""),
+    ("policy = 'bayes'\npolicy_options = 'low_ground_prior'\n", "policy_options", ""),
+    ("policy = 'x.py:P'\npolicy_options = 'low_ground_prior=0'\n", "policy_options", ""),
+    # a TOML value is typed: a quoted number is a slip (float('20') would read it as 20), not a
+    # number, and the error says how to write it
+    ("speed_m_s = '20'\n", "speed_m_s", "string"),
+    ("lost_lora_slots = \"7\"\n", "lost_lora_slots", "string"),
+    ("simulation = true\ntruth_en_m = ['1', '2']\n", "truth_en_m", "string"),
+    ("simulation = true\ntruth_en_m = '1 2'\n", "truth_en_m", "string"),
 ])
-def test_bad_config_names_key_and_file(tmp_path, text, key):
+def test_bad_config_names_key_and_file(tmp_path, text, key, also):
     f = tmp_path / "bad.toml"
     f.write_text(text)
     with pytest.raises(ConfigError) as err:
         parse("--config", str(f))
-    assert key in str(err.value) and "bad.toml" in str(err.value)
-
-
-@pytest.mark.parametrize("text, key", [
-    ("speed_m_s = '20'\n", "speed_m_s"),
-    ("lost_lora_slots = \"7\"\n", "lost_lora_slots"),
-    ("simulation = true\ntruth_en_m = ['1', '2']\n", "truth_en_m"),
-    ("simulation = true\ntruth_en_m = '1 2'\n", "truth_en_m"),
-])
-def test_quoted_number_in_toml_is_refused(tmp_path, text, key):
-    """A TOML value is typed: a quoted number is a slip (float('20') would read it as 20), not a
-    number; the error names the key and the file and tells how to write it."""
-    f = tmp_path / "quoted.toml"
-    f.write_text(text)
-    with pytest.raises(ConfigError) as err:
-        parse("--config", str(f))
-    assert key in str(err.value) and "quoted.toml" in str(err.value) and "string" in str(err.value)
+    assert key in str(err.value) and "bad.toml" in str(err.value) and also in str(err.value)
 
 
 def test_relative_paths_in_a_config_file_are_taken_from_its_folder(tmp_path, monkeypatch):
