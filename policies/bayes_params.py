@@ -60,7 +60,9 @@ class BayesParams:
     of the beacons lost, -1.4 +- 1.2 with the SITL's kinematics; the plain search for search
     the same (flat ground: one sample a cell); the valley (untuned) -16.0 +- 4.0 on 200, median
     128 -> 110 and 133 -> 113.5 on its two sets of 100 (docs/RESULTS.md, thirty-third round).
-    ``act()`` p99 4.5 -> 5.3 ms offline, ``background()`` median 7 -> 12 ms"""
+    The search table's valley row 134 -> 108.5. The price: ``act()`` p99 4.5 -> 5.3 ms
+    offline, ``background()`` median 7 -> 12 ms, and in closed loop a decision p99 of 8.4-10.5
+    ms (6.3-7.7 before)"""
     terrain_samples_refined: int | None = None
     """ray samples of a refined grid (None: ``terrain_samples``): a companion short of time can
     give its near field's ``act()`` fewer (24 with 48 for the whole-area grid: the valley's
