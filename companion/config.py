@@ -122,6 +122,11 @@ class CompanionConfig:
     the vehicle's MPC_ACC_HOR, read at startup; 0 (or a parameter that cannot be read): the ideal move"""
     vehicle_tau_s: float = 0.5
     """time constant of the vehicle's velocity loop, seconds (with vehicle_accel_m_s2)"""
+    fence_assumed_accel_m_s2: float = 2.5
+    """the braking acceleration the geofence clip assumes while the vehicle's is not known
+    (vehicle_accel_m_s2 0 or unset, and no MPC_ACC_HOR to read), m/s^2: the stop from cruise speed
+    must fit inside the fence too (80 m from 20 m/s at 2.5 m/s^2; ArduPilot's default WPNAV_ACCEL);
+    0: the stop is left to the fence margin"""
     log_level: str = "INFO"
     """logging level: DEBUG, INFO, WARNING"""
 
@@ -276,6 +281,9 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
             raise bad("policy_options", str(exc)) from exc
         if ":" in cfg.policy:
             raise bad("policy_options", f"only for a registry policy, not {cfg.policy!r}")
+    if not (cfg.fence_assumed_accel_m_s2 >= 0 and math.isfinite(cfg.fence_assumed_accel_m_s2)):
+        raise bad("fence_assumed_accel_m_s2", f"must be finite and >= 0 (0: the stop left to the margin), "
+                  f"got {cfg.fence_assumed_accel_m_s2}")
     if cfg.vehicle_accel_m_s2 is not None and not (cfg.vehicle_accel_m_s2 >= 0
                                                    and math.isfinite(cfg.vehicle_accel_m_s2)):
         raise bad("vehicle_accel_m_s2", f"must be finite and >= 0 (0: the ideal move), got {cfg.vehicle_accel_m_s2}")

@@ -90,6 +90,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             battery_reserve=cfg.battery_reserve, lost_lora_slots=cfg.lost_lora_slots,
             pattern_leg_m=cfg.pattern_leg_m, on_found=cfg.on_found,
             found_hover_tolerance_m=cfg.found_hover_tolerance_m, found_settle_s=cfg.found_settle_s,
+            assumed_brake_accel_m_s2=cfg.fence_assumed_accel_m_s2 or None,
             setpoint_hold_s=longest_setpoint_hold_s(cfg.slot_s, cfg.watchdog_fraction)))
         self.vehicle = Vehicle(cfg.mavlink)
         self.vehicle.on_mode = self._on_mode

@@ -191,8 +191,19 @@ class SafetyParams:
     slot but flown for two and more would carry the drone past the margin"""
     brake_accel_m_s2: float | None = None
     """the vehicle's horizontal acceleration limit (MPC_ACC_HOR, or vehicle_accel_m_s2): the fence
-    clip leaves room for the stop from the vehicle's speed (None: not known, the stop is left
-    to the margin)"""
+    clip leaves room for the stop from the vehicle's speed (None: not known, see
+    ``assumed_brake_accel_m_s2``)"""
+    assumed_brake_accel_m_s2: float | None = 2.5
+    """the acceleration the fence clip assumes for the stop while the vehicle's is not known (an
+    autopilot without MPC_ACC_HOR, or one that refused the read): below PX4's default
+    MPC_ACC_HOR (3 m/s^2) and equal to ArduPilot's default WPNAV_ACCEL (2.5 m/s^2), so the
+    stop from 20 m/s, 80 m, is not left to a 40 m margin. None or 0: the stop is left to the
+    margin"""
+
+    @property
+    def fence_brake_accel_m_s2(self) -> float | None:
+        """The acceleration the fence clip plans the stop with: the vehicle's, else the assumed one."""
+        return self.brake_accel_m_s2 or self.assumed_brake_accel_m_s2 or None
 
     @property
     def margin_m(self) -> float:
@@ -393,7 +404,7 @@ class Supervisor:
         ``ground_speed_m_s``: the vehicle's speed now, which its stop starts from (default: the
         commanded speed)."""
         vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.horizon_s, self.p.margin_m,
-                                     self.p.brake_accel_m_s2, ground_speed_m_s)
+                                     self.p.fence_brake_accel_m_s2, ground_speed_m_s)
         if clipped:
             reason = (f"{reason}; geofence clip ({vel_en_m_s[0]:.1f}, {vel_en_m_s[1]:.1f}) -> "
                       f"({vel[0]:.1f}, {vel[1]:.1f}) m/s")

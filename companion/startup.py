@@ -60,6 +60,14 @@ class StartupMixin:
         self.vehicle_facts = await self._vehicle_facts()
         if self.vehicle_facts.get("accel_m_s2"):  # the fence clip leaves room for the stop too
             self.sup.p = dataclasses.replace(self.sup.p, brake_accel_m_s2=self.vehicle_facts["accel_m_s2"])
+        elif self.sup.p.fence_brake_accel_m_s2:
+            log.info("the geofence clip leaves room for a stop at an assumed %.2f m/s^2 "
+                     "(fence_assumed_accel_m_s2: the vehicle's acceleration limit is not known)",
+                     self.sup.p.fence_brake_accel_m_s2)
+        else:
+            log.warning("the geofence clip leaves the vehicle's stop to the fence margin (%.0f m): "
+                        "its acceleration limit is not known and fence_assumed_accel_m_s2 is 0",
+                        self.sup.p.margin_m)
         if not await self._policy_can_start():
             return
         if self._stopped("before arming" if cfg.start == "takeoff" else "before the handover"):

@@ -37,7 +37,7 @@ def test_clip_keeps_inside_and_scales_outward_moves():
 
 
 def test_always_east_never_leaves_the_fence():
-    sup = searching()
+    sup = searching(assumed_brake_accel_m_s2=None)  # the ideal move: no stop to leave room for
     pos = (0.0, 0.0)
     for _ in range(200):
         d = sup.on_policy(pos, (20.0, 0.0), False, None, ground_speed_m_s=20.0)
@@ -203,7 +203,7 @@ def test_found_is_a_flag_set_by_the_found_hover_not_a_word_in_a_reason():
 
 def test_the_clip_horizon_is_the_longest_a_setpoint_is_flown():
     hold_s = 5.0  # 2.5 slots of 2 s
-    sup = searching(setpoint_hold_s=hold_s)
+    sup = searching(setpoint_hold_s=hold_s, assumed_brake_accel_m_s2=None)  # the ideal move
     assert sup.p.horizon_s == hold_s and searching().p.horizon_s == 2.0  # default: one slot
     r_lim = 1000.0 - 40.0
     pos = (0.0, 0.0)
@@ -289,12 +289,11 @@ def test_a_pilot_who_takes_over_while_our_hold_or_return_is_on_its_way_is_left_a
     assert sup.on_mode("LAND").action is Action.RELEASE and sup.released  # a failsafe after it
 
 
-def test_the_fence_clip_leaves_room_to_brake_from_cruise_speed():
-    """Flying east at cruise, slot by slot, until one decision is flown for the whole hold horizon
-    (the watchdog's case) and then stopped: the stop must stay inside the margin, left for the
-    lags. The clip left no room for the braking distance (40 m from 20 m/s at the SITL's 5 m/s^2,
-    67 m at PX4's default MPC_ACC_HOR of 3 m/s^2): the SITL's own kinematics stopped at 988 m and
-    1007 m, past the 1000 m fence."""
+def _furthest_stop(vehicle_accel_m_s2: float, hold_s: float = 5.0, **sup_kw) -> float:
+    """Flying east at cruise from 600 m towards a 1000 m fence, slot by slot, until one decision
+    is flown for the whole hold horizon (the watchdog's case) and then stopped, on the SITL's
+    own kinematics with this acceleration limit: the furthest east the vehicle came to stand,
+    over the slots that decision could be."""
     np = pytest.importorskip("numpy")
     from sitl.world.kinematics import STEP_S, MulticopterParams, MulticopterState, step
 
@@ -303,22 +302,45 @@ def test_the_fence_clip_leaves_room_to_brake_from_cruise_speed():
             s = step(s, np.array([vel]), STEP_S, p, alt_sp_m=300.0)
         return s
 
+    p = MulticopterParams(accel_xy_m_s2=vehicle_accel_m_s2)
+    worst = 0.0
+    for k in range(4, 24):  # the decision of slot k is the one flown for the whole hold
+        sup = searching(setpoint_hold_s=hold_s, **sup_kw)
+        s = MulticopterState.at((600.0, 0.0), p, alt_m=300.0)
+        s = MulticopterState(s.pos_enu_m, np.array([[20.0, 0.0, 0.0]]), s.battery_j, s.battery_capacity_j)
+        for i in range(k + 1):
+            pos = (float(s.pos_enu_m[0, 0]), float(s.pos_enu_m[0, 1]))
+            d = sup.on_policy(pos, (20.0, 0.0), False, None,
+                              ground_speed_m_s=float(np.hypot(*s.vel_enu_m_s[0, :2])))
+            s = fly(s, d.vel_en_m_s, 2.0 if i < k else hold_s, p)
+        s = fly(s, (0.0, 0.0), 12.0, p)  # then zero velocity until it stands
+        worst = max(worst, float(s.pos_enu_m[0, 0]))
+    return worst
+
+
+def test_the_fence_clip_leaves_room_to_brake_from_cruise_speed():
+    """The stop must stay inside the margin, left for the lags. The clip left no room for the
+    braking distance (40 m from 20 m/s at the SITL's 5 m/s^2, 67 m at PX4's default MPC_ACC_HOR
+    of 3 m/s^2): the SITL's own kinematics stopped at 988 m and 1007 m, past the 1000 m fence."""
     hold_s = 5.0
     for accel in (5.0, 3.0):
-        p = MulticopterParams(accel_xy_m_s2=accel)
-        worst = 0.0
-        for k in range(4, 24):  # the decision of slot k is the one flown for the whole hold
-            sup = searching(setpoint_hold_s=hold_s, brake_accel_m_s2=accel)
-            s = MulticopterState.at((600.0, 0.0), p, alt_m=300.0)
-            s = MulticopterState(s.pos_enu_m, np.array([[20.0, 0.0, 0.0]]), s.battery_j, s.battery_capacity_j)
-            for i in range(k + 1):
-                pos = (float(s.pos_enu_m[0, 0]), float(s.pos_enu_m[0, 1]))
-                d = sup.on_policy(pos, (20.0, 0.0), False, None,
-                                  ground_speed_m_s=float(np.hypot(*s.vel_enu_m_s[0, :2])))
-                s = fly(s, d.vel_en_m_s, 2.0 if i < k else hold_s, p)
-            s = fly(s, (0.0, 0.0), 12.0, p)  # then zero velocity until it stands
-            worst = max(worst, float(s.pos_enu_m[0, 0]))
+        worst = _furthest_stop(accel, hold_s, brake_accel_m_s2=accel)
         assert worst <= 1000.0 - 40.0 + 2.0, (accel, worst)
     # far from the fence nothing changes: the policy's cruise is not slowed
     sup = searching(setpoint_hold_s=hold_s, brake_accel_m_s2=3.0)
     assert sup.on_policy((0.0, 0.0), (20.0, 0.0), False, None, ground_speed_m_s=20.0).vel_en_m_s == (20.0, 0.0)
+
+
+@pytest.mark.parametrize("vehicle_accel", [5.0, 3.0, 2.5])
+def test_the_fence_clip_assumes_a_stop_when_the_vehicles_acceleration_is_not_known(vehicle_accel):
+    """An autopilot that does not say its acceleration limit (no MPC_ACC_HOR): the clip plans
+    the stop with the assumed 2.5 m/s^2, and the vehicle stands inside the margin for any limit
+    down to that. Left to the margin alone, the stop from cruise carried a 3 m/s^2 vehicle 7 m
+    and a 2.5 m/s^2 one 20 m past the 1000 m fence."""
+    assert params().fence_brake_accel_m_s2 == 2.5
+    assert _furthest_stop(vehicle_accel, brake_accel_m_s2=None) <= 1000.0 - 40.0 + 2.0
+    left_to_margin = _furthest_stop(vehicle_accel, brake_accel_m_s2=None, assumed_brake_accel_m_s2=None)
+    if vehicle_accel <= 3.0:
+        assert left_to_margin > 1000.0
+    # a known limit is used, not the assumption
+    assert params(brake_accel_m_s2=4.0, assumed_brake_accel_m_s2=2.5).fence_brake_accel_m_s2 == 4.0
