@@ -181,6 +181,30 @@ class TrainConfig:
             raise ValueError(f"train: seed must be >= 0, got {self.seed}")
         if self.minibatches < 1 or self.n_envs % self.minibatches:
             raise ValueError(f"train: n_envs {self.n_envs} must split into {self.minibatches} minibatches")
+        whole = {"epochs": 1, "threads": 1, "max_slots": 1, "tasks_per_env": 1, "resample_every": 1,
+                 "adapt_every": 1, "action_repeat": 1, "checkpoint_every": 1, "window": 1,
+                 "lstm_hidden": 1, "fc_hidden": 1, "radio_variants": 0}
+        for key, lo in whole.items():
+            if getattr(self, key) < lo:
+                raise ValueError(f"train: {key} must be a whole number >= {lo}, got {getattr(self, key)!r}")
+
+        def number(key: str, ok, what: str) -> None:
+            x = getattr(self, key)
+            if not (isinstance(x, (int, float)) and math.isfinite(x) and ok(x)):
+                raise ValueError(f"train: {key} must be {what}, got {x!r}")
+
+        number("lr", lambda x: x > 0, "a finite number > 0")
+        for key in ("clip", "ent_coef", "vf_coef", "alpha1", "bc_coef"):
+            number(key, lambda x: x >= 0, "a finite number >= 0")
+        number("max_grad_norm", lambda x: x > 0, "a finite number > 0")
+        for key in ("gamma", "gae_lambda", "inner_gamma"):
+            number(key, lambda x: 0 <= x <= 1, "in [0, 1]")
+        for key in ("bc_fraction", "teacher_prob", "curriculum_success"):
+            number(key, lambda x: 0 <= x <= 1, "in [0, 1]")
+        for key in ("curriculum_start_frac", "max_distance_frac"):
+            number(key, lambda x: x > 0, "a finite number > 0")
+        number("curriculum_growth", lambda x: x >= 1, "a finite number >= 1")
+        number("slot_budget_factor", lambda x: x > 0, "a finite number > 0")
 
 
 # -- tasks ------------------------------------------------------------------------------------------

@@ -49,6 +49,8 @@ def parse_options(items: list[str], names: list[str]) -> dict[str, dict]:
             raise ValueError(f"--set {item!r}: expected POLICY.KEY=VALUE, e.g. bayes.temper=0.35")
         if pol not in names:
             raise ValueError(f"--set {item!r}: policy {pol!r} is not in --policy ({', '.join(names)})")
+        if opt.strip() == "seed":
+            raise ValueError(f"--set {item!r}: the evaluation seeds each search's policy itself; use --seed")
         try:
             value = json.loads(raw)
         except json.JSONDecodeError:
@@ -76,10 +78,14 @@ def run(args: argparse.Namespace) -> int:
 
     from policies.evaluation import evaluate_scenario, format_table, summarise
     from policies.registry import PolicyUnavailable, make
-    from policies.tasks import TaskError
+    from policies.tasks import TaskError, make_task
 
-    names = [n.strip() for n in args.policy.split(",") if n.strip()]
-    scenarios = [s.strip() for s in args.scenario.split(",") if s.strip()]
+    # (each named once: a repeated name would fly and print the same rows twice)
+    names = list(dict.fromkeys(n.strip() for n in args.policy.split(",") if n.strip()))
+    scenarios = list(dict.fromkeys(s.strip() for s in args.scenario.split(",") if s.strip()))
+    if not names or not scenarios:
+        print(f"policies eval: --{'policy' if not names else 'scenario'} names nothing", file=sys.stderr)
+        return 2
     if args.episodes < 1:
         print("policies eval: --episodes must be >= 1", file=sys.stderr)
         return 2
@@ -96,6 +102,19 @@ def run(args: argparse.Namespace) -> int:
     except (PolicyUnavailable, FileNotFoundError, ValueError, TypeError) as exc:
         print(f"policies eval: {exc}", file=sys.stderr)
         return 2
+    for sc in scenarios[1:]:  # fail before any flying if a later scenario is unknown or broken
+        try:  # (the first is built at once, before its searches)
+            make_task(sc)
+        except (TaskError, ValueError) as exc:
+            print(f"policies eval: scenario {sc!r}: {exc}", file=sys.stderr)
+            return 2
+    if args.out is not None:  # the figures are written after the searches: check the folder first
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            print(f"policies eval: --out {args.out}: cannot make the folder ({exc.strerror or exc})",
+                  file=sys.stderr)
+            return 2
     total = len(scenarios) * args.episodes * len(set(names) | {"oracle"})
     bar = tqdm(total=total, file=sys.stderr, disable=args.no_progress, unit="search")
     for sc in scenarios:

@@ -6,7 +6,9 @@ import argparse
 import logging
 import shlex
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from policies.train import TrainConfig
 
@@ -17,7 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("algo", choices=("rl", "meta"), help="rl: REINFORCE (Algorithm 1); meta: MAML-style (Algorithm 2)")
     p.add_argument("--scenarios", default=None,
                    help="comma-separated scenario names or TOML paths (default: rl plain,canyon; meta plain)")
-    p.add_argument("--steps", type=int, default=TrainConfig.steps, help="total drone-slots to collect")
+    p.add_argument("--steps", type=int, default=TrainConfig.steps, help="total drone-slots to collect (rounded up to whole iterations of --n-envs x --chunk-len)")
     p.add_argument("--seed", type=int, default=TrainConfig.seed, help="seed of everything")
     p.add_argument("--out", required=True, help="weights file to write")
     p.add_argument("--resume", default=None, help="checkpoint (weights file) to resume from")
@@ -84,6 +86,20 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     )
 
 
+def check_writable(path: str, option: str) -> None:
+    """Raise ValueError naming ``option`` unless a file can be written at ``path`` (its folder
+    made if missing): checked before the training, not at its first checkpoint."""
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"{option} {path}: is a folder (a weights file is expected)")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=target.parent, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from policies.learned.net import WeightsError
     from policies.tasks import TaskError, make_task
@@ -95,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = config_from_args(args)
         for sc in cfg.scenarios:  # fail before any training if a scenario is unknown or broken
             make_task(sc, max_slots=cfg.max_slots)
+        check_writable(cfg.out, "--out")
     except ValueError as exc:
         print(f"policies train: {exc}", file=sys.stderr)
         return 2
@@ -103,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
         summary = train(cfg)
     except (WeightsError, TaskError, ScenarioError) as exc:
         print(f"policies train: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # (a disk that filled or a folder removed during the run)
+        print(f"policies train: writing {cfg.out}: {exc}", file=sys.stderr)
         return 2
     if not summary["trained_steps"]:
         print(f"{cfg.algo}: {cfg.resume} already holds {summary['steps']} slots (--steps {cfg.steps}): "

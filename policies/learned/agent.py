@@ -54,6 +54,8 @@ _NET_CACHE: dict[tuple[str, float], tuple[PolicyNet, dict[str, Any], NumpySteppe
 
 
 def _load(path: Path, kind: str) -> tuple[PolicyNet, dict[str, Any], NumpyStepper]:
+    if path.exists() and not path.is_file():
+        raise WeightsError(f"policy {kind!r}: weights file {path} is not a file (a folder?)")
     if not path.is_file():
         raise WeightsError(f"policy {kind!r}: weights file {path} does not exist "
                            f"(train it: python -m policies train {kind} --out {path})")

@@ -241,6 +241,8 @@ def save_weights(path: str | Path, net: PolicyNet, kind: str, meta: dict[str, An
 
 def read_blob(path: str | Path) -> dict[str, Any]:
     path = Path(path)
+    if path.exists() and not path.is_file():
+        raise WeightsError(f"weights file {path} is not a file (a folder?)")
     if not path.is_file():
         raise WeightsError(f"weights file {path} does not exist (train it with `python -m policies train`)")
     try:

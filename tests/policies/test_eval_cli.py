@@ -132,3 +132,43 @@ def test_trajectory_gap_holds_the_last_position():
     b = np.array([[0.0, 0.0], [0.0, 40.0], [0.0, 80.0]])
     # slots 0, 1, 2: gaps 0, hypot(40, 40), hypot(40, 80)
     assert trajectory_gap_m(a, b) == pytest.approx((0 + np.hypot(40, 40) + np.hypot(40, 80)) / 3)
+
+
+def test_eval_checks_every_scenario_and_the_figure_folder_before_flying(tmp_path, capsys):
+    """A typo in the second scenario, and an --out that cannot be a folder, had been found only
+    after the first scenario's searches were flown (the figures after every search)."""
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "greedy", "--scenario", "plain,nosuch", "--episodes", "1",
+                 "--no-progress"]) == 2
+    out = capsys.readouterr()
+    assert "scenario 'nosuch'" in out.err and "greedy" not in out.out  # no table: nothing was flown
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    assert main(["eval", "--policy", "greedy", "--episodes", "1", "--out", str(blocker / "figs"),
+                 "--no-progress"]) == 2
+    out = capsys.readouterr()
+    assert "--out" in out.err and "greedy" not in out.out
+
+
+def test_eval_names_each_policy_once_and_refuses_an_empty_list(capsys):
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "greedy,greedy", "--episodes", "1", "--json", "--no-progress"]) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert [r["policy"] for r in rows] == ["greedy"]
+    for flag in ("--policy", "--scenario"):
+        assert main(["eval", flag, ",", "--episodes", "1", "--no-progress"]) == 2
+        assert f"{flag} names nothing" in capsys.readouterr().err
+
+
+def test_eval_refuses_a_seed_option_and_a_weights_folder(tmp_path, capsys):
+    """--set POLICY.seed had been ignored (each search is seeded by the evaluation) or failed
+    with numpy's message; a weights path that is a folder was said not to exist."""
+    from policies.__main__ import main
+
+    assert main(["eval", "--policy", "bayes", "--set", "bayes.seed=3", "--episodes", "1", "--no-progress"]) == 2
+    assert "use --seed" in capsys.readouterr().err
+    assert main(["eval", "--policy", "meta", "--set", f"meta.weights={tmp_path}", "--episodes", "1",
+                 "--no-progress"]) == 2
+    assert "is not a file" in capsys.readouterr().err

@@ -99,3 +99,36 @@ def test_the_recorded_command_leaves_out_a_global_flag_and_replays(tmp_path):
     assert cmd == shlex.join(["python", "-m", "policies", *argv])
     replay = config_from_args(build_parser().parse_args(shlex.split(cmd)[3:]))
     assert (replay.algo, replay.steps, replay.out, replay.scenarios) == ("rl", PER_ITER, str(out), ("plain",))
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--threads", "0", "threads must be a whole number >= 1"),
+    ("--lr", "-1", "lr must be a finite number > 0"),
+    ("--lr", "nan", "lr must be a finite number > 0"),
+    ("--epochs", "0", "epochs must be a whole number >= 1"),
+    ("--max-slots", "0", "max_slots must be a whole number >= 1"),
+    ("--curriculum-success", "1.5", "curriculum_success must be in [0, 1]"),
+    ("--clip", "-0.1", "clip must be a finite number >= 0"),
+])
+def test_a_training_value_out_of_range_is_refused_before_training(flag, value, message, tmp_path):
+    """These passed argparse and then raised deep in the training (--threads 0, --lr -1), or
+    wrote an untrained "trained" file (--epochs 0) or cut every episode at once (--max-slots 0)."""
+    out = tmp_path / "t.pt"
+    proc = _cli("train", "rl", *SMALL, "--steps", "32", "--out", out, flag, value, rc=2)
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_an_out_path_that_cannot_be_written_is_refused_before_training(tmp_path):
+    """It had failed only at the first checkpoint (with the defaults some 330 k slots in), with a
+    traceback."""
+    blocker = tmp_path / "afile"
+    blocker.write_text("not a folder")
+    proc = _cli("train", "rl", *SMALL, "--steps", "32", "--out", blocker / "t.pt", rc=2)
+    assert "--out" in proc.stderr and "cannot write there" in proc.stderr and "Traceback" not in proc.stderr
+    assert "slots" not in proc.stdout  # nothing was trained
+    proc = _cli("train", "rl", *SMALL, "--steps", "32", "--out", tmp_path, rc=2)
+    assert "is a folder" in proc.stderr
+    made = tmp_path / "new" / "folder" / "t.pt"  # a missing folder is made, as the checkpoint did
+    _cli("train", "rl", *SMALL, "--steps", "32", "--out", made)
+    assert made.is_file() and not list(made.parent.glob(".write-test-*"))
