@@ -29,7 +29,15 @@ A mission file (TOML) names the scenario and may add expectations and faults::
 The pilot override and the link drop are MAVLink commands from a second client on the
 vehicle's ground-station port (MAV_CMD_USER_1, MAV_CMD_INJECT_FAILURE); the LoRa blackout and
 the serial garbage are injected by a pty relay between the SITL's gateway pty and the
-companion's. Exit code 1 when an expectation fails; 2 when the mission could not be flown.
+companion's. Exit code 1 when an expectation fails; 2 when the mission could not be flown: a
+bad option or mission file, a SITL that did not start, a companion that exited 2 before flying
+a slot (its last ERROR line is echoed on stderr; unless the mission expects ``companion_exit =
+2``), or the wall-clock limit reached (``"timed_out": true`` in the JSON line). SIGTERM, SIGHUP
+or SIGINT stops the SITL and the companion (by PID) and exits 128 + the signal number.
+
+``--report DIR`` must be a new or empty folder, or an earlier report of this command (it holds
+``sitl.log``); only this command's own files in it (``flight/``, ``sitl.jsonl``,
+``result.json``) are replaced.
 
 The companion is given the scenario's height map (``--terrain``, as a rescue team has a DEM)
 and, unless the mission says ``look_confirm = "none"`` under ``[companion]``, a simulated
@@ -40,9 +48,11 @@ the evaluation judges by, and a look that sees nobody is reported back to the po
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -71,6 +81,61 @@ class MissionFileError(ValueError):
     """A mission file is wrong; the message names the file and the key."""
 
 
+class MissionInterrupted(BaseException):
+    """A stop signal arrived while flying: raised in the main thread so that ``fly()``'s cleanup runs."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+
+
+class _StopSignals:
+    """SIGTERM/SIGHUP/SIGINT -> ``MissionInterrupted`` once; later signals are ignored so the cleanup finishes.
+
+    Inside ``hold()`` (while a child is being started) the exception waits until the ``Popen`` object is
+    assigned, so no child can start without its PID being known to the cleanup.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.raised = False
+        self.holding = 0
+
+    def install(self) -> None:
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, self.on_signal)
+
+    def on_signal(self, signum: int, _frame: Any) -> None:
+        if self.signum is None:
+            self.signum = signum
+        self.check()
+
+    def check(self) -> None:
+        if self.signum is not None and not self.holding and not self.raised:
+            self.raised = True
+            raise MissionInterrupted(self.signum)
+
+    @contextlib.contextmanager
+    def hold(self):
+        self.holding += 1
+        try:
+            yield
+        finally:
+            self.holding -= 1
+        self.check()
+
+
+_SIGNALS = _StopSignals()
+
+#: what this command writes into its ``--report`` folder (``sitl.log`` first, before any process starts)
+REPORT_FILES = {"sitl.log", "companion.log", "sitl.jsonl", "result.json", "gateway.pty", "companion.pty", "flight"}
+#: what the harnesses (``sitl missions``, ``sitl.bench``) put there before they call this command
+HARNESS_FILES = {"mission.toml", "mission.log", "mission.png", "mission.stderr"}
+
+
 def add_parser(sub) -> None:
     import argparse
 
@@ -78,7 +143,7 @@ def add_parser(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("target", metavar="FILE_OR_SCENARIO", help="a mission .toml, or a scenario name/file")
     p.add_argument("--policy", default=None, help="policy for the companion (default: the mission's, else bayes)")
-    p.add_argument("--speed", type=float, default=None, help="SITL speed factor K (default: the mission's, else 8)")
+    p.add_argument("--speed", type=float, default=None, help="SITL speed factor K, > 0 and at most 20 (default: the mission's, else 8)")
     p.add_argument("--report", default=None, help="folder for the logs and records (default: out/mission-<name>)")
     p.add_argument("--seed", type=int, default=None, help="scenario seed override")
     p.add_argument("--link-seed", type=int, default=None,
@@ -87,7 +152,7 @@ def add_parser(sub) -> None:
                          "sequence, so repeated flights are not independent searches"))
     p.add_argument("--lora-link", choices=["python", "simavr"], default=None,
                    help="gateway implementation behind the pty (default python)")
-    p.add_argument("--timeout-s", type=float, default=None, help="wall-clock limit (default from the budget)")
+    p.add_argument("--timeout-s", type=float, default=None, help="wall-clock limit in s, > 0 (default from the budget); reaching it exits 2")
     p.set_defaults(func=run)
 
 
@@ -97,26 +162,100 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_values(path: Path, data: dict[str, Any]) -> None:
+    """Type- and range-check a mission file's known keys; MissionFileError names the file and the key."""
+    from sitl.cli.run import MAX_SPEED
+    from sitl.world.scenario import SEED_MAX
+
+    def fail(key: str, why: str) -> None:
+        raise MissionFileError(f"{path}: key '{key}': {why}, got {value!r}")
+
+    for key in ("companion", "expect", "faults", "vehicle_params"):
+        if key in data and not isinstance(data[key], dict):
+            value = data[key]
+            fail(key, f"a table expected ([{key}])")
+    for key, value in data.items():
+        if key in ("name", "description", "scenario", "policy", "known_failure") and not isinstance(value, str):
+            fail(key, "a string expected")
+        elif key == "tags" and not (isinstance(value, list) and all(isinstance(t, str) for t in value)):
+            fail(key, "a list of strings expected")
+        elif key in ("seed", "link_seed") and not (_is_int(value) and 0 <= value <= SEED_MAX):
+            fail(key, f"a whole number in [0, {SEED_MAX}] expected")
+        elif key == "speed" and not (_is_num(value) and 0 < value <= MAX_SPEED):
+            fail(key, f"a number > 0 and at most {MAX_SPEED:g} (the SITL's hard limit) expected")
+        elif key == "timeout_s" and not (_is_num(value) and value > 0):
+            fail(key, "a number of seconds > 0 expected")
+        elif key == "lora_link" and value not in ("python", "simavr"):
+            fail(key, "'python' or 'simavr' expected")
+    for key, value in data.get("faults", {}).items():
+        key = f"faults.{key}"
+        if key in ("faults.pilot_override_slot", "faults.link_drop_slot", "faults.sigterm_slot",
+                   "faults.serial_garbage_bytes") and not (_is_int(value) and value >= 0):
+            fail(key, "a whole number >= 0 expected")
+        elif key == "faults.lora_blackout_slots" and not (
+                isinstance(value, list) and len(value) == 2 and all(_is_int(v) and v >= 0 for v in value)
+                and value[0] <= value[1]):
+            fail(key, "two slot numbers [a, b] expected, 0 <= a <= b")
+        elif key == "faults.link_drop_s" and not (_is_num(value) and value >= 0):
+            fail(key, "a number of simulated seconds >= 0 expected")
+        elif key == "faults.low_battery_reserve" and not (_is_num(value) and 0 <= value <= 1):
+            fail(key, "a battery fraction in [0, 1] expected")
+    for key, value in data.get("expect", {}).items():
+        key = f"expect.{key}"
+        if key in ("expect.found", "expect.success", "expect.never_commanded_after_override",
+                   "expect.pattern_flown") and not isinstance(value, bool):
+            fail(key, "true or false expected")
+        elif key in ("expect.found_within_slots", "expect.min_garbage_errors") and not (_is_int(value) and value >= 0):
+            fail(key, "a whole number >= 0 expected")
+        elif key == "expect.companion_exit" and not _is_int(value):
+            fail(key, "an exit code (a whole number) expected")
+        elif key in ("expect.max_estimate_error_m", "expect.max_ratio", "expect.max_distance_from_home_m") \
+                and not (_is_num(value) and value >= 0):
+            fail(key, "a number >= 0 expected")
+        elif key == "expect.final_mode" and not (isinstance(value, str) or (
+                isinstance(value, list) and value and all(isinstance(m, str) for m in value))):
+            fail(key, "a mode name or a list of mode names expected")
+    for key, value in data.get("companion", {}).items():
+        if not isinstance(value, str | int | float | bool):
+            fail(f"companion.{key}", "a string, number or true/false expected (a companion option)")
+    for key, value in data.get("vehicle_params", {}).items():
+        if not (_is_num(value) or isinstance(value, bool)):
+            fail(f"vehicle_params.{key}", "a number expected (a PX4 parameter value)")
+
+
 def load_mission(target: str) -> dict[str, Any]:
-    """A mission dict from a mission file, or a bare mission for a scenario name/file."""
+    """A mission dict from a mission file, or a bare mission for a scenario name/file.
+
+    Every key and the type of every known value is checked here, before any process starts.
+    """
     path = Path(target)
-    if path.suffix == ".toml" and path.exists():
+    if path.suffix == ".toml" and path.is_file():
         try:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
             raise MissionFileError(f"{path}: not valid TOML: {exc}") from exc
+        except (OSError, UnicodeDecodeError) as exc:
+            raise MissionFileError(f"{path}: cannot read: {exc}") from exc
         if "scenario" not in data:
             if "terrain" in data or "person" in data:  # a scenario file, not a mission file
                 return {"name": path.stem, "scenario": str(path)}
             raise MissionFileError(f"{path}: key 'scenario': missing")
-        for table, known in (("", MISSION_KEYS), ("expect", EXPECT_KEYS), ("faults", FAULT_KEYS)):
-            keys = data.get(table, {}) if table else data
-            for key in keys:
+        for key in data:
+            if key not in MISSION_KEYS:
+                raise MissionFileError(f"{path}: key '{key}': unknown (known: {sorted(MISSION_KEYS)})")
+        _check_values(path, data)
+        for table, known in (("expect", EXPECT_KEYS), ("faults", FAULT_KEYS)):
+            for key in data.get(table, {}):
                 if key not in known:
-                    where = f"{table}.{key}" if table else key
-                    raise MissionFileError(f"{path}: key '{where}': unknown (known: {sorted(known)})")
-        if "link_seed" in data and (isinstance(data["link_seed"], bool) or not isinstance(data["link_seed"], int)):
-            raise MissionFileError(f"{path}: key 'link_seed': a whole number expected, got {data['link_seed']!r}")
+                    raise MissionFileError(f"{path}: key '{table}.{key}': unknown (known: {sorted(known)})")
         scen = data["scenario"]
         if str(scen).endswith(".toml") and not Path(scen).is_absolute():
             cand = path.parent / scen
@@ -270,9 +409,41 @@ def _progress(s: dict[str, Any]) -> None:
     sys.stderr.flush()
 
 
+def prepare_report(report: Path) -> None:
+    """Make the ``--report`` folder ready, removing only this command's own earlier output.
+
+    ValueError (before anything is removed) for a folder that is not empty and is not an earlier
+    report of this command (no ``sitl.log``); files the harnesses put there first are allowed.
+    """
+    if report.exists() and not report.is_dir():
+        raise ValueError(f"--report {report}: not a folder")
+    if report.is_dir():
+        names = {p.name for p in report.iterdir()}
+        if names and "sitl.log" not in names and not names <= HARNESS_FILES:
+            raise ValueError(f"--report {report}: the folder is not empty and is not an earlier sitl mission report "
+                             "(it has no sitl.log); name a new or empty folder, or remove what is there")
+    report.mkdir(parents=True, exist_ok=True)
+    flight_dir = report / "flight"
+    if flight_dir.is_symlink():
+        flight_dir.unlink()
+    shutil.rmtree(flight_dir, ignore_errors=True)  # a previous run's record must not steer this one
+    for stale in ("sitl.jsonl", "result.json"):
+        (report / stale).unlink(missing_ok=True)
+
+
+def _positive(value: Any, option: str, hi: float = math.inf) -> float:
+    """``value`` as a float in (0, hi]; ValueError naming the option otherwise."""
+    v = float(value)
+    if not 0 < v <= hi:
+        limit = f" and at most {hi:g}" if math.isfinite(hi) else ""
+        raise ValueError(f"{option} must be > 0{limit}, got {value}")
+    return v
+
+
 def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
     """Fly the mission; returns the result dict (the JSON line)."""
-    from sitl.world.scenario import load_scenario
+    from sitl.cli.run import MAX_SPEED
+    from sitl.world.scenario import SEED_MAX, ScenarioError, load_scenario
 
     scenario = load_scenario(str(mission["scenario"]))
     scenario_source = str(mission["scenario"])
@@ -280,16 +451,26 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
         scenario_source = str(Path(scenario_source).resolve())
     seed = args.seed if args.seed is not None else mission.get("seed")
     if seed is not None:
-        scenario = scenario.with_seed(int(seed))
+        try:
+            scenario = scenario.with_seed(seed)
+        except ScenarioError as exc:
+            raise ValueError(f"--seed: {exc}" if args.seed is not None else str(exc)) from None
     policy = args.policy or mission.get("policy") or "bayes"
-    speed = float(args.speed or mission.get("speed") or 8.0)
+    speed = _positive(args.speed, "--speed", MAX_SPEED) if args.speed is not None else float(mission.get("speed", 8.0))
     lora_link = args.lora_link or mission.get("lora_link") or "python"
     faults = dict(mission.get("faults", {}))
     name = str(mission.get("name") or scenario.name)
     report = Path(args.report or f"out/mission-{name}").resolve()
-    report.mkdir(parents=True, exist_ok=True)
     budget_s = scenario.max_slots * scenario.slot_s
-    timeout_s = float(args.timeout_s or mission.get("timeout_s") or (budget_s / speed + 120.0))
+    if args.timeout_s is not None:
+        timeout_s = _positive(args.timeout_s, "--timeout-s")
+    else:
+        timeout_s = float(mission.get("timeout_s") or (budget_s / speed + 120.0))
+    link_seed = getattr(args, "link_seed", None)
+    if link_seed is not None and not 0 <= link_seed <= SEED_MAX:
+        raise ValueError(f"--link-seed {link_seed} is out of range [0, {SEED_MAX}]")
+    link_seed = link_seed if link_seed is not None else mission.get("link_seed")
+    prepare_report(report)  # every option is valid by now
     mav_port, gcs_port = free_udp_port(), free_udp_port()
     sitl_pty = report / "gateway.pty"
     sitl_cmd = [sys.executable, "-m", "sitl", "run", "--scenario", str(mission["scenario"]), "--speed", str(speed),
@@ -297,16 +478,9 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 "--lora-link", lora_link, "--lora-pty-link", str(sitl_pty), "--record", str(report / "sitl.jsonl")]
     if seed is not None:
         sitl_cmd += ["--seed", str(seed)]
-    link_seed = getattr(args, "link_seed", None)
-    link_seed = link_seed if link_seed is not None else mission.get("link_seed")
     if link_seed is not None:
         sitl_cmd += ["--link-seed", str(int(link_seed))]
     flight_dir = report / "flight"
-    import shutil
-
-    shutil.rmtree(flight_dir, ignore_errors=True)  # a previous run's record must not steer this one
-    for stale in ("sitl.jsonl", "result.json"):
-        (report / stale).unlink(missing_ok=True)
     comp_cmd = [sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
                 "--lora", str(report / "companion.pty"), "--policy", policy, "--takeoff", "--simulation",
                 "--truth-en-m", str(scenario.person_en_m[0]), str(scenario.person_en_m[1]),
@@ -332,8 +506,10 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
     res: dict[str, Any] = {}
     sitl_log = (report / "sitl.log").open("w")
     comp_log = (report / "companion.log").open("w")
+    timed_out = False
     try:
-        sitl = subprocess.Popen(sitl_cmd, cwd=REPO, stdout=sitl_log, stderr=subprocess.STDOUT, env=env)
+        with _SIGNALS.hold():  # a stop signal waits until the PID is known to the cleanup below
+            sitl = subprocess.Popen(sitl_cmd, cwd=REPO, stdout=sitl_log, stderr=subprocess.STDOUT, env=env)
         deadline = time.monotonic() + 60.0
         while not sitl_pty.exists():
             if sitl.poll() is not None or time.monotonic() > deadline:
@@ -352,7 +528,8 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
         mav = gcs.mavutil.mavlink
         for pname, pvalue in dict(mission.get("vehicle_params", {})).items():
             gcs.set_param(str(pname), pvalue)
-        comp = subprocess.Popen(comp_cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=comp_log, env=env, text=True)
+        with _SIGNALS.hold():
+            comp = subprocess.Popen(comp_cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=comp_log, env=env, text=True)
         out_lines: list[str] = []
         reader = threading.Thread(target=lambda: out_lines.extend(comp.stdout), daemon=True)
         reader.start()
@@ -395,7 +572,8 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
                 comp.send_signal(signal.SIGTERM)  # the pilot has it: tell the companion to exit
                 linger_until = None
             if time.monotonic() > t_end:
-                sys.stderr.write(f"mission: wall-clock limit {timeout_s:.0f} s reached; stopping\n")
+                sys.stderr.write(f"mission: wall-clock limit {timeout_s:g} s reached; stopping\n")
+                timed_out = True
                 break
             time.sleep(0.05)
         comp_rc = _stop_pid(comp)
@@ -425,21 +603,55 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
             "relay": {"dropped_bytes": relay.dropped, "garbage_bytes": relay.injected} if relay else None,
         })
     finally:
-        if comp is not None and comp.poll() is None:
-            _stop_pid(comp)
-        _stop_pid(sitl)
-        if relay is not None:
-            relay.close()
-        if gcs is not None:
-            gcs.close()
-        sitl_log.close()
-        comp_log.close()
+        with _SIGNALS.hold():  # a stop signal arriving now waits until both children are stopped
+            if comp is not None and comp.poll() is None:
+                _stop_pid(comp)
+            _stop_pid(sitl)
+            if relay is not None:
+                relay.close()
+            if gcs is not None:
+                gcs.close()
+            sitl_log.close()
+            comp_log.close()
     res.update({"policy": policy, "scenario": scenario.name, "report": str(report), "speed": speed,
-                "seed": seed, "link_seed": link_seed})
+                "seed": seed, "link_seed": link_seed, "timed_out": timed_out})
     return res
 
 
+def last_error_line(log_path: Path) -> str | None:
+    """The message of the last ERROR line of a log (the text after the level), or None."""
+    try:
+        lines = log_path.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        head, sep, rest = line.partition(" ERROR ")
+        if sep:
+            return rest.strip()
+        if line.startswith("ERROR"):
+            return line[5:].lstrip(": ").strip()
+    return None
+
+
+def not_flown_reason(res: dict[str, Any], expect: dict[str, Any]) -> str | None:
+    """Why the mission was not flown to its end (exit 2), or None when it was."""
+    if res.get("timed_out"):
+        return "the wall-clock limit was reached before the mission ended"
+    if res.get("companion_exit") == 2 and not res.get("flown_slots") and expect.get("companion_exit") != 2:
+        return "the companion exited 2 before flying a slot"
+    return None
+
+
+def _error_line(args: Any, mission: dict[str, Any], error: str) -> str:
+    return json.dumps({"found": False, "slots": None, "oracle_slots": None, "ratio": None,
+                       "trajectory_gap_m": None, "estimate_error_m": None, "success": False,
+                       "policy": args.policy, "scenario": mission.get("scenario"), "report": args.report,
+                       "error": error})
+
+
 def run(args) -> int:
+    # first: a SIGTERM (``sitl missions --timeout-s``), SIGHUP or SIGINT must stop the children by PID
+    _SIGNALS.install()
     try:
         mission = load_mission(args.target)
     except MissionFileError as exc:
@@ -449,16 +661,29 @@ def run(args) -> int:
         res = fly(mission, args)
     except (RuntimeError, OSError, ValueError) as exc:
         print(f"sitl mission: {exc}", file=sys.stderr)
-        print(json.dumps({"found": False, "slots": None, "oracle_slots": None, "ratio": None,
-                          "trajectory_gap_m": None, "estimate_error_m": None, "success": False,
-                          "policy": args.policy, "scenario": mission.get("scenario"), "report": args.report,
-                          "error": str(exc)}))
+        print(_error_line(args, mission, str(exc)))
         return 2
-    checks = check_expectations(dict(mission.get("expect", {})), res)
+    except MissionInterrupted as exc:
+        name = signal.Signals(exc.signum).name
+        print(f"sitl mission: stopped by {name}; the SITL and the companion were stopped", file=sys.stderr)
+        print(_error_line(args, mission, f"stopped by {name}"), flush=True)
+        return 128 + exc.signum
+    expect = dict(mission.get("expect", {}))
+    checks = check_expectations(expect, res)
     res["expectations"] = checks
+    not_flown = not_flown_reason(res, expect)
+    if not_flown:
+        res["error"] = not_flown
     (Path(res["report"]) / "result.json").write_text(json.dumps(res, indent=2))
     failed = [k for k, v in checks.items() if v != "ok"]
     for k in failed:
         print(f"sitl mission: expectation {k}: {checks[k]}", file=sys.stderr)
+    if not_flown:
+        print(f"sitl mission: not flown: {not_flown}", file=sys.stderr)
+        err = last_error_line(Path(res["report"]) / "companion.log")
+        if err:  # the companion's own words (its log names the logger: "companion: ...")
+            print(f"sitl mission: {err if err.startswith('companion') else 'companion: ' + err}", file=sys.stderr)
     print(json.dumps(res), flush=True)
+    if not_flown:
+        return 2
     return 1 if failed else 0

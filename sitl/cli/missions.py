@@ -134,7 +134,7 @@ def add_parser(sub) -> None:
     p.add_argument("paths", nargs="+", help="mission TOML files or folders of them")
     p.add_argument("--tag", action="append", default=[], help="only missions carrying this tag (repeatable: any)")
     p.add_argument("--exclude-tag", action="append", default=[], help="skip missions carrying this tag")
-    p.add_argument("--jobs", type=int, default=1, help="missions flown at once (each is 2-3 processes)")
+    p.add_argument("--jobs", type=int, default=1, help="missions flown at once, >= 1 (each is 2-3 processes)")
     p.add_argument("--report", default="out/missions", help="folder for the reports")
     p.add_argument("--baseline", default=str(DEFAULT_BASELINE), help="baseline results to compare with")
     p.add_argument("--update-baseline", action="store_true",
@@ -229,6 +229,35 @@ def children_of(pid: int) -> list[int]:
     return kids
 
 
+def _cmdline(pid: int) -> bytes | None:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return None
+
+
+def stop_leftovers(kids: dict[int, bytes | None], timeout_s: float = 10.0) -> list[int]:
+    """SIGTERM (then SIGKILL) each PID still running the command line it had when listed; returns those signalled.
+
+    The command line is compared so that a PID reused by another process since is left alone.
+    """
+    alive = [pid for pid, cmd in kids.items() if cmd is not None and _cmdline(pid) == cmd]
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in alive:
+            try:
+                os.kill(pid, sig)
+            except OSError:
+                pass
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and any(_cmdline(pid) == kids[pid] for pid in alive):
+            time.sleep(0.1)
+        if not any(_cmdline(pid) == kids[pid] for pid in alive):
+            break
+    if alive:
+        log.warning("stopped processes left behind by a timed-out mission: %s", alive)
+    return alive
+
+
 class CompanionKiller:
     """Sends SIGKILL to the mission's companion process (found by PID under the mission) at a slot."""
 
@@ -293,12 +322,14 @@ def _fly_once(path: Path, mdir: Path, timeout_s: float) -> tuple[int, dict, str]
             out, _ = proc.communicate(timeout=timeout_s)
             rc = proc.returncode
         except subprocess.TimeoutExpired:
-            proc.terminate()
+            kids = {pid: _cmdline(pid) for pid in children_of(proc.pid)}  # the SITL and the companion
+            proc.terminate()  # sitl mission stops its children on SIGTERM ...
             try:
                 out, _ = proc.communicate(timeout=30)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 out, _ = proc.communicate()
+            stop_leftovers(kids)  # ... and any it could not stop are stopped here, by PID
             rc = 124
         finally:
             if killer is not None:
@@ -370,6 +401,21 @@ def compare_baseline(outcomes: list[MissionOutcome], baseline: dict) -> None:
             o.regression = f"estimate error {err:.0f} m > baseline {b_err:.0f} m (+{ERROR_SLACK_M:.0f} m)"
 
 
+def read_baseline(path: Path) -> dict:
+    """The baseline file's entries ({} when it is missing or empty); MissionLibraryError when it is unusable."""
+    try:
+        text = path.read_text() if path.exists() else ""
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MissionLibraryError(f"baseline {path}: cannot read: {exc}") from None
+    try:
+        baseline = json.loads(text) if text.strip() else {}
+    except json.JSONDecodeError as exc:
+        raise MissionLibraryError(f"baseline {path}: not valid JSON: {exc}") from None
+    if not isinstance(baseline, dict) or not all(isinstance(v, dict) for v in baseline.values()):
+        raise MissionLibraryError(f"baseline {path}: expected an object of mission name -> results")
+    return baseline
+
+
 def update_baseline(outcomes: list[MissionOutcome], baseline: dict, path: Path) -> dict:
     new = dict(baseline)
     for o in outcomes:
@@ -394,13 +440,23 @@ def run(args) -> int:
         for f, data in missions:
             print(f"{data.get('name', f.stem):<24} {data.get('policy', '-'):<7} {','.join(data.get('tags', []))}")
         return 0
+    if args.jobs < 1:
+        print(f"sitl missions: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    # the baseline before anything is flown: a bad file must not throw a whole library run away
+    baseline_path = Path(args.baseline)
+    try:
+        baseline = read_baseline(baseline_path)
+    except MissionLibraryError as exc:
+        print(f"sitl missions: {exc}", file=sys.stderr)
+        return 2
     report_dir = Path(args.report)
     report_dir.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
     outcomes: list[MissionOutcome] = []
     t0 = time.monotonic()
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool, tqdm(
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool, tqdm(
         total=len(missions), desc="missions", unit="mission", file=sys.stderr
     ) as bar:
         futs = {pool.submit(fly, f, report_dir, args.timeout_s, args.retries): f for f, _ in missions}
@@ -418,13 +474,6 @@ def run(args) -> int:
                 draw_mission_figure(Path(o.file), report_dir / o.name, o.result)
             except Exception:  # noqa: BLE001 - a figure must never hide a mission's result
                 log.exception("mission %s: figure could not be drawn", o.name)
-    baseline_path = Path(args.baseline)
-    try:
-        text = baseline_path.read_text() if baseline_path.exists() else ""
-        baseline = json.loads(text) if text.strip() else {}
-    except json.JSONDecodeError as exc:
-        print(f"sitl missions: baseline {baseline_path}: not valid JSON: {exc}", file=sys.stderr)
-        return 2
     compare_baseline(outcomes, baseline)
     print(summary_table(outcomes))
     print(f"total wall time {total_wall_s:.0f} s with --jobs {args.jobs}")

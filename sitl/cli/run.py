@@ -13,6 +13,12 @@ WIND_STREAM_KEY = 11
 """Spawn key of the gust process's random stream (apart from terrain, channel and link streams)."""
 FENCE_MARGIN = 1.25
 """The vehicle's own geofence (GF_MAX_HOR_DIST) sits this far beyond the scenario's area radius."""
+MAX_SPEED = 20.0
+"""Hard limit of the speed factor K: MAVSDK's 50 ms wall-clock resends are then 1 s simulated apart, which
+is COM_OF_LOSS_T (sitl/vehicle/README.md, "Speed factor K"); a larger K is refused."""
+RELIABLE_SPEED = 16.0
+"""The largest K that passed every measured run (sitl/vehicle/README.md); above it ``sitl run`` warns."""
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
 
 def add_parser(subparsers) -> None:
@@ -28,8 +34,8 @@ def add_parser(subparsers) -> None:
                          "scenario's seed. The terrain, the shadowing map and the person stay those of the "
                          "scenario, so flights with different link seeds are different searches of one world"))
     p.add_argument("--speed", type=float, default=1.0,
-                   help=("simulated seconds per wall second (MAVSDK flies reliably up to 16, hard limit 20; "
-                         "see sitl/vehicle/README.md)"))
+                   help=(f"simulated seconds per wall second, > 0 and at most {MAX_SPEED:g} (MAVSDK flies reliably "
+                         f"up to {RELIABLE_SPEED:g}, a warning above; see sitl/vehicle/README.md)"))
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14540",
                    help="companion link (MAVSDK connects with udpin://127.0.0.1:14540)")
     p.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="ground-station link, or 'none'")
@@ -50,7 +56,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--wind-m-s", default="0,0", help="constant wind EAST,NORTH in m/s (costs battery)")
     p.add_argument("--gust-sigma-m-s", type=float, default=0.0,
                    help="gust strength, standard deviation per horizontal axis (pushes the vehicle)")
-    p.add_argument("--log-level", default="WARNING", help="logging level (DEBUG, INFO, WARNING)")
+    p.add_argument("--log-level", default="WARNING", type=str.upper, choices=LOG_LEVELS,
+                   help="logging level (%(choices)s; any case)")
     p.set_defaults(func=run)
 
 
@@ -114,7 +121,7 @@ def _make_lora(args, scenario, immediate: bool):
 
 
 def run(args) -> int:
-    logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
+    logging.basicConfig(level=getattr(logging, str(args.log_level).upper()),
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     # handlers first: building the channel map takes seconds, and a signal then must not be lost
     stopper = _Stopper()
@@ -123,7 +130,7 @@ def run(args) -> int:
     log.info("starting: scenario %s, signals handled", args.scenario)
     from sitl.vehicle.server import LinkError, normalise_url
     from sitl.vehicle.slots import GroundTruth, Recorder, SlotPipeline
-    from sitl.world.scenario import ScenarioError, load_scenario
+    from sitl.world.scenario import SEED_MAX, ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
@@ -131,10 +138,21 @@ def run(args) -> int:
         print(f"sitl run: {exc}", file=sys.stderr)
         return 2
     if args.seed is not None:
-        scenario = scenario.with_seed(args.seed)
-    if not args.speed > 0:
-        print(f"sitl run: --speed must be > 0, got {args.speed}", file=sys.stderr)
+        try:
+            scenario = scenario.with_seed(args.seed)
+        except ScenarioError as exc:
+            print(f"sitl run: --seed: {exc}", file=sys.stderr)
+            return 2
+    if args.link_seed is not None and not 0 <= args.link_seed <= SEED_MAX:
+        print(f"sitl run: --link-seed {args.link_seed} is out of range [0, {SEED_MAX}]", file=sys.stderr)
         return 2
+    if not 0 < args.speed <= MAX_SPEED:
+        print(f"sitl run: --speed must be > 0 and at most {MAX_SPEED:g} (the hard limit, sitl/vehicle/README.md), "
+              f"got {args.speed}", file=sys.stderr)
+        return 2
+    if args.speed > RELIABLE_SPEED:
+        log.warning("--speed %g is above %g, the largest factor MAVSDK flies reliably (sitl/vehicle/README.md): "
+                    "expect offboard losses", args.speed, RELIABLE_SPEED)
     try:
         companion_url = normalise_url(args.mavlink, args.allow_remote)
         gcs_url = None if args.gcs in (None, "", "none") else normalise_url(args.gcs, args.allow_remote)
@@ -147,19 +165,22 @@ def run(args) -> int:
         return 2
 
     sinks = [GroundTruth(scenario)] if args.record else []
-    try:
-        lora = _make_lora(args, scenario, immediate=args.vehicle == "external")
-    except Exception as exc:  # LinkConfigError, PtyError, SimavrError: name the option, exit 2
-        print(f"sitl run: --lora-link {args.lora_link}: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
-    if lora is not None:
-        sinks.append(lora)
-        _announce(f"LORA_PTY {lora.pty_path}")
+    # the record first: a harness that sees LORA_PTY starts the companion, so no option may fail after it
     try:
         recorder = Recorder(args.record) if args.record else None
     except OSError as exc:
         print(f"sitl run: {exc}", file=sys.stderr)
         return 2
+    try:
+        lora = _make_lora(args, scenario, immediate=args.vehicle == "external")
+    except Exception as exc:  # LinkConfigError, PtyError, SimavrError: name the option, exit 2
+        if recorder is not None:
+            recorder.close()
+        print(f"sitl run: --lora-link {args.lora_link}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    if lora is not None:
+        sinks.append(lora)
+        _announce(f"LORA_PTY {lora.pty_path}")
     pipeline = SlotPipeline(sinks, recorder)
     if sinks and args.record:
         _ = sinks[0].channel  # build the channel map before announcing readiness

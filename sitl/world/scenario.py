@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +39,10 @@ DEFAULT_HOME_LON_DEG = dms_to_deg(50, 1, 37)
 
 class ScenarioError(ValueError):
     """A scenario file is missing, unreadable, or has a bad key."""
+
+
+SEED_MAX = 2**63 - 1
+"""The largest seed (a scenario file's ``seed``, or ``Scenario.with_seed``); the smallest is 0."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +79,14 @@ class Scenario:
         return int(math.ceil(max(self.person_distance_m - self.found_radius_m, 0.0) / step)) + 1
 
     def with_seed(self, seed: int) -> Scenario:
-        return replace(self, seed=int(seed))
+        """This scenario with another seed, in the range a scenario file's ``seed`` allows."""
+        try:
+            value = operator.index(seed)
+        except TypeError:
+            raise ScenarioError(f"seed must be a whole number, got {seed!r}") from None
+        if isinstance(seed, bool) or not 0 <= value <= SEED_MAX:
+            raise ScenarioError(f"seed {seed!r} is out of range [0, {SEED_MAX}]")
+        return replace(self, seed=value)
 
     def build_terrain(self) -> Terrain:
         return _cached_terrain(self.terrain, self.person_en_m, self.seed)
@@ -130,9 +142,9 @@ def builtin_scenarios() -> dict[str, str]:
 def load_scenario(name_or_path: str | Path, **overrides) -> Scenario:
     """Load a built-in by name or a TOML file by path; keyword overrides replace fields."""
     path = Path(name_or_path)
-    if not path.suffix and not path.exists():
+    if not path.suffix and not path.is_file():  # a folder of that name must not hide the built-in
         path = SCENARIO_DIR / f"{name_or_path}.toml"
-        if not path.exists():
+        if not path.is_file():
             known = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
             raise ScenarioError(f"no built-in scenario {str(name_or_path)!r} (built-ins: {known})")
     try:
@@ -141,6 +153,8 @@ def load_scenario(name_or_path: str | Path, **overrides) -> Scenario:
         raise ScenarioError(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not UTF-8 text
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
     sc = parse_scenario(data, source=str(path), default_name=path.stem)
     return replace(sc, **overrides) if overrides else sc
 
@@ -180,7 +194,7 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     for key, val in (("name", name), ("description", desc)):
         if not isinstance(val, str):
             raise ScenarioError(f"{src}: key '{key}' must be a string")
-    seed = _num(data, "seed", "", src, 0, 0, 2**63 - 1, integer=True)
+    seed = _num(data, "seed", "", src, 0, 0, SEED_MAX, integer=True)
 
     fl = _table(data, "flight", src)
     _check_keys(fl, _FLIGHT_KEYS, "flight.", src)
