@@ -77,7 +77,9 @@ class CommandMixin:
     def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:
         st = self.vehicle.state
         east, north = (est.east_m, est.north_m) if est is not None else pos_en
-        radius = est.radius95_m if est is not None else self.cfg.found_radius_m
+        # a policy that gives no estimate (greedy, rl, meta) found the person where it hovers, with
+        # no radius to report (not the found radius it aimed for, which is no 95 % radius)
+        radius = est.radius95_m if est is not None else None
         lat, lon = (en_to_latlon(east, north, st.home_lat_deg, st.home_lon_deg)
                     if math.isfinite(st.home_lat_deg) else (math.nan, math.nan))
         self.estimate = {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}

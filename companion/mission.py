@@ -73,6 +73,12 @@ def longest_setpoint_hold_s(slot_s: float, watchdog_fraction: float) -> float:
     return slot_s * (REPORT_WINDOW_SLOTS + 1.0 + watchdog_fraction)
 
 
+SEARCH_RESET_SLOTS = 10.0
+"""the policy's reset at the search start may take this many slots of vehicle time (at least
+SEARCH_RESET_MIN_WALL_S of wall time): the drone hovers in offboard meanwhile, with no slot loop,
+watchdog or budget to end it, so a reset that hangs ends in Hold. (bayes resets in under 0.1 s.)"""
+SEARCH_RESET_MIN_WALL_S = 2.0
+
 EXIT_OK = 0
 """an orderly end: found, mission budget or battery (returned), control released, operator stop"""
 EXIT_WATCHDOG = 1
@@ -206,6 +212,35 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         wall_s = self.cfg.watchdog_fraction * self.cfg.slot_s / max(rate, 1e-3)
         return await self.worker.decide(history, wall_s + 0.5)
 
+    async def _reset_for_search(self, ctx: Any) -> bool:
+        """Reset the policy for the search, within SEARCH_RESET_SLOTS; False (the vehicle asked to
+        Hold, or left to the operator stop's Hold) when it raised, hung or a stop came first."""
+        cfg = self.cfg
+        limit_s = max(SEARCH_RESET_MIN_WALL_S,
+                      SEARCH_RESET_SLOTS * cfg.slot_s / max(self.vehicle.state.clock_rate(), 1e-3))
+        reset = asyncio.ensure_future(self.worker.reset(ctx, cfg.seed))
+        stop = asyncio.ensure_future(self.stop_event.wait())
+        try:
+            done, _ = await asyncio.wait({reset, stop}, timeout=limit_s, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            stop.cancel()
+        if reset in done:
+            try:
+                reset.result()
+                return True
+            except Exception as exc:  # noqa: BLE001 - a failing policy must end in Hold, not a crash
+                log.exception("policy %s failed to reset at the search start", cfg.policy)
+                self.policy_error = f"policy {cfg.policy} failed to reset at the search start: {exc!r}"
+        else:
+            reset.cancel()  # (its daemon thread is left to finish; no decision follows)
+            if self.stop_event.is_set():
+                return False  # the operator stop's Hold follows in _body
+            self.policy_error = (f"policy {cfg.policy} did not reset within {limit_s:.1f} s (wall) at the "
+                                 "search start")
+            log.error("%s", self.policy_error)
+        await self._execute(self.sup.fail(self.policy_error))
+        return False
+
     async def _slots(self) -> None:
         cfg, st = self.cfg, self.vehicle.state
         pos = st.pos_enu_m or (0.0, 0.0, cfg.altitude_m)
@@ -220,13 +255,17 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
+        if not (all(math.isfinite(v) for v in pos[:2]) and self.fence.contains(pos[0], pos[1])):
+            # (a handover outside the area: the fence clip's return inside is for small overshoots,
+            # not a transit the pilot did not ask for)
+            self.vehicle_error = (f"the search would start at ({pos[0]:.0f}, {pos[1]:.0f}) m, outside the "
+                                  f"geofence (centre {self.fence.center_en_m}, radius {self.fence.radius_m:.0f} m): "
+                                  "not starting it")
+            await self._execute(self.sup.fail(self.vehicle_error))
+            return
         ctx = make_context(cfg, (pos[0], pos[1]), self.vehicle_facts)
-        try:  # again, with the search's start position (the reset before arming had the ground's)
-            await self.worker.reset(ctx, cfg.seed)
-        except Exception as exc:  # noqa: BLE001 - a failing policy must end in Hold, not a crash
-            log.exception("policy %s failed to reset at the search start", cfg.policy)
-            self.policy_error = f"policy {cfg.policy} failed to reset at the search start: {exc!r}"
-            await self._execute(self.sup.fail(self.policy_error))
+        # again, with the search's start position (the reset before arming had the ground's)
+        if not await self._reset_for_search(ctx):
             return
         if self.record is not None:
             self.record.header(context=context_record(ctx), t0_s=self.t0_s, home_lat_deg=st.home_lat_deg,
@@ -335,7 +374,8 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             await self._execute(self.sup.stop(self.stop_reason or "operator stop"))
         if self.estimate is not None and self.sup.found:
             e = self.estimate
-            text = f"PERSON FOUND lat {e['lat_deg']:.6f} lon {e['lon_deg']:.6f} r95 {e['radius95_m']:.0f}m"
+            r95 = "r95 unknown" if e["radius95_m"] is None else f"r95 {e['radius95_m']:.0f}m"
+            text = f"PERSON FOUND lat {e['lat_deg']:.6f} lon {e['lon_deg']:.6f} {r95}"
             sent = await self.vehicle.status_text(text)
             self._event(text, statustext_sent=sent, estimate=e)
 

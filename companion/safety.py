@@ -272,6 +272,20 @@ class Supervisor:
         self.requested_mode = "OFFBOARD"
         self._note("offboard active under companion control")
 
+    def on_climb(self, t_s: float | None, battery_fraction: float | None, deadline_s: float | None,
+                 what: str = "") -> Directive:
+        """During the climb to the search altitude (no slot loop yet): a battery under the reserve
+        returns, and a climb past its deadline (vehicle time) holds where it is, with ``what``
+        (how far from the altitude) in the reason."""
+        if self.phase is not Phase.CLIMB:
+            return Directive(Action.NONE)
+        if battery_fraction is not None and battery_fraction < self.p.battery_reserve:
+            return self._end(Action.RTL, f"battery {battery_fraction:.0%} below the reserve "
+                                         f"{self.p.battery_reserve:.0%} during the climb: returning")
+        if deadline_s is not None and t_s is not None and t_s > deadline_s:
+            return self._end(Action.HOLD, f"the climb to the search altitude did not end in time{what}: holding")
+        return Directive(Action.NONE)
+
     def start(self, t_s: float, pos_en_m: tuple[float, float]) -> None:
         """Offboard is active under our control; the search begins at vehicle time t_s."""
         self.phase = Phase.SEARCH
@@ -403,6 +417,10 @@ class Supervisor:
         """A velocity directive after the own geofence has clipped it (the clip is logged).
         ``ground_speed_m_s``: the vehicle's speed now, which its stop starts from (default: the
         commanded speed)."""
+        if not all(math.isfinite(v) for v in (*pos_en_m, *vel_en_m_s)):
+            # no fence can be judged from a position that is not finite: stand still
+            return Directive(Action.VELOCITY, (0.0, 0.0), f"{reason}; position {pos_en_m} or velocity "
+                                                          f"{vel_en_m_s} not finite: zero velocity")
         vel, clipped = clip_to_fence(self.p.fence, pos_en_m, vel_en_m_s, self.p.horizon_s, self.p.margin_m,
                                      self.p.fence_brake_accel_m_s2, ground_speed_m_s)
         if clipped:

@@ -25,11 +25,15 @@ from typing import Any
 
 from companion.ending import HOLD_ATTEMPTS
 from companion.policy_loader import make_context
+from companion.safety import Action
 from companion.vehicle import VehicleError
 
 log = logging.getLogger(__name__)
 
 TAKEOFF_ALT_M = 20.0
+CLIMB_SLACK_S = 60.0
+"""vehicle seconds the climb to the search altitude may take beyond twice its flight at
+max_climb_m_s (the altitude loop's slow end, a vehicle slower than asked)"""
 """takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
 
 FAILSAFE_MODES = frozenset({"RETURN_TO_LAUNCH", "LAND"})
@@ -221,6 +225,16 @@ class StartupMixin:
             await asyncio.sleep(0.2)
         log.info("vehicle airborne; confirm handover (%s)", cfg.handover_confirm)
         if cfg.handover_confirm == "offboard":
+            # the pilot's switch, not a state: a vehicle already in offboard when we got here
+            # (another source's, or a restart's while the old one held it) is no handover; we
+            # neither stream into it nor take it, and wait for the pilot to leave offboard first
+            if st.mode == "OFFBOARD":
+                log.warning("the vehicle is in OFFBOARD already (another source's, or from before this start): "
+                            "waiting for the pilot to leave it and select offboard again")
+                while st.mode == "OFFBOARD":
+                    if self._stopped("while waiting for the pilot to leave offboard"):
+                        return False
+                    await asyncio.sleep(0.1)
             # setpoints must already stream so that the pilot's switch to offboard is accepted
             failures = 0
             while st.mode != "OFFBOARD":
@@ -256,9 +270,24 @@ class StartupMixin:
         return await self._enter_offboard()
 
     async def _climb(self) -> None:
-        st = self.vehicle.state
-        while st.pos_enu_m is None or abs(st.pos_enu_m[2] - self.cfg.altitude_m) > 5.0:
+        """Wait until the vehicle is within 5 m of the search altitude. The climb's limit, in vehicle
+        time: twice its flight at ``max_climb_m_s`` plus CLIMB_SLACK_S; past it, or with the battery
+        under the reserve, the supervisor ends the mission (Hold, or a return)."""
+        cfg, st = self.cfg, self.vehicle.state
+        deadline_s: float | None = None
+        while st.pos_enu_m is None or abs(st.pos_enu_m[2] - cfg.altitude_m) > 5.0:
             if not self.sup.commanding or self.stop_event.is_set():
+                return
+            if deadline_s is None and st.pos_enu_m is not None and st.t_boot_s is not None:
+                deadline_s = st.t_boot_s + 2.0 * abs(st.pos_enu_m[2] - cfg.altitude_m) / cfg.max_climb_m_s \
+                    + CLIMB_SLACK_S
+            what = "" if st.pos_enu_m is None else \
+                f" ({st.pos_enu_m[2]:.0f} m, the search altitude {cfg.altitude_m:.0f} m)"
+            d = self.sup.on_climb(st.t_boot_s, st.battery_fraction, deadline_s, what)
+            if d.action is not Action.NONE:
+                if d.action is Action.HOLD:  # a startup that did not finish: the result's error
+                    self.vehicle_error = d.reason
+                await self._execute(d)
                 return
             await asyncio.sleep(0.05)
 

@@ -223,8 +223,12 @@ class Vehicle:
             try:
                 f = json.loads(msg.fields_json)
                 t = float(f["time_boot_ms"]) / 1000.0
-                self.state.pos_ned_m = (float(f["x"]), float(f["y"]), float(f["z"]))
-                self.state.vel_ned_m_s = (float(f["vx"]), float(f["vy"]), float(f["vz"]))
+                pos = (float(f["x"]), float(f["y"]), float(f["z"]))
+                vel = (float(f["vx"]), float(f["vy"]), float(f["vz"]))
+                if not all(math.isfinite(v) for v in (t, *pos, *vel)):
+                    # (an estimator without a position): never the base of a setpoint
+                    raise ValueError("a field is not finite")
+                self.state.pos_ned_m, self.state.vel_ned_m_s = pos, vel
             except (KeyError, ValueError, TypeError) as exc:
                 log.warning("LOCAL_POSITION_NED unreadable (%s): %s", exc, msg.fields_json[:120])
                 continue

@@ -65,6 +65,8 @@ class Knobs:
     clock_jump_at_t_s: float | None = None
     clock_jump_s: float = 0.0
     """from ``clock_jump_at_t_s`` on the vehicle's clock reads this much more (negative: back)"""
+    vertical_gain: float = 1.0
+    """the share of a commanded vertical speed the vehicle flies (0: it cannot climb)"""
     after_takeoff_mode: str = "HOLD"
     """the mode the takeoff ends in (PX4: Hold; a failsafe: RETURN_TO_LAUNCH, LAND)"""
     calls: list = field(default_factory=list)
@@ -135,6 +137,7 @@ class FakeVehicle(Vehicle):
             n, e, d = st.pos_ned_m
             if st.mode == "OFFBOARD":
                 vn, ve, vd = self.vel_cmd
+                vd *= self.k.vertical_gain
                 st.pos_ned_m = (n + vn * dt * self.k.rate, e + ve * dt * self.k.rate, d + vd * dt * self.k.rate)
                 st.vel_ned_m_s = (vn, ve, vd)
             else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -178,6 +179,52 @@ class StopSignalOnThird:
             time.sleep(0.3)  # the signal is handled before this decision is handed back
             return Command.from_move(Move.N, self.speed)
         return Command.from_move(Move.E, self.speed)
+
+    def estimate(self) -> Estimate | None:
+        return None
+
+
+class HangsOnSecondReset(AlwaysEast):
+    """Resets before arming, then hangs in the reset at the search start (the drone in offboard
+    meanwhile); ``SIGTERM_TOO`` sends the operator's SIGTERM first."""
+
+    name = "hangs_on_second_reset"
+    SIGTERM_TOO = False
+
+    def __init__(self) -> None:
+        self.resets = 0
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        self.resets += 1
+        if self.resets == 2:
+            if self.SIGTERM_TOO:
+                import os
+                import signal
+
+                os.kill(os.getpid(), signal.SIGTERM)
+            threading.Event().wait(20.0)  # (a daemon thread: it ends on its own after the test)
+        super().reset(ctx, seed)
+
+
+class SigtermInSecondReset(HangsOnSecondReset):
+    name = "sigterm_in_second_reset"
+    SIGTERM_TOO = True
+
+
+class FoundNoEstimate(AlwaysEast):
+    """Declares found on its third decision and has no estimate (as greedy, rl and meta)."""
+
+    name = "found_no_estimate"
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        super().reset(ctx, seed)
+        self.calls = 0
+
+    def act(self, history: list[SlotObservation]) -> Command:
+        self.calls += 1
+        if self.calls >= 3:
+            return Command((0.0, 0.0), Move.H, True, {})
+        return super().act(history)
 
     def estimate(self) -> Estimate | None:
         return None
