@@ -90,8 +90,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(json.dumps(out))  # noqa: T201 - the command's result
         return 1 if out["mismatches"] or out["checked"] == 0 else 0
+    origins: dict[str, str] = {}
     try:
-        cfg = config_mod.from_args(args)
+        cfg = config_mod.from_args(args, origins)
     except config_mod.ConfigError as exc:
         _logging("INFO")
         logging.getLogger("companion").error("%s", exc)
@@ -102,7 +103,11 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         mission = Mission(cfg)
-    except (PolicyLoadError, OSError, config_mod.ConfigError) as exc:
+    except PolicyLoadError as exc:  # named with the setting at fault and the place that set it
+        key = getattr(exc, "key", "policy")
+        logging.getLogger("companion").error("%s: key '%s': %s", origins.get(key, "built-in default"), key, exc)
+        return 2
+    except (OSError, config_mod.ConfigError) as exc:
         logging.getLogger("companion").error("%s", exc)
         return 2
     return asyncio.run(mission.run())

@@ -7,7 +7,7 @@ Two parts:
   (``policies.rollout.run_episode``), asked as the companion asks them: the time of each ``act()`` call
   gives the decision time per slot, and a policy's ``background()`` (which the companion runs once the
   slot's setpoint is out) is timed apart ("bg").
-* **loop** (``--loop``, default on): ``python -m sitl mission canyon`` flies the real closed loop (SITL and
+* **loop** (default on; ``--no-loop`` skips it): ``python -m sitl mission canyon`` flies the real closed loop (SITL and
   companion as two processes, MAVSDK, pty) for each policy in ``--loop-policies``; the companion's flight
   record gives the decision time in the loop, the frame-on-pty -> setpoint-sent latency, and its summary
   the companion's peak resident memory.
@@ -153,8 +153,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print JSON rows instead of the table")
     args = ap.parse_args(argv)
     import policies as registry
+    from policies.registry import LEARNED
+    from sitl.world.scenario import ScenarioError, load_scenario
 
-    names = args.policies.split(",") if args.policies else registry.available()
+    try:
+        load_scenario(args.scenario)
+    except (ScenarioError, OSError) as exc:
+        ap.error(f"--scenario: {exc}")
+    names = [n.strip() for n in args.policies.split(",") if n.strip()] if args.policies else registry.available()
+    known = set(registry.available()) | set(LEARNED)  # (a learned one not built yet is a row that says so)
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        ap.error(f"--policies: unknown policy {', '.join(map(repr, unknown)) or '(none given)'}; "
+                 f"available: {', '.join(registry.available())}")
     rows = offline(names, args.episodes, args.max_slots, args.scenario)
     try:
         link_seeds = [None] if not args.link_seeds else [int(x) for x in args.link_seeds.split(",") if x.strip()]

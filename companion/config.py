@@ -9,12 +9,19 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import functools
+import logging
 import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: the handover confirmations that are words, not flag-file paths
+HANDOVER_WORDS = ("offboard", "key")
 
 
 class ConfigError(ValueError):
@@ -128,7 +135,7 @@ class CompanionConfig:
     must fit inside the fence too (80 m from 20 m/s at 2.5 m/s^2; ArduPilot's default WPNAV_ACCEL);
     0: the stop is left to the fence margin"""
     log_level: str = "INFO"
-    """logging level: DEBUG, INFO, WARNING"""
+    """logging level: DEBUG, INFO, WARNING, ERROR"""
 
     def fence(self) -> Geofence:
         """The search area: from the geofence file when given, else the circle of search_radius_m."""
@@ -146,6 +153,8 @@ def load_geofence(path: str) -> Geofence:
         data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError as exc:
         raise ConfigError(f"{path}: geofence file not found") from exc
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not UTF-8 text
+        raise ConfigError(f"{path}: cannot read the geofence file: {exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     known = {"center_east_m", "center_north_m", "radius_m"}
@@ -204,6 +213,9 @@ def _coerce(name: str, value: Any, source: str, typed: bool = False) -> Any:
         if ftype.startswith("int"):
             if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
                 raise TypeError(f"expected an integer, got {value!r}")
+            if typed and isinstance(value, float):  # TOML is typed: 1e30 or 9.6e3 is a float, not a count
+                raise TypeError(f"expected an integer, got the float {value!r} (write a whole number, "
+                                "without a decimal point or exponent)")
             return int(number(value, "an integer"))
         if ftype.startswith("float"):
             if isinstance(value, bool):
@@ -250,6 +262,15 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
         raise bad("watchdog_fraction", f"must be in [0.05, 0.95], got {cfg.watchdog_fraction}")
     if cfg.lost_lora_slots < 1:
         raise bad("lost_lora_slots", f"must be >= 1, got {cfg.lost_lora_slots}")
+    mission_slots = max(1, int(cfg.max_mission_s / cfg.slot_s))
+    if "lost_lora_slots" in origins and cfg.lost_lora_slots > mission_slots:
+        # (a value set, not the default: a short test budget keeps its default of 5)
+        raise bad("lost_lora_slots", f"must be at most the mission's {mission_slots} slots (max_mission_s / "
+                  f"slot_s), got {cfg.lost_lora_slots}: the lost-LoRa search would never start")
+    _check_handover_confirm(cfg.handover_confirm, bad)
+    if cfg.terrain_seed is not None and cfg.terrain is None:
+        raise bad("terrain_seed", "is the seed of the terrain setting's scenario: only with terrain set")
+    _check_fence(cfg, bad, origins)
     if cfg.truth_en_m is not None and not cfg.simulation:
         raise bad("truth_en_m", "the truth is only allowed with simulation = true")
     if cfg.truth_en_m is not None and not all(math.isfinite(v) for v in cfg.truth_en_m):
@@ -281,6 +302,12 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
             raise bad("policy_options", str(exc)) from exc
         if ":" in cfg.policy:
             raise bad("policy_options", f"only for a registry policy, not {cfg.policy!r}")
+    _check_policy(cfg.policy, bad)
+    if cfg.record is not None and "{utc}" not in cfg.record:
+        existing = Path(cfg.record) / "flight.jsonl"
+        if _holds_a_record(existing):
+            raise bad("record", f"{cfg.record} already holds a flight record ({existing}), which is not "
+                      "overwritten: choose a new folder (or put '{utc}' in its name)")
     if not (cfg.fence_assumed_accel_m_s2 >= 0 and math.isfinite(cfg.fence_assumed_accel_m_s2)):
         raise bad("fence_assumed_accel_m_s2", f"must be finite and >= 0 (0: the stop left to the margin), "
                   f"got {cfg.fence_assumed_accel_m_s2}")
@@ -292,6 +319,73 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
     if cfg.log_level.upper() not in ("DEBUG", "INFO", "WARNING", "ERROR"):
         raise bad("log_level", f"unknown level {cfg.log_level!r}")
     return cfg
+
+
+def _holds_a_record(path: Path) -> bool:
+    """Whether ``path`` (a record folder's flight.jsonl) is there with something in it (an empty
+    one is what a mission that failed before its first line left: nothing to keep)."""
+    try:
+        return path.is_dir() or (path.exists() and path.stat().st_size > 0)
+    except OSError:
+        return True
+
+
+def _check_handover_confirm(value: str, bad: Any) -> None:
+    """A ``handover_confirm`` that is not a word is a flag file's path: its folder must exist (or
+    nobody can ever touch it), and a near-miss of a word ('Key', 'ofboard') is a typo, not a file."""
+    if value in HANDOVER_WORDS:
+        return
+    path = Path(value)
+    name = path.name.lower()
+    near = difflib.get_close_matches(name, HANDOVER_WORDS, n=1, cutoff=0.75)
+    if near and (name in HANDOVER_WORDS or not path.suffix) and not path.exists():
+        raise bad("handover_confirm", f"{value!r} is neither 'offboard' nor 'key' (did you mean {near[0]!r}?); "
+                  "a flag file is a path with a suffix, e.g. /run/lorasar/handover.flag")
+    if not path.parent.is_dir():
+        raise bad("handover_confirm", f"{value!r}: must be 'offboard', 'key' or a flag file's path in an "
+                  f"existing folder, but the folder {str(path.parent)!r} does not exist")
+
+
+def _check_fence(cfg: CompanionConfig, bad: Any, origins: dict[str, str]) -> None:
+    """The allowed disc (the fence less its margin, one slot of flight) must contain home, where the
+    search starts: a fence elsewhere sends the drone on a long transit clipped toward it."""
+    margin = cfg.speed_m_s * cfg.slot_s
+    if cfg.geofence is None:
+        key, where = "search_radius_m", ""
+        fence = Geofence((0.0, 0.0), float(cfg.search_radius_m))
+    else:
+        key, where = "geofence", f"{cfg.geofence}: "
+        try:
+            fence = load_geofence(cfg.geofence)
+        except ConfigError as exc:
+            raise bad("geofence", str(exc)) from exc
+    if fence.radius_m <= margin:
+        raise bad(key, f"{where}radius {fence.radius_m:g} m is not larger than the fence margin {margin:g} m "
+                  "(one slot of flight, speed_m_s * slot_s): no room is left to search in")
+    dist = math.hypot(*fence.center_en_m)
+    if dist > fence.radius_m - margin:
+        raise bad(key, f"{where}home (0, 0) is {dist:.0f} m from the fence centre {fence.center_en_m}, outside "
+                  f"the allowed disc of radius {fence.radius_m - margin:g} m (radius_m {fence.radius_m:g} less the "
+                  f"margin {margin:g} m, speed_m_s * slot_s): the fence must contain home")
+
+
+def _check_policy(name: str, bad: Any) -> None:
+    """The policy must exist: a registry name, or a class the module or file has (imported now)."""
+    from companion.policy_loader import PolicyLoadError, _policy_class
+
+    if ":" in name:
+        try:
+            _policy_class(name)
+        except PolicyLoadError as exc:
+            raise bad("policy", str(exc)) from exc
+        return
+    from policies.registry import LEARNED, available, builtin_class
+
+    if builtin_class(name) is not None or name in available():
+        return
+    if name in LEARNED:
+        raise bad("policy", f"{name!r} is not available: policies.learned does not provide it yet")
+    raise bad("policy", f"unknown policy {name!r}; available: {', '.join(available())}")
 
 
 @functools.lru_cache(maxsize=4)
@@ -339,6 +433,8 @@ def load_toml(path: str) -> dict[str, Any]:
         raw = tomllib.loads(Path(path).read_text())
     except FileNotFoundError as exc:
         raise ConfigError(f"{path}: config file not found") from exc
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not UTF-8 text
+        raise ConfigError(f"{path}: cannot read the config file: {exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     out: dict[str, Any] = {}
@@ -390,12 +486,14 @@ def _metavar(name: str, kind: type) -> str:
     return {int: "N", float: "X"}.get(kind, name.split("_")[0].upper())
 
 
-def from_args(args: argparse.Namespace) -> CompanionConfig:
-    """Build the config: defaults, then the TOML file (if any), then every option given on the command line."""
+def from_args(args: argparse.Namespace, origins: dict[str, str] | None = None) -> CompanionConfig:
+    """Build the config: defaults, then the TOML file (if any), then every option given on the command line.
+    ``origins``: filled with where each set value came from (the file or "command line"), for the
+    caller to name an error found later (building the policy) with its place."""
     values: dict[str, Any] = {}
     # where each value came from: a range error names that place (not the config file for a
     # value given on the command line)
-    origins: dict[str, str] = {}
+    origins = {} if origins is None else origins
     if getattr(args, "config", None):
         values.update(load_toml(args.config))
         origins.update(dict.fromkeys(values, args.config))
@@ -409,7 +507,11 @@ def from_args(args: argparse.Namespace) -> CompanionConfig:
             load_geofence(values["geofence"])
         except ConfigError as exc:  # the fence file's own error, and where the setting pointed at it
             raise ConfigError(f"{origins.get('geofence', 'configuration')}: key 'geofence': {exc}") from exc
-    return validate(CompanionConfig(**values), "built-in default", origins)
+    cfg = validate(CompanionConfig(**values), "built-in default", origins)
+    if cfg.start == "takeoff" and "handover_confirm" in origins:
+        log.warning("%s: key 'handover_confirm' (%r) has no effect with a takeoff start (--takeoff): it is only "
+                    "for --wait-for-handover", origins["handover_confirm"], cfg.handover_confirm)
+    return cfg
 
 
 def _field_docs() -> dict[str, str]:

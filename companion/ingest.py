@@ -21,6 +21,23 @@ import serial
 log = logging.getLogger(__name__)
 
 
+RSSI_RANGE_DBM = (-170.0, 0.0)
+"""packet RSSI a real report can carry, dBm: the wire's int16 (and the SX1278 registers' -196 .. +91,
+firmware/protocol/SPEC.md section 3) hold values no receiver reads: below the thermal floor less
+the demodulation limit, or above the receiver's saturation. A CRC-valid frame outside it is a
+CRC false positive (garbage on a noisy UART) and is dropped"""
+SNR_RANGE_DB = (-32.0, 32.0)
+"""packet SNR range, dB: the SX1278's PktSnrValue register, int8 in 0.25 dB (SPEC.md section 2)"""
+
+
+def plausible(reading: Reading) -> bool:
+    """Whether a heard report's RSSI and SNR are finite and in range (a missed beacon has none)."""
+    if not reading.received:
+        return True
+    return (math.isfinite(reading.rssi_dbm) and RSSI_RANGE_DBM[0] <= reading.rssi_dbm <= RSSI_RANGE_DBM[1]
+            and math.isfinite(reading.snr_db) and SNR_RANGE_DB[0] <= reading.snr_db <= SNR_RANGE_DB[1])
+
+
 def prx_dbm(rssi_dbm: float, snr_db: float) -> float:
     """Received signal power from an SX1278 report: P_rx = RSSI - 10 log10(1 + 10^(-SNR/10))."""
     return rssi_dbm - 10.0 * math.log10(1.0 + 10.0 ** (-snr_db / 10.0))
@@ -75,12 +92,14 @@ class IngestCounters:
     duplicates: int = 0
     open_failures: int = 0
     read_errors: int = 0
+    field_errors: int = 0
+    """CRC-valid frames dropped for an RSSI or SNR out of range (``plausible``)"""
     decoder: dict[str, int] = field(default_factory=dict)
     """the wire decoder's own counters (bad CRC, bad length, resyncs, ...)"""
 
     def as_dict(self) -> dict[str, Any]:
         return {"bytes_in": self.bytes_in, "frames": self.frames, "duplicates": self.duplicates, "open_failures": self.open_failures,
-                "read_errors": self.read_errors, **{f"decoder_{k}": v for k, v in self.decoder.items()}}
+                "read_errors": self.read_errors, "field_errors": self.field_errors, **{f"decoder_{k}": v for k, v in self.decoder.items()}}
 
 
 class SerialIngest:
@@ -143,6 +162,12 @@ class SerialIngest:
         out = []
         for frame in frames:
             reading = reading_from_frame(frame, t_wall_s)
+            if not plausible(reading):
+                self.counters.field_errors += 1
+                if self.counters.field_errors == 1 or self.counters.field_errors % 100 == 0:
+                    log.warning("LoRa report with RSSI %s dBm, SNR %s dB out of range dropped (%d so far): "
+                                "a CRC false positive?", reading.rssi_dbm, reading.snr_db, self.counters.field_errors)
+                continue
             self.counters.frames += 1
             key = (reading.node_id, reading.seq)
             if key in self._seen_set:

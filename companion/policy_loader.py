@@ -13,7 +13,12 @@ from policies.api import SearchContext
 log = logging.getLogger(__name__)
 
 class PolicyLoadError(LookupError):
-    """The policy (or its weights) cannot be built; the message names it."""
+    """The policy (or its weights) cannot be built; the message names it. ``key``: the setting at
+    fault ("policy", "weights" or "policy_options"), for the caller to name with its origin."""
+
+    def __init__(self, message: str, key: str = "policy") -> None:
+        super().__init__(message)
+        self.key = key
 
 
 def parse_policy_options(text: str | None) -> dict[str, Any]:
@@ -57,17 +62,34 @@ def _policy_class(name: str) -> Any:
             if spec is None or spec.loader is None:
                 raise PolicyLoadError(f"policy file {path} cannot be imported")
             module = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(module)
+            try:
+                spec.loader.exec_module(module)
+            except Exception as exc:  # noqa: BLE001 - a SyntaxError or whatever the file raises at import
+                raise PolicyLoadError(f"policy file {path} cannot be imported: {exc!r}") from exc
             _FILE_MODULES[key] = module
     else:
         try:
             module = importlib.import_module(target)
-        except ImportError as exc:
-            raise PolicyLoadError(f"policy module {target!r} cannot be imported: {exc}") from exc
+        except Exception as exc:  # noqa: BLE001 - ImportError, or whatever the module raises at import
+            raise PolicyLoadError(f"policy module {target!r} cannot be imported: {exc!r}") from exc
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise PolicyLoadError(f"policy class {cls_name!r} not found in {target}")
+    if not isinstance(cls, type):
+        raise PolicyLoadError(f"policy {name!r}: {cls_name!r} in {target} is not a class "
+                              f"(a {type(cls).__name__})")
     return cls
+
+
+def _takes_weights(cls: Any) -> bool:
+    """Whether ``cls(weights=...)`` is accepted (its __init__ has a ``weights`` or ``**`` parameter)."""
+    import inspect
+
+    try:
+        params = inspect.signature(cls).parameters.values()
+    except (TypeError, ValueError):
+        return True  # cannot tell: let the build say
+    return any(p.name == "weights" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
 def policy_needs_truth(name: str) -> bool:
@@ -92,10 +114,22 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None, options: d
     if ":" in name:
         cls = _policy_class(name)
         if options:
-            raise PolicyLoadError(f"policy {name!r}: policy_options are for a registry policy")
-        return cls()
+            raise PolicyLoadError(f"policy {name!r}: policy_options are for a registry policy",
+                                  key="policy_options")
+        if weights is not None:
+            raise PolicyLoadError(f"a weights file ({weights}) is only for a registry policy that takes "
+                                  f"weights, not {name!r}", key="weights")
+        try:
+            return cls()
+        except Exception as exc:  # noqa: BLE001 - the user's class failing to build is a load error
+            raise PolicyLoadError(f"policy {name!r} cannot be built: {exc!r}") from exc
     import policies
+    from policies.registry import builtin_class
 
+    if weights is not None:
+        cls = builtin_class(name)
+        if cls is not None and not _takes_weights(cls):
+            raise PolicyLoadError(f"policy {name!r} takes no weights file (got {weights})", key="weights")
     kwargs: dict[str, Any] = dict(options or {})
     if weights is not None:
         kwargs["weights"] = weights
@@ -104,11 +138,14 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None, options: d
     except policies.PolicyUnavailable as exc:
         raise PolicyLoadError(str(exc)) from exc
     except (FileNotFoundError, OSError) as exc:
-        raise PolicyLoadError(f"policy {name!r}: weights cannot be loaded: {exc}") from exc
+        raise PolicyLoadError(f"policy {name!r}: weights cannot be loaded: {exc}", key="weights") from exc
     except (TypeError, ValueError) as exc:  # an option the policy does not take, or a bad value
-        if not options:
-            raise
-        raise PolicyLoadError(f"policy {name!r}: policy_options {sorted(options or {})}: {exc}") from exc
+        if options:
+            raise PolicyLoadError(f"policy {name!r}: policy_options {sorted(options or {})}: {exc}",
+                                  key="policy_options") from exc
+        if weights is not None:
+            raise PolicyLoadError(f"policy {name!r}: weights {weights}: {exc}", key="weights") from exc
+        raise PolicyLoadError(f"policy {name!r} cannot be built: {exc!r}") from exc
 
 
 def make_context(cfg: Any, start_en_m: tuple[float, float], vehicle: dict[str, float] | None = None) -> SearchContext:

@@ -63,17 +63,28 @@ class FlightRecord:
 
     def __init__(self, folder: str | os.PathLike[str]) -> None:
         self.folder = Path(folder)
+        self.path = self.folder / "flight.jsonl"
+        # a flight record is evidence: an earlier flight's is never overwritten (an empty file, what
+        # a mission that failed before its first line leaves, holds nothing to keep)
+        if self.path.is_dir() or (self.path.exists() and self.path.stat().st_size > 0):
+            raise FileExistsError(f"key 'record': {self.folder} already holds a flight record "
+                                  f"({self.path}), which is not overwritten: choose a new folder "
+                                  "(or put '{utc}' in its name)")
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OSError(f"cannot create the record folder {self.folder}: {exc}") from exc
-        self.path = self.folder / "flight.jsonl"
-        self._fh = self.path.open("w", encoding="utf-8")
+        try:
+            self._fh = self.path.open("w", encoding="utf-8")
+        except OSError as exc:
+            raise OSError(f"key 'record': cannot write the flight record {self.path}: {exc}") from exc
         self.slots: list[dict[str, Any]] = []
         self.closed = False
         self._header: dict[str, Any] | None = None
         """the header begun as line 1 with room reserved after it (``begin``), if any"""
         self._header_bytes = 0
+        self.t0_utc: str | None = None
+        """the UTC at the search start ``t0_s`` (slot 0's boundary), set with the first slot: the GPX time base"""
 
     def _write(self, obj: dict[str, Any]) -> None:
         self._write_raw(json.dumps(jsonable(obj), allow_nan=False) + "\n")
@@ -116,8 +127,28 @@ class FlightRecord:
         os.fsync(self._fh.fileno())
 
     def slot(self, entry: dict[str, Any]) -> None:
+        if self.t0_utc is None:
+            self._stamp_search_start(entry)
         self.slots.append(entry)
         self._write({"type": "slot", **entry})
+
+    def _stamp_search_start(self, entry: dict[str, Any]) -> None:
+        """The UTC of the search start ``t0_s``, from the first slot as it is written: now, less
+        the vehicle time since ``t0_s`` (its ``t_boot_s``, the vehicle clock when recorded; else
+        its ``t_s``, its boundary's time from ``t0_s``); into the header line as ``t0_utc``."""
+        now = datetime.now(UTC).timestamp()
+        t0_s = (self._header or {}).get("t0_s")
+        since = None
+        t_boot = entry.get("t_boot_s")
+        if isinstance(t0_s, int | float) and isinstance(t_boot, int | float) and math.isfinite(t_boot - t0_s):
+            since = float(t_boot) - float(t0_s)
+        elif isinstance(entry.get("t_s"), int | float) and math.isfinite(entry["t_s"]):
+            since = float(entry["t_s"])
+        if since is None or since < 0:
+            since = 0.0
+        self.t0_utc = datetime.fromtimestamp(now - since, UTC).isoformat()
+        if self._header is not None and not self.closed:
+            self.header(t0_utc=self.t0_utc)
 
     def event(self, t_s: float | None, text: str, **fields: Any) -> None:
         self._write({"type": "event", "t_s": t_s, "text": text, **fields})
@@ -138,7 +169,9 @@ class FlightRecord:
                  and math.isfinite(t[0]) and math.isfinite(t[1])]
         estimate = summary.get("estimate") or {}
         write_kml(self.folder / "track.kml", track, estimate)
-        write_gpx(self.folder / "track.gpx", track, summary.get("start_utc"))
+        # the track's t_s counts from the search start: its UTC is the base (the process start,
+        # start_utc, is earlier by the whole startup), start_utc only for a record without one
+        write_gpx(self.folder / "track.gpx", track, self.t0_utc or summary.get("start_utc"))
         try:
             write_png(self.folder / "flight.png", self.slots, summary)
         except Exception:  # noqa: BLE001 - a picture must never cost the record
@@ -152,7 +185,11 @@ def read_record(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], list[di
         raise FileNotFoundError(f"{path}: no flight record here")
     header: dict[str, Any] = {}
     slots: list[dict[str, Any]] = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not text
+        raise ValueError(f"{path}: cannot read the flight record: {exc}") from exc
+    for n, line in enumerate(text.splitlines(), 1):
         try:
             obj = json.loads(line)
         except json.JSONDecodeError:
@@ -173,10 +210,14 @@ def slot_values(slots: list[dict[str, Any]], key: str) -> list[float]:
 def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any]) -> None:
     coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt or 0.0):.1f}" for lat, lon, alt, _ in track)
     placemark = ""
-    if estimate.get("lat_deg") is not None:
+    lat, lon = estimate.get("lat_deg"), estimate.get("lon_deg")
+    if (isinstance(lat, int | float) and isinstance(lon, int | float)
+            and math.isfinite(lat) and math.isfinite(lon)):  # (NaN with an unknown home: no point)
+        r95 = estimate.get("radius95_m")
+        radius = "no 95% radius (the policy gives no estimate)" if r95 is None else f"95% radius {r95:.0f} m"
         placemark = (
             "<Placemark><name>person estimate</name><description>"
-            f"95% radius {estimate.get('radius95_m', 0):.0f} m</description>"
+            f"{radius}</description>"
             f"<Point><coordinates>{estimate['lon_deg']:.7f},{estimate['lat_deg']:.7f},0</coordinates></Point>"
             "</Placemark>"
         )

@@ -41,6 +41,13 @@ def test_toml_then_command_line_wins(tmp_path):
     ("lost_lora_slots = \"7\"\n", "lost_lora_slots", "string"),
     ("simulation = true\ntruth_en_m = ['1', '2']\n", "truth_en_m", "string"),
     ("simulation = true\ntruth_en_m = '1 2'\n", "truth_en_m", "string"),
+    # a whole-number setting is a TOML integer: 1e30 and 9.6e3 are floats (int(1e30) switched the
+    # lost-LoRa handling off)
+    ("lost_lora_slots = 1e30\n", "lost_lora_slots", "float"),
+    ("baud = 9.6e3\n", "baud", "float"),
+    ("seed = 3.0\n", "seed", "float"),
+    ("policy = 'nosuchpolicy'\n", "policy", "unknown policy"),
+    ("terrain_seed = 3\n", "terrain_seed", "terrain"),
 ])
 def test_bad_config_names_key_and_file(tmp_path, text, key, also):
     f = tmp_path / "bad.toml"
