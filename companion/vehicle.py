@@ -246,9 +246,11 @@ class Vehicle:
     async def _battery_stream(self) -> None:
         async for bat in self.telemetry.subscribe_battery():
             pct = bat.remaining_percent
-            if pct is not None and math.isfinite(pct):
-                # MAVSDK 4.x reports remaining_percent on a 0..100 scale
-                self.state.battery_fraction = pct / 100.0
+            # MAVSDK 4.x reports remaining_percent on a 0..100 scale; MAVLink's battery_remaining
+            # is -1 where the autopilot does not estimate it: unknown, not an empty battery (which
+            # would send the drone home at once)
+            if pct is not None and math.isfinite(pct) and pct >= 0.0:
+                self.state.battery_fraction = min(pct, 100.0) / 100.0
 
     async def _in_air_stream(self) -> None:
         async for in_air in self.telemetry.subscribe_in_air():

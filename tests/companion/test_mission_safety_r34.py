@@ -150,3 +150,22 @@ def test_a_local_position_that_is_not_finite_is_not_taken(fields, kept):
     assert (v.state.pos_ned_m == (1.0, 2.0, -300.0)) is kept
     if not kept:  # neither half of the sample: the velocity is the stop's base too
         assert v.state.pos_ned_m is None and v.state.vel_ned_m_s == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("percent, fraction", [(55.0, 0.55), (-1.0, None), (float("nan"), None), (0.0, 0.0)])
+def test_a_battery_the_autopilot_does_not_estimate_is_unknown_not_empty(percent, fraction):
+    """MAVLink's battery_remaining is -1 where the autopilot does not estimate it: read as -1 %,
+    it was under every reserve and the drone would have returned at once."""
+    from companion.vehicle import Vehicle
+
+    class Bat:
+        remaining_percent = percent
+
+    class Telemetry:
+        async def subscribe_battery(self):
+            yield Bat()
+
+    v = Vehicle("udpin://127.0.0.1:14540")
+    v.telemetry = Telemetry()
+    asyncio.run(v._battery_stream())
+    assert v.state.battery_fraction == fraction
