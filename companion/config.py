@@ -51,8 +51,9 @@ class CompanionConfig:
     """MAVSDK connection URL: udpin://127.0.0.1:14540 (SITL), serial:///dev/ttyAMA0:921600 (field)"""
     lora: str = "/tmp/lorasar-lora"
     """serial device or pty carrying the gateway's report frames (FL gateway UART or GL gateway USB)"""
-    baud: int = 115200
-    """serial baud rate of the gateway port (ignored by a pty)"""
+    baud: int = 9600
+    """serial baud rate of the gateway port: the gateways' USART runs at 9600 8N1
+    (firmware/README.md; ignored by a pty)"""
     policy: str = "greedy"
     """policy name from the policies registry, or module:Class / path/to/file.py:Class"""
     weights: str | None = None

@@ -21,6 +21,11 @@ import serial
 log = logging.getLogger(__name__)
 
 
+DUPLICATE_WINDOW_S = 10.0
+"""a report whose (node, seq) came within this many wall seconds before is a duplicate (a frame
+relayed twice). A key older than that is a new report: the beacon's seq starts at 0 again when
+the node reboots, and a history of keys alone had dropped that many real beacons (up to 256
+slots, 8.5 minutes) as duplicates"""
 RSSI_RANGE_DBM = (-170.0, 0.0)
 """packet RSSI a real report can carry, dBm: the wire's int16 (and the SX1278 registers' -196 .. +91,
 firmware/protocol/SPEC.md section 3) hold values no receiver reads: below the thermal floor less
@@ -121,8 +126,9 @@ class SerialIngest:
         self.decoder = FrameDecoder()
         self.counters = IngestCounters()
         self.connected = threading.Event()
-        self._seen: deque[tuple[int, int]] = deque(maxlen=256)
-        self._seen_set: set[tuple[int, int]] = set()
+        self._seen: deque[tuple[float, tuple[int, int]]] = deque()
+        """(wall time, key) of the reports taken, oldest first, within DUPLICATE_WINDOW_S"""
+        self._seen_at: dict[tuple[int, int], float] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"lora-ingest {port}", daemon=True)
         self._lock = threading.Lock()
@@ -170,13 +176,15 @@ class SerialIngest:
                 continue
             self.counters.frames += 1
             key = (reading.node_id, reading.seq)
-            if key in self._seen_set:
+            while self._seen and self._seen[0][0] < t_wall_s - DUPLICATE_WINDOW_S:
+                t_old, old = self._seen.popleft()
+                if self._seen_at.get(old) == t_old:
+                    del self._seen_at[old]
+            if key in self._seen_at:
                 self.counters.duplicates += 1
                 continue
-            if len(self._seen) == self._seen.maxlen:
-                self._seen_set.discard(self._seen[0])
-            self._seen.append(key)
-            self._seen_set.add(key)
+            self._seen.append((t_wall_s, key))
+            self._seen_at[key] = t_wall_s
             out.append(reading)
             self.on_reading(reading)
         return out

@@ -313,3 +313,18 @@ def test_an_empty_handover_confirmation_is_refused(value):
     exists: the handover was confirmed as soon as the vehicle was airborne, with nobody asked."""
     with pytest.raises(ConfigError, match="key 'handover_confirm'"):
         parse("--wait-for-handover", "--handover-confirm", value)
+
+
+def test_the_default_baud_is_the_gateways_uart_rate():
+    """The firmware's USART runs at 9600 (firmware/Makefile, hal_avr.c); the companion read at
+    115200 by default and in its field example. Over a pty the rate is ignored, so no flight in
+    simulation could show it; on a real port no frame decodes."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    make_baud = re.search(r"^BAUD\s*\?=\s*(\d+)", (root / "firmware/Makefile").read_text(), re.M)
+    hal_baud = re.search(r"#define UART_BAUD (\d+)", (root / "firmware/src/hal_avr.c").read_text())
+    example = tomllib.loads((root / "companion/examples/companion.toml").read_text())
+    assert int(make_baud.group(1)) == int(hal_baud.group(1)) == CompanionConfig().baud == example["baud"]

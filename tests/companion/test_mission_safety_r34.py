@@ -169,3 +169,31 @@ def test_a_battery_the_autopilot_does_not_estimate_is_unknown_not_empty(percent,
     v.telemetry = Telemetry()
     asyncio.run(v._battery_stream())
     assert v.state.battery_fraction == fraction
+
+
+def test_a_beacon_that_rebooted_is_heard_again_at_once():
+    """The node's seq starts at 0 on every boot: the companion had taken (node, seq) keys it had
+    seen among the last 256 as duplicates, and dropped the rebooted beacon's reports for as many
+    slots as it had sent before (8.5 minutes at most). A duplicate is now the same key within
+    DUPLICATE_WINDOW_S."""
+    from companion.ingest import DUPLICATE_WINDOW_S, SerialIngest
+    from sitl.wire import codec
+
+    got = []
+    ing = SerialIngest("/nonexistent", 9600, got.append)
+
+    def frame(seq):
+        return codec.encode_report(codec.Report(node_id=7, seq=seq, missed_beacon=False, gps_fix_valid=False,
+                                                rssi_dbm=-100, snr_q=8, lat_e7=0, lon_e7=0, alt_mm=0, gps_time_ms=0))
+
+    t = 1000.0
+    for seq in range(120):  # 4 minutes of beacons, 2 s apart
+        ing.feed(frame(seq), t)
+        ing.feed(frame(seq), t + 0.3)  # the same report relayed twice: a duplicate
+        t += 2.0
+    assert len(got) == 120 and ing.counters.duplicates == 120
+    for seq in range(120):  # the node rebooted: seq from 0 again
+        ing.feed(frame(seq), t)
+        t += 2.0
+    assert len(got) == 240 and ing.counters.duplicates == 120
+    assert DUPLICATE_WINDOW_S < 2.0 * 120  # (far shorter than the history that had hidden them)
