@@ -193,7 +193,7 @@ class TrainConfig:
             if not (isinstance(x, (int, float)) and math.isfinite(x) and ok(x)):
                 raise ValueError(f"train: {key} must be {what}, got {x!r}")
 
-        number("lr", lambda x: x > 0, "a finite number > 0")
+        number("lr", lambda x: x >= 0, "a finite number >= 0")  # (0: a run that must end where it began)
         for key in ("clip", "ent_coef", "vf_coef", "alpha1", "bc_coef"):
             number(key, lambda x: x >= 0, "a finite number >= 0")
         number("max_grad_norm", lambda x: x > 0, "a finite number > 0")

@@ -103,8 +103,8 @@ def test_the_recorded_command_leaves_out_a_global_flag_and_replays(tmp_path):
 
 @pytest.mark.parametrize("flag, value, message", [
     ("--threads", "0", "threads must be a whole number >= 1"),
-    ("--lr", "-1", "lr must be a finite number > 0"),
-    ("--lr", "nan", "lr must be a finite number > 0"),
+    ("--lr", "-1", "lr must be a finite number >= 0"),
+    ("--lr", "nan", "lr must be a finite number >= 0"),
     ("--epochs", "0", "epochs must be a whole number >= 1"),
     ("--max-slots", "0", "max_slots must be a whole number >= 1"),
     ("--curriculum-success", "1.5", "curriculum_success must be in [0, 1]"),
