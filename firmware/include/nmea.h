@@ -13,6 +13,10 @@
 #include <stdint.h>
 
 #define NMEA_MAX_LINE 82u /* NMEA 0183: at most 82 characters including "$" and CR LF */
+/* An RMC position keeps the last GGA altitude only if that GGA is at most this much older
+ * (one epoch at 1 Hz: receivers that print RMC before GGA move the position first). */
+#define NMEA_ALT_MAX_AGE_MS 1000ul
+#define NMEA_MS_PER_DAY 86400000ul
 
 typedef enum {
     NMEA_NONE = 0,        /* byte consumed, no complete sentence yet */
@@ -26,12 +30,18 @@ typedef enum {
 } nmea_result_t;
 
 typedef struct {
-    bool valid;             /* last GGA had quality > 0 / last RMC had status 'A' */
+    bool valid;             /* last GGA had a fix quality (1..5, 7, 8; not 0, not 6 = dead
+                             * reckoning) / last RMC had status 'A' and a mode that is not
+                             * 'E' (estimated) or 'N'; the flgw also clears it once stale */
     bool have_position;     /* lat/lon hold a parsed position */
     int32_t lat_e7;         /* latitude, 1e-7 degrees, north positive */
     int32_t lon_e7;         /* longitude, 1e-7 degrees, east positive */
-    bool have_alt;          /* alt_msl_mm parsed from GGA */
+    bool have_alt;          /* alt_msl_mm belongs to the current position: from a fixed GGA
+                             * with an altitude field, and cleared by a 2D-fix GGA (empty
+                             * altitude) or by an RMC position more than NMEA_ALT_MAX_AGE_MS
+                             * after that GGA */
     int32_t alt_msl_mm;     /* altitude above mean sea level, millimetres */
+    uint32_t alt_time_ms;   /* UTC time of day of the GGA that gave alt_msl_mm */
     uint32_t time_of_day_ms;/* UTC time of the last sentence with a time, ms since midnight */
     uint8_t fix_quality;    /* GGA quality: 0 none, 1 GPS, 2 DGPS, ... */
     uint8_t satellites;     /* GGA satellites in use */

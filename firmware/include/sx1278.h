@@ -67,6 +67,12 @@ sx_status_t sx1278_rx_start(void);
 /* SX_BUSY: no packet; SX_OK: pkt filled; SX_ERR_CRC/NO_CRC/LENGTH: a packet was dropped.
  * The chip stays in continuous RX in every case. */
 sx_status_t sx1278_rx_poll(sx_packet_t *pkt);
+/* Health check while listening, one register read: SX_OK when the driver is in RX and
+ * RegOpMode reads back exactly what sx1278_rx_start wrote (LoRa, LF, RX continuous);
+ * SX_ERR_MODE when the chip lost that mode (a reset or brown-out leaves it in FSK standby,
+ * 0x09; no chip or a broken bus reads 0x00/0xFF); SX_ERR_STATE when the driver is not in RX.
+ * The caller re-initialises on anything but SX_OK. */
+sx_status_t sx1278_rx_check(void);
 
 /* Time on air of a payload with the current configuration, microseconds. */
 uint32_t sx1278_time_on_air_us(uint8_t payload_len);

@@ -37,6 +37,7 @@ static void radio_up(flgw_app_t *app, uint32_t now_ms)
         return;
     }
     app->radio = RADIO_RX;
+    app->check_ms = now_ms + APP_RADIO_CHECK_MS;
 }
 
 static void drain_gps(flgw_app_t *app, uint32_t now_ms)
@@ -47,6 +48,13 @@ static void drain_gps(flgw_app_t *app, uint32_t now_ms)
         if ((r == NMEA_GGA || r == NMEA_RMC) && app->nmea.fix.valid) {
             app->fix_ms = now_ms;
         }
+    }
+    /* Latch staleness: a fix older than NMEA_STALE_MS stays invalid until the next valid
+     * GGA/RMC. Checked every step, so the 32-bit age is never more than a step past the
+     * limit here, and a silent GPS cannot come back as "fresh" when now - fix_ms wraps
+     * after 2^32 ms (49.7 days). */
+    if (app->nmea.fix.valid && (uint32_t)(now_ms - app->fix_ms) > NMEA_STALE_MS) {
+        app->nmea.fix.valid = false;
     }
 }
 
@@ -149,6 +157,20 @@ void flgw_app_step(flgw_app_t *app)
         app->last_status = sx1278_rx_start();
         app->radio = (app->last_status == SX_OK) ? RADIO_RX : RADIO_DOWN;
         return;
+    }
+    /* RADIO_RX: sx1278_rx_start ran to its end in this or an earlier step (a TX is RADIO_TX
+     * until TxDone and the rx_start after it), so RegOpMode must read LoRa RX continuous;
+     * anything else (a chip reset, a failed rx_start) re-initialises. */
+    if (due(now, app->check_ms)) {
+        app->check_ms = now + APP_RADIO_CHECK_MS;
+        sx_status_t hc = sx1278_rx_check();
+        if (hc != SX_OK) {
+            app->radio_lost++;
+            app->last_status = hc;
+            app->radio = RADIO_DOWN; /* re-initialise now; no missed report while deaf */
+            app->retry_ms = now;
+            return;
+        }
     }
     sx_packet_t pkt;
     sx_status_t st = sx1278_rx_poll(&pkt);

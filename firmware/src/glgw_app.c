@@ -52,7 +52,20 @@ void glgw_app_step(glgw_app_t *app)
             return;
         }
         app->radio = RADIO_RX;
+        app->check_ms = now + APP_RADIO_CHECK_MS;
         return;
+    }
+    if (due(now, app->check_ms)) {
+        /* Without this a reset chip (FSK standby) would never raise DIO0 again: deaf for ever. */
+        app->check_ms = now + APP_RADIO_CHECK_MS;
+        sx_status_t hc = sx1278_rx_check();
+        if (hc != SX_OK) {
+            app->radio_lost++;
+            app->last_status = hc;
+            app->radio = RADIO_DOWN;
+            app->retry_ms = now; /* re-initialise now, then every APP_RETRY_MS */
+            return;
+        }
     }
     sx_packet_t pkt;
     sx_status_t st = sx1278_rx_poll(&pkt);

@@ -7,6 +7,7 @@
 #define MINUTE_FRAC_DIGITS 7u       /* minutes kept in 1e-7 minute units (SPEC: up to 7 decimals) */
 #define MINUTE_UNITS_PER_MIN 10000000ul
 #define E7_PER_DEG 10000000l
+#define NMEA_QUALITY_DEAD_RECKONING 6u /* GGA quality 6: estimated, not a GPS fix */
 
 void nmea_init(nmea_parser_t *p)
 {
@@ -177,25 +178,30 @@ static nmea_result_t apply_gga(nmea_fix_t *fix, char **f, uint8_t n)
     if (n < 10u || !parse_fixed(f[6], 0u, &quality) || quality > 9u) {
         return NMEA_ERR_FORMAT;
     }
-    if (quality == 0u) {
-        /* No fix, but the receiver's clock may already be right. */
+    if (quality == 0u || quality == NMEA_QUALITY_DEAD_RECKONING) {
+        /* No fix (a dead-reckoned position is no GPS fix), but the receiver's clock may
+         * already be right. */
         fix->valid = false;
-        fix->fix_quality = 0u;
+        fix->fix_quality = (uint8_t)quality;
         if (parse_time(f[1], &t_ms)) {
             fix->time_of_day_ms = t_ms;
         }
         return NMEA_GGA;
     }
+    /* An empty altitude is a 2D fix: the position is good, its altitude unknown. */
+    bool have_alt = f[9][0] != '\0';
     if (!parse_time(f[1], &t_ms) || !parse_position(f, 2u, &lat, &lon) || !parse_fixed(f[7], 0u, &sats) ||
-        sats > 99u || !parse_fixed(f[8], 2u, &hdop) || hdop > 0xFFFFu || !parse_signed_fixed(f[9], 3u, &alt_mm)) {
+        sats > 99u || !parse_fixed(f[8], 2u, &hdop) || hdop > 0xFFFFu ||
+        (have_alt && !parse_signed_fixed(f[9], 3u, &alt_mm))) {
         return NMEA_ERR_FORMAT;
     }
     fix->valid = true;
     fix->have_position = true;
-    fix->have_alt = true;
+    fix->have_alt = have_alt;
     fix->lat_e7 = lat;
     fix->lon_e7 = lon;
     fix->alt_msl_mm = alt_mm;
+    fix->alt_time_ms = t_ms;
     fix->time_of_day_ms = t_ms;
     fix->fix_quality = (uint8_t)quality;
     fix->satellites = (uint8_t)sats;
@@ -214,7 +220,10 @@ static nmea_result_t apply_rmc(nmea_fix_t *fix, char **f, uint8_t n)
     if (n < 10u || f[2][1] != '\0' || (f[2][0] != 'A' && f[2][0] != 'V')) {
         return NMEA_ERR_FORMAT;
     }
-    if (f[2][0] == 'V') {
+    /* NMEA 2.3+ mode indicator: 'E' estimated (dead reckoning) and 'N' not valid are no
+     * GPS fix even with status 'A' (u-blox reports dead reckoning as A + E). */
+    bool no_fix_mode = n > 12u && (f[12][0] == 'E' || f[12][0] == 'N') && f[12][1] == '\0';
+    if (f[2][0] == 'V' || no_fix_mode) {
         fix->valid = false;
         if (parse_time(f[1], &t_ms)) {
             fix->time_of_day_ms = t_ms;
@@ -224,6 +233,11 @@ static nmea_result_t apply_rmc(nmea_fix_t *fix, char **f, uint8_t n)
     if (!parse_time(f[1], &t_ms) || !parse_position(f, 3u, &lat, &lon) || strlen(f[9]) != 6u ||
         !parse_fixed(f[9], 0u, &date)) {
         return NMEA_ERR_FORMAT;
+    }
+    /* The position moves to time t_ms: the GGA altitude goes with it only if that GGA is of
+     * the same epoch or the one before (age mod one day, so midnight is no jump). */
+    if (fix->have_alt && (t_ms + NMEA_MS_PER_DAY - fix->alt_time_ms) % NMEA_MS_PER_DAY > NMEA_ALT_MAX_AGE_MS) {
+        fix->have_alt = false;
     }
     fix->valid = true;
     fix->have_position = true;

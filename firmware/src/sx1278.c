@@ -284,6 +284,19 @@ sx_status_t sx1278_rx_start(void)
     return st;
 }
 
+sx_status_t sx1278_rx_check(void)
+{
+    uint8_t op = 0;
+    if (g_sx.state != DRV_RX) {
+        return SX_ERR_STATE;
+    }
+    sx_status_t st = sx1278_read_reg(SX_REG_OP_MODE, &op);
+    if (st != SX_OK) {
+        return st;
+    }
+    return (op == (uint8_t)(SX_OPMODE_LORA_BASE | SX_MODE_RX_CONTINUOUS)) ? SX_OK : SX_ERR_MODE;
+}
+
 static sx_status_t read_packet(sx_packet_t *pkt)
 {
     uint8_t len = 0;

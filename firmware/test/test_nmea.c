@@ -286,8 +286,82 @@ static void test_overflow(void)
     CHECK(accepted > 1000u && accepted < 3000u, "both outcomes exercised (%u of 4000 fit)", accepted);
 }
 
+/* The altitude sent with a fix belongs to that fix: a 2D fix (GGA with an empty altitude) is
+ * a position without altitude, an RMC position more than one epoch after the last GGA drops
+ * that GGA's altitude, and dead reckoning (GGA quality 6, RMC mode E) is no fix. */
+static void test_alt_belongs_to_fix(void)
+{
+    nmea_parser_t p;
+    nmea_init(&p);
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100000.00,4807.03800,N,01131.00000,E,1,08,0.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "3D fix");
+    CHECK(p.fix.valid && p.fix.have_alt && p.fix.alt_msl_mm == 545400l, "altitude %ld", (long)p.fix.alt_msl_mm);
+    /* 2D fix: accepted as a position-only update, not rejected whole */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100001.00,4810.00000,N,01131.00000,E,1,04,2.5,,M,,M,,"), NMEA_GGA,
+                 "2D fix GGA (empty altitude)");
+    CHECK(p.fix.valid && p.fix.lat_e7 == 481666667l && p.fix.time_of_day_ms == 36001000ul,
+          "2D fix position %ld time %lu", (long)p.fix.lat_e7, (unsigned long)p.fix.time_of_day_ms);
+    CHECK(!p.fix.have_alt, "2D fix: altitude unknown (alt %ld)", (long)p.fix.alt_msl_mm);
+    CHECK_EQ_INT(p.fix.satellites, 4, "2D fix satellites");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100001.00,4810.00000,N,01131.00000,E,1,04,2.5,-,M,,M,,"), NMEA_ERR_FORMAT,
+                 "a lone minus is no altitude");
+
+    /* RMC in the same epoch as the GGA, and RMC printed before the next epoch's GGA: kept */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100002.00,4807.03800,N,01131.00000,E,1,08,0.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "3D fix again");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100002.00,A,4807.03800,N,01131.00000,E,0.0,0.0,141226,,,A"), NMEA_RMC,
+                 "RMC of the same epoch");
+    CHECK(p.fix.have_alt && p.fix.alt_msl_mm == 545400l, "same-epoch RMC keeps the GGA altitude");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100003.00,A,4807.04000,N,01131.00000,E,0.0,0.0,141226,,,A"), NMEA_RMC,
+                 "next epoch's RMC before its GGA");
+    CHECK(p.fix.have_alt, "altitude one epoch old kept (RMC-before-GGA receivers)");
+    /* RMC only from now on: the old altitude is not carried with newer positions */
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100004.00,A,4404.13993,N,12118.86023,W,0.0,0.0,141226,,,A"), NMEA_RMC,
+                 "RMC two epochs after the GGA");
+    CHECK(p.fix.valid && p.fix.lat_e7 == 440689988l && p.fix.lon_e7 == -1213143372l, "RMC position");
+    CHECK(!p.fix.have_alt, "RMC 2 s after the last GGA: altitude no longer belongs to the position");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100003.00,A,4807.04000,N,01131.00000,E,0.0,0.0,141226,,,A"), NMEA_RMC,
+                 "RMC");
+    CHECK(!p.fix.have_alt, "dropped altitude stays dropped until a GGA");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100005.00,4807.03800,N,01131.00000,E,1,08,0.9,600.0,M,46.9,M,,"), NMEA_GGA,
+                 "GGA");
+    CHECK(p.fix.have_alt && p.fix.alt_msl_mm == 600000l, "a GGA brings the altitude back");
+    /* across midnight the age is taken modulo one day */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,235959.50,4807.03800,N,01131.00000,E,1,08,0.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "GGA before midnight");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,000000.40,A,4807.03800,N,01131.00000,E,0.0,0.0,151226,,,A"), NMEA_RMC,
+                 "RMC after midnight");
+    CHECK(p.fix.have_alt, "0.9 s across midnight is one epoch");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,000001.60,A,4807.03800,N,01131.00000,E,0.0,0.0,151226,,,A"), NMEA_RMC,
+                 "RMC 2.1 s after the GGA");
+    CHECK(!p.fix.have_alt, "2.1 s across midnight is too old");
+
+    /* dead reckoning is no GPS fix */
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100006.00,4807.03800,N,01131.00000,E,1,08,0.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "GGA quality 1");
+    CHECK(p.fix.valid, "quality 1 is a fix");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100007.00,4807.03800,N,01131.00000,E,6,00,99.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "GGA quality 6");
+    CHECK(!p.fix.valid, "quality 6 (dead reckoning) is not a fix");
+    CHECK_EQ_INT(p.fix.fix_quality, 6, "quality kept");
+    CHECK_EQ_INT(p.fix.time_of_day_ms, 36007000ul, "time still tracked");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100007.00,A,4807.03800,N,01131.00000,E,0.0,0.0,141226,,,E"), NMEA_RMC,
+                 "RMC status A, mode E (u-blox dead reckoning)");
+    CHECK(!p.fix.valid, "RMC mode E is not a fix");
+    CHECK_EQ_INT(feed_body(&p, "GPRMC,100008.00,A,4807.03800,N,01131.00000,E,0.0,0.0,141226,,,D"), NMEA_RMC,
+                 "RMC mode D");
+    CHECK(p.fix.valid, "RMC mode D (differential) is a fix");
+    CHECK_EQ_INT(feed_body(&p, "GNRMC,100009.00,A,4807.03800,N,01131.00000,E,0.0,0.0,141226,,,N,V"), NMEA_RMC,
+                 "RMC mode N with a nav status (NMEA 4.1)");
+    CHECK(!p.fix.valid, "RMC mode N is not a fix");
+    CHECK_EQ_INT(feed_body(&p, "GPGGA,100010.00,4807.03800,N,01131.00000,E,2,08,0.9,545.4,M,46.9,M,,"), NMEA_GGA,
+                 "GGA quality 2");
+    CHECK(p.fix.valid && p.fix.fix_quality == 2u, "DGPS is a fix");
+}
+
 void suite_nmea(void)
 {
+    test_alt_belongs_to_fix();
     test_overflow();
     test_golden_fixes();
     test_classic();

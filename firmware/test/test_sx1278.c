@@ -237,9 +237,44 @@ static void test_rx(void)
     CHECK_EQ_INT(sx1278_rx_poll(&pkt), SX_BUSY, "nothing delivered");
 }
 
+/* RX health check: one RegOpMode read; anything but LoRa + LF + RX continuous is an error. */
+static void test_rx_check(void)
+{
+    sx_config_t cfg;
+    const uint8_t payload[4] = {0xDE, 0xAD, 0xBE, 0xEF};
+    host_reset();
+    sx1278_default_config(&cfg);
+    (void)sx1278_init(&cfg);
+    CHECK_EQ_INT(sx1278_rx_check(), SX_ERR_STATE, "rx_check in standby");
+    CHECK_EQ_INT(sx1278_rx_start(), SX_OK, "rx_start");
+    host_bus_clear();
+    CHECK_EQ_INT(sx1278_rx_check(), SX_OK, "rx_check while listening");
+    want_clear();
+    R(SX_REG_OP_MODE);
+    check_bus("rx_check");
+    /* a received packet leaves the chip in RX continuous */
+    CHECK(sxm_inject_rx(&g_host.chip, payload, 4, 67, 0, true), "inject");
+    CHECK_EQ_INT(sx1278_rx_check(), SX_OK, "rx_check with a packet pending");
+    /* chip reset (brown-out, ESD): FSK standby, 0x09 */
+    sxm_init(&g_host.chip, g_host.chip.on_tx, g_host.chip.on_dio0, NULL);
+    CHECK_EQ_INT(g_host.chip.regs[SX_REG_OP_MODE], 0x09, "reset value");
+    CHECK_EQ_INT(sx1278_rx_check(), SX_ERR_MODE, "rx_check after a chip reset");
+    /* LoRa, but left RX (e.g. a stray write put it in standby) */
+    g_host.chip.regs[SX_REG_OP_MODE] = 0x89u;
+    CHECK_EQ_INT(sx1278_rx_check(), SX_ERR_MODE, "rx_check in LoRa standby");
+    /* no chip / broken bus */
+    g_host.chip.regs[SX_REG_OP_MODE] = 0x00u;
+    CHECK_EQ_INT(sx1278_rx_check(), SX_ERR_MODE, "rx_check reading 0x00");
+    /* while transmitting the check does not apply */
+    (void)sx1278_init(&cfg);
+    CHECK_EQ_INT(sx1278_tx_start(payload, 4), SX_OK, "tx_start");
+    CHECK_EQ_INT(sx1278_rx_check(), SX_ERR_STATE, "rx_check during TX");
+}
+
 void suite_sx1278(void)
 {
     test_init();
     test_tx();
     test_rx();
+    test_rx_check();
 }
