@@ -266,6 +266,11 @@ class StartupMixin:
                 if self._stopped("while waiting for the handover flag file"):
                     return False
                 await asyncio.sleep(0.2)
+        if not (st.armed and st.in_air):
+            # (the pilot landed, or disarmed, while the confirmation was awaited: a landed
+            # vehicle is not the airborne one that was to be handed over)
+            raise VehicleError("handover confirmed, but the vehicle is no longer armed and in the air "
+                               f"(armed {st.armed}, in air {st.in_air}): the companion does not take it")
         self._event("handover confirmed by the operator")
         return await self._enter_offboard()
 

@@ -197,3 +197,27 @@ def test_a_beacon_that_rebooted_is_heard_again_at_once():
         t += 2.0
     assert len(got) == 240 and ing.counters.duplicates == 120
     assert DUPLICATE_WINDOW_S < 2.0 * 120  # (far shorter than the history that had hidden them)
+
+
+def test_a_handover_confirmed_after_the_pilot_landed_is_refused(missions, capsys, tmp_path):
+    """The operator's confirmation (here the flag file) came after the pilot had landed: the
+    companion had asked for offboard on a landed vehicle."""
+    import threading
+
+    flag = tmp_path / "handover"
+    k = Knobs(rate=8.0)
+    m, fake = missions(k, policy=EAST, start="handover", handover_confirm=str(flag), search_radius_m=FAR)
+
+    def land_then_confirm():
+        fake.state.in_air = False  # the pilot landed meanwhile
+        time.sleep(0.3)
+        flag.touch()
+
+    timer = threading.Timer(1.0, land_then_confirm)
+    timer.start()
+    try:
+        rc, res = fly(m, capsys)
+    finally:
+        timer.cancel()
+    assert rc == 2 and "no longer armed and in the air" in res["error"]
+    assert "start_offboard" not in k.names() and not k.setpoints
