@@ -116,11 +116,28 @@ class BatchedLoRaSAR:
     def decode(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(velocity (N, 2) m/s, hover (N,), last-action encoding) for a batch of actions."""
         if self.discrete:
-            moves = np.asarray(actions, dtype=int).reshape(self.n)
-            if moves.min() < 0 or moves.max() > 4:
-                raise ValueError("BatchedLoRaSAR: discrete actions must be in 0..4 (E, W, N, S, H)")
+            moves = np.asarray(actions)
+            if moves.shape != (self.n,) or not np.issubdtype(moves.dtype, np.integer):
+                raise ValueError(f"BatchedLoRaSAR: discrete actions must be an integer array of shape ({self.n},), "
+                                 f"got shape {moves.shape}, dtype {moves.dtype}")
+            bad = np.flatnonzero((moves < 0) | (moves > 4))
+            if bad.size:
+                raise ValueError(f"BatchedLoRaSAR: discrete actions must be in 0..4 (E, W, N, S, H), got "
+                                 f"{moves[bad[:5]].tolist()} for drone(s) {bad[:5].tolist()}")
+            moves = moves.astype(int)
             return MOVE_EN[moves] * self.speed_m_s[:, None], moves == Move.H, moves
-        a = np.asarray(actions, dtype=float).reshape(self.n, 2)
+        try:
+            a = np.asarray(actions, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"BatchedLoRaSAR: continuous actions must be numbers (heading/pi, speed fraction), "
+                             f"got {actions!r}") from None
+        if a.shape != (self.n, 2):
+            raise ValueError(f"BatchedLoRaSAR: continuous actions must have shape ({self.n}, 2) (heading/pi, speed "
+                             f"fraction per drone), got shape {a.shape}")
+        bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+        if bad.size:
+            raise ValueError(f"BatchedLoRaSAR: continuous actions must be finite (heading/pi, speed fraction), got "
+                             f"{a[bad[:5]].tolist()} for drone(s) {bad[:5].tolist()}; no drone was moved")
         heading = np.pi * np.clip(a[:, 0], -1.0, 1.0)
         frac = np.clip(a[:, 1], 0.0, 1.0)
         hover = frac <= HOVER_FRACTION_F32
@@ -129,15 +146,20 @@ class BatchedLoRaSAR:
         return unit * self.speed_m_s[:, None], hover, unit
 
     def step(self, actions: np.ndarray):
+        """One slot for every drone. The whole batch of actions is checked first (``decode``): a
+        bad action raises ``ValueError`` before any drone moves, and the env stays usable. The
+        new positions are committed only once every group's reports are in."""
         vel, hover, last = self.decode(actions)
         d_before = np.hypot(*(self.pos_en_m - self.person_en_m).T)
         rep = _empty_report(self.n)
+        new_pos = self.pos_en_m.copy()
         for g, (t, idx) in enumerate(self.groups):
             task = self.tasks[t]
-            self.pos_en_m[idx] = task.move(self.pos_en_m[idx], vel[idx])
-            r = task.observe(self.pos_en_m[idx], self.rngs[g])
+            new_pos[idx] = task.move(self.pos_en_m[idx], vel[idx])
+            r = task.observe(new_pos[idx], self.rngs[g])
             for k in rep:
                 rep[k][idx] = r[k]
+        self.pos_en_m[:] = new_pos
         self.slot += 1
         self._push(rep, last, None)
         d_after = np.hypot(*(self.pos_en_m - self.person_en_m).T)

@@ -45,19 +45,53 @@ def resolve_task(options: dict[str, Any] | None, default: Task | None, default_s
     return make_task(scenario, **merged)
 
 
-def draw_start(task: Task, mode: str, rng: np.random.Generator) -> np.ndarray:
-    """The episode's start: the scenario's, or the same range from the person at a random bearing."""
+#: bearings ``start_mode="bearing"`` draws before it falls back to the scenario's start
+BEARING_TRIES = 32
+
+
+def draw_start_checked(task: Task, mode: str, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+    """(the episode's start, whether a bearing start fell back to the scenario's start).
+
+    ``"scenario"``: the task's start. ``"bearing"``: the task's start distance from the person
+    on a uniform random bearing, redrawn while the point lies outside the geofence; after
+    ``BEARING_TRIES`` draws outside it, the task's own start (see ``LoRaSAREnv``, "Starting state").
+    """
     if mode == "scenario":
-        return np.asarray(task.start_en_m, dtype=float)
+        return np.asarray(task.start_en_m, dtype=float), False
     if mode == "bearing":
         d = task.start_distance_m
-        for _ in range(32):
+        for _ in range(BEARING_TRIES):
             b = rng.uniform(0.0, 2.0 * math.pi)
             p = np.asarray(task.person_en_m) + d * np.array([math.cos(b), math.sin(b)])
             if math.dist(p, task.fence_center_en_m) <= task.fence_radius_m:
-                return p
-        return np.asarray(task.start_en_m, dtype=float)
+                return p, False
+        return np.asarray(task.start_en_m, dtype=float), True
     raise TaskError(f"start_mode must be one of {START_MODES}, got {mode!r}")
+
+
+def draw_start(task: Task, mode: str, rng: np.random.Generator) -> np.ndarray:
+    """The episode's start: the scenario's, or the same range from the person at a random bearing
+    (:func:`draw_start_checked`, which also says whether the bearing start fell back)."""
+    return draw_start_checked(task, mode, rng)[0]
+
+
+def discrete_move(action: Any, env_id: str = "LoRaSAR-v0") -> int:
+    """The move of one ``Discrete(5)`` action: a Python or numpy integer (or a 0-d integer
+    array) in 0..4. Anything else (a float, a bool, a string, a shape-(1,) array) is a
+    ``ValueError`` naming the action, never a truncation."""
+    a = action
+    if isinstance(a, np.ndarray):
+        if a.ndim != 0 or not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"{env_id} action must be an integer in 0..4 (E, W, N, S, H), got {action!r} "
+                             f"(an array of shape {a.shape}, dtype {a.dtype})")
+        a = a.item()
+    if isinstance(a, bool | np.bool_) or not isinstance(a, int | np.integer):
+        raise ValueError(f"{env_id} action must be an integer in 0..4 (E, W, N, S, H), got {action!r} "
+                         f"({type(action).__name__})")
+    move = int(a)
+    if not 0 <= move < 5:
+        raise ValueError(f"{env_id} action must be in 0..4 (E, W, N, S, H), got {action!r}")
+    return move
 
 
 class LoRaSAREnv(gym.Env):
@@ -101,6 +135,19 @@ class LoRaSAREnv(gym.Env):
     same distance from the person on a bearing drawn from ``np_random``
     (``start_mode="bearing"``). The first observation is the report at the start; last move H.
 
+    A bearing start must lie inside the geofence: a bearing whose point falls outside is
+    redrawn, up to 32 draws; when all 32 fall outside, the episode starts at the scenario's
+    start instead (``info["start_fallback"]`` is True in ``reset``'s info). The fallback keeps
+    the start distance, the episode's difficulty, with a bounded number of draws. So if a
+    fraction ``f`` of the circle of that radius around the person lies inside the fence, a reset
+    falls back with probability ``(1 - f)**32`` and otherwise starts uniformly on the arc inside
+    the fence. For the built-in scenarios' own geometry a fallback is negligible (``f`` = 1 on
+    plain and canyon, 0.63 on valley, 0.43 on plain_08r: below 1e-7). For a person and start
+    near opposite edges of the fence, ``f`` is small and about half of the episodes can share
+    the scenario start (person at (14900, 0) and start at (-14900, 0) on ``plain``: 48 % of
+    the resets). ``policies.rollout`` and ``BatchedLoRaSAR`` draw the
+    start the same way (``policies.env.draw_start``).
+
     ## Episode end
     *terminated*: the first slot at whose end the drone is within ``found_radius_m``
     (50 m, horizontal) of the person having commanded H in that slot: "slots to find" is
@@ -116,13 +163,20 @@ class LoRaSAREnv(gym.Env):
     ``gymnasium.make("LoRaSAR-v0", scenario="plain", history_len=8, reward_mode="power",
     start_mode="scenario", task_options=None)``; ``task_options`` are
     ``policies.tasks.make_task`` overrides (``seed``, ``person_en_m``, ``start_en_m``,
-    ``radio``, ``loss_probability``, ...). ``reset(seed=..., options=...)`` takes the same
+    ``radio``, ``loss_probability``, ...), each checked as the scenario loader checks a
+    scenario file's key (a bad one is a ``ValueError`` naming it). ``reset(seed=..., options=...)`` takes the same
     keys plus ``scenario``, ``start_mode`` and ``task`` (a prebuilt ``Task``), so meta-RL
     can sample a task per episode; with no task keys the previous task is kept. Channel maps
     are cached per (scenario, seed, person, radio, altitude).
 
+    ## Rendering
+    None: ``metadata["render_modes"]`` is empty, ``render_mode`` must be None (any other value
+    is a ``ValueError`` at construction) and ``render()`` returns None.
+
     ## Version history
-    * v0: initial version.
+    * v0: initial version. (Under the same id: a discrete action that is not an integer, such
+      as -0.5, 1.9, True or "3", was truncated to a move, and is now a ``ValueError``;
+      ``render_mode`` is now checked.)
     """
 
     metadata = {"render_modes": []}
@@ -137,6 +191,9 @@ class LoRaSAREnv(gym.Env):
             raise ValueError(f"start_mode must be one of {START_MODES}, got {start_mode!r}")
         if int(history_len) < 1:
             raise ValueError(f"history_len must be >= 1, got {history_len!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']} (this environment "
+                             f"does not render), got {render_mode!r}")
         self.history_len = int(history_len)
         self.reward_mode = reward_mode
         self.start_mode = start_mode
@@ -159,9 +216,7 @@ class LoRaSAREnv(gym.Env):
     # -- action decoding -------------------------------------------------------------------------
     def _decode(self, action: Any) -> tuple[np.ndarray, bool, np.ndarray]:
         """(velocity east/north m/s, hover?, last-action encoding) for one action."""
-        move = int(action)
-        if not 0 <= move < 5:
-            raise ValueError(f"LoRaSAR-v0 action must be in 0..4 (E, W, N, S, H), got {action!r}")
+        move = discrete_move(action)
         return MOVE_EN[move] * self.task.speed_m_s, move == Move.H, np.array(move)
 
     # -- gymnasium API ---------------------------------------------------------------------------
@@ -169,14 +224,20 @@ class LoRaSAREnv(gym.Env):
         super().reset(seed=seed)
         self.task = resolve_task(options, self.task, self._scenario, self._task_options)
         mode = (options or {}).get("start_mode", self.start_mode)
-        self.start_en_m = draw_start(self.task, mode, self.np_random)
+        self.start_en_m, fell_back = draw_start_checked(self.task, mode, self.np_random)
         self.pos_en_m = self.start_en_m.copy()
         self.slot = 0
         self._rows[:] = 0.0
         last = np.array(int(Move.H)) if self.discrete else np.zeros(2)
         rep = self.task.observe(self.pos_en_m[None], self.np_random)
         self._push(rep, last)
-        return self._rows.copy(), self._info(rep)
+        info = self._info(rep)
+        info["start_fallback"] = fell_back
+        return self._rows.copy(), info
+
+    def render(self) -> None:
+        """No rendering (``render_mode`` is always None): returns None, as gymnasium specifies."""
+        return None
 
     def step(self, action: Any):
         if self.task is None:

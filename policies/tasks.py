@@ -24,6 +24,8 @@ from __future__ import annotations
 import copy
 import logging
 import math
+import numbers
+import operator
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
@@ -205,10 +207,90 @@ def _resolve_scenario(scenario: Any):
 
 
 def _pair(value: Any, key: str) -> tuple[float, float]:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape[0] < 2 or not np.all(np.isfinite(arr[:2])):
-        raise TaskError(f"task option {key!r}: expected (east_m, north_m), got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape[0] != 2 or not np.all(np.isfinite(arr)):
+        raise TaskError(f"task option {key!r}: expected (east_m, north_m), two finite numbers, got {value!r}")
     return float(arr[0]), float(arr[1])
+
+
+#: overrides that are a ``[flight]`` key of a scenario file, checked with the loader's own rule
+_FLIGHT_OPTIONS = ("altitude_m", "speed_m_s", "slot_s", "found_radius_m", "max_slots")
+
+
+def _real(value: Any, key: str) -> float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TaskError(f"task option {key!r} must be a number, got {value!r}")
+    return float(value)
+
+
+def _whole(value: Any, key: str) -> int:
+    if isinstance(value, bool | np.bool_):
+        raise TaskError(f"task option {key!r} must be a whole number, got {value!r}")
+    try:
+        return operator.index(value)
+    except TypeError:
+        pass
+    if isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
+        return int(value)
+    raise TaskError(f"task option {key!r} must be a whole number, got {value!r}")
+
+
+def _loader_check(key: str, value: Any, data: dict) -> None:
+    """Run ``data`` (a scenario-file table holding the option) through the scenario loader, so an
+    override obeys the very range and rule a scenario file's key does."""
+    from sitl.world.scenario import ScenarioError, parse_scenario
+
+    try:
+        parse_scenario(data, source=f"task option {key!r} = {value!r}")
+    except ScenarioError as exc:
+        raise TaskError(str(exc)) from None
+
+
+def _seed(sc: Any, value: Any, key: str) -> int:
+    """A seed in the range a scenario file's ``seed`` allows (``Scenario.with_seed``)."""
+    from sitl.world.scenario import ScenarioError
+
+    if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_) and \
+            not isinstance(value, numbers.Integral):
+        value = _whole(value, key)
+    try:
+        return sc.with_seed(value).seed
+    except ScenarioError as exc:
+        raise TaskError(f"task option {key!r}: {exc}") from None
+
+
+def _radio(base: Any, radio: Any) -> Any:
+    """The radio of a ``radio`` override: the loader's rules (known ``RadioParams`` fields, their
+    ranges, the firmware's fixed LoRa settings)."""
+    from sitl.world import lora
+    from sitl.world.channel import RadioParams, radio_range_error
+
+    if isinstance(radio, dict):
+        unknown = set(radio) - RadioParams.field_names()
+        if unknown:
+            raise TaskError(f"task option 'radio': unknown RadioParams field(s) {sorted(unknown)}; known: "
+                            f"{sorted(RadioParams.field_names())}")
+        kw = {}
+        for f, v in radio.items():
+            x = _real(v, f"radio.{f}")
+            why = radio_range_error(f, x)
+            if why:
+                raise TaskError(f"task option 'radio.{f}' = {v!r} {why}")
+            kw[f] = type(getattr(base, f))(x) if float(x).is_integer() else x
+        try:
+            radio = replace(base, **kw)
+        except ValueError as exc:
+            raise TaskError(f"task option 'radio': {exc}") from None
+    elif not isinstance(radio, RadioParams):
+        raise TaskError(f"task option 'radio': expected a RadioParams or a dict of its fields, got {radio!r}")
+    for f, fixed in lora.FIRMWARE_RADIO.items():
+        if getattr(radio, f) != fixed:
+            raise TaskError(f"task option 'radio.{f}' = {getattr(radio, f)!r}: the gateways' firmware implements "
+                            f"{f} = {fixed} only (as the scenario loader requires)")
+    return radio
 
 
 def make_task(scenario: Any = "plain", **options: Any) -> Task:
@@ -219,6 +301,17 @@ def make_task(scenario: Any = "plain", **options: Any) -> Task:
     ``loss_probability``, ``altitude_m``, ``speed_m_s``, ``slot_s``, ``found_radius_m``,
     ``max_slots``, ``fence_radius_m``, ``shadow_seed`` (a fresh shadowing field on the same
     map, see :meth:`Task.with_shadow_seed`).
+
+    Every override is checked as the scenario loader (``sitl.world.scenario``) checks the key
+    of a scenario file: ``altitude_m`` in [10, 2000], ``speed_m_s`` in [0.5, 40], ``slot_s`` in
+    [0.2, 60] (and long enough for the beacon and the REPORT), ``found_radius_m`` in [1, 5000],
+    ``max_slots`` a whole number in [1, 100000], ``loss_probability`` in [0, 1], ``seed`` and
+    ``shadow_seed`` whole numbers in [0, 2**63 - 1], ``radio`` only ``RadioParams`` fields in
+    their ranges with the firmware's LoRa settings, ``person_en_m`` inside the scenario's search
+    area (``area_radius_m`` around home); ``fence_radius_m`` must be in (0, area_radius_m] (the
+    terrain covers the area only). ``start_en_m`` must be finite (it is not held to the fence:
+    the training sampler places starts beyond it). A bad value raises :class:`TaskError` (a
+    ``ValueError``) naming the option and the value.
     """
     known = {"shadow_seed", "seed", "person_en_m", "start_en_m", "radio", "loss_probability", "altitude_m", "speed_m_s",
              "slot_s", "found_radius_m", "max_slots", "fence_radius_m"}
@@ -228,25 +321,44 @@ def make_task(scenario: Any = "plain", **options: Any) -> Task:
     sc = _resolve_scenario(scenario)
     changes: dict[str, Any] = {}
     if options.get("seed") is not None:
-        changes["seed"] = int(options["seed"])
+        changes["seed"] = _seed(sc, options["seed"], "seed")
+    shadow_seed = options.get("shadow_seed")
+    if shadow_seed is not None:
+        shadow_seed = _seed(sc, shadow_seed, "shadow_seed")
     if options.get("person_en_m") is not None:
-        changes["person_en_m"] = _pair(options["person_en_m"], "person_en_m")
+        person = _pair(options["person_en_m"], "person_en_m")
+        if math.hypot(*person) > sc.area_radius_m:
+            raise TaskError(f"task option 'person_en_m' = {options['person_en_m']!r} places the person "
+                            f"{math.hypot(*person):.0f} m from home, outside the scenario's search area "
+                            f"(area_radius_m = {sc.area_radius_m:.0f})")
+        changes["person_en_m"] = person
     if options.get("start_en_m") is not None:
         changes["start_en_m"] = _pair(options["start_en_m"], "start_en_m")
-    radio = options.get("radio")
-    if isinstance(radio, dict):
-        changes["radio"] = replace(sc.radio, **radio)
-    elif radio is not None:
-        changes["radio"] = radio
-    for key in ("altitude_m", "speed_m_s", "slot_s", "found_radius_m", "max_slots", "loss_probability"):
+    if options.get("radio") is not None:
+        changes["radio"] = _radio(sc.radio, options["radio"])
+    for key in _FLIGHT_OPTIONS:
         if options.get(key) is not None:
-            changes[key] = type(getattr(sc, key))(options[key])
-    if "loss_probability" in changes and not 0.0 <= changes["loss_probability"] <= 1.0:
-        raise TaskError(f"task option 'loss_probability' must be in [0, 1], got {options['loss_probability']!r}")
+            v = options[key]
+            x = _whole(v, key) if key == "max_slots" else _real(v, key)
+            _loader_check(key, v, {"flight": {key: x}})
+            changes[key] = x
+    if options.get("loss_probability") is not None:
+        v = options["loss_probability"]
+        x = _real(v, "loss_probability")
+        if not 0.0 <= x <= 1.0:  # the loader's [loss] probability range
+            raise TaskError(f"task option 'loss_probability' must be in [0, 1], got {v!r}")
+        changes["loss_probability"] = x
+    fence_radius_m = options.get("fence_radius_m")
+    if fence_radius_m is not None:
+        r = _real(fence_radius_m, "fence_radius_m")
+        if not (math.isfinite(r) and 0.0 < r <= sc.area_radius_m):
+            raise TaskError(f"task option 'fence_radius_m' = {fence_radius_m!r} must be in (0, {sc.area_radius_m:g}] "
+                            f"(the scenario's area_radius_m: the terrain covers the search area only)")
+        fence_radius_m = r
     if changes:
         sc = replace(sc, **changes)
-    task = task_from_scenario(sc, fence_radius_m=options.get("fence_radius_m"))
-    return task.with_shadow_seed(options.get("shadow_seed"))
+    task = task_from_scenario(sc, fence_radius_m=fence_radius_m)
+    return task.with_shadow_seed(shadow_seed)
 
 
 def task_from_scenario(sc: Any, fence_radius_m: float | None = None) -> Task:
