@@ -526,8 +526,13 @@ def fly(mission: dict[str, Any], args: Any) -> dict[str, Any]:
             comp_pty.symlink_to(os.path.realpath(sitl_pty))
         gcs = Gcs(gcs_port)
         mav = gcs.mavutil.mavlink
+        from sitl.vehicle.params import default_params
+
+        int_params = {p.name for p in default_params() if p.is_int}
         for pname, pvalue in dict(mission.get("vehicle_params", {})).items():
-            gcs.set_param(str(pname), pvalue)
+            # the vehicle, like PX4, drops a PARAM_SET whose type is not the parameter's own: send
+            # the parameter's type whatever the TOML spelled (COM_OF_LOSS_T = 5 is still a float)
+            gcs.set_param(str(pname), int(pvalue) if str(pname) in int_params else float(pvalue))
         with _SIGNALS.hold():
             comp = subprocess.Popen(comp_cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=comp_log, env=env, text=True)
         out_lines: list[str] = []

@@ -44,10 +44,13 @@ LANDED_ALT_M = 0.05
 # Type-mask bits of SET_POSITION_TARGET_LOCAL_NED (POSITION_TARGET_TYPEMASK)
 _IGNORE_X, _IGNORE_Y, _IGNORE_Z = 1, 2, 4
 _IGNORE_VX, _IGNORE_VY, _IGNORE_VZ = 8, 16, 32
-_IGNORE_ACCEL = 64 | 128 | 256
+_IGNORE_AX, _IGNORE_AY, _IGNORE_AZ = 64, 128, 256
 _IGNORE_YAW, _IGNORE_YAW_RATE = 1024, 2048
-_FRAMES = {mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED,
-           mav.MAV_FRAME_BODY_OFFSET_NED}
+_FRAMES = {mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_NED}
+"""The frames PX4's mavlink_receiver takes SET_POSITION_TARGET_LOCAL_NED in; any other frame is
+"unsupported" there and dropped before it reaches the offboard stream."""
+UNSUPPORTED_FRAME_WARN_S = 2.0
+"""At most one "frame unsupported" STATUSTEXT per frame per this many simulated seconds."""
 
 # COM_OBL_RC_ACT and GF_ACTION values mapped onto the modes this vehicle has
 _OBL_ACTIONS = {0: FlightMode.POSCTL, 1: FlightMode.POSCTL, 2: FlightMode.POSCTL, 3: FlightMode.RTL,
@@ -57,12 +60,25 @@ _GF_ACTIONS = {2: FlightMode.HOLD, 3: FlightMode.RTL, 4: FlightMode.LAND, 5: Fli
 
 @dataclass
 class Setpoint:
-    """An offboard setpoint in local NED, each part None when the type mask ignores it."""
+    """An offboard setpoint in local NED, each part None when the type mask ignores it (or it is
+    not finite). ``valid`` is PX4's PositionControl input check: every axis has a position,
+    velocity or acceleration, and x/y come in pairs. An invalid setpoint still feeds the offboard
+    stream, but the vehicle stops and waits instead of flying it."""
 
     pos_ned_m: tuple[float | None, float | None, float | None]
     vel_ned_m_s: tuple[float | None, float | None, float | None]
     yaw_rad: float | None
     yaw_rate_rad_s: float | None
+    valid: bool = True
+    accel_ned_m_s2: tuple[float | None, float | None, float | None] = (None, None, None)
+
+
+def _input_valid(pos, vel, acc) -> bool:
+    """PX4 ``PositionControl::_inputValid()``: every axis x, y, z needs some setpoint, and x and y
+    come in pairs, for position, velocity and acceleration alike."""
+    if not all(p is not None or v is not None or a is not None for p, v, a in zip(pos, vel, acc, strict=True)):
+        return False
+    return all((part[0] is None) == (part[1] is None) for part in (pos, vel, acc))
 
 
 class Autopilot:
@@ -88,6 +104,9 @@ class Autopilot:
         self.pilot_override = False
         self._hold_enu_m = self.kin_state.pos_enu_m[0].copy()
         self._takeoff_alt_m = 0.0
+        self._takeoff_alt_explicit = False
+        self._invalid_sp_warned = False
+        self._frame_warned_s: dict[int, float] = {}
         self._setpoint: Setpoint | None = None
         self._sp_last_s = -math.inf
         self._sp_stream_start_s = math.inf
@@ -165,13 +184,15 @@ class Autopilot:
             problems.append(f"arming not allowed in {self.mode.px4_name}")
         if problems:
             self._say(mav.MAV_SEVERITY_CRITICAL, "Arming denied: " + ", ".join(problems))
-            return DENIED
+            return TEMPORARILY_REJECTED  # PX4 Commander: TRANSITION_DENIED
         self.armed, self._armed_at_s, self._took_off, self._landed_at_s = True, self.t_s, False, None
         self._say(mav.MAV_SEVERITY_INFO, "Armed")
         if self.mode is FlightMode.TAKEOFF:
-            # PX4: a vehicle put in Takeoff while disarmed climbs to MIS_TAKEOFF_ALT once armed; the
-            # parameter is read now, as a change made between the mode switch and the arm counts
-            self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
+            # PX4: a vehicle put in Takeoff while disarmed climbs once armed: to the altitude the
+            # NAV_TAKEOFF gave, else to MIS_TAKEOFF_ALT read now (a change made between the mode
+            # switch and the arm counts)
+            if not self._takeoff_alt_explicit:
+                self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
             self._hold_enu_m = self.pos_enu_m.copy()
         return ACCEPTED
 
@@ -180,7 +201,7 @@ class Autopilot:
             return ACCEPTED
         if not self.landed and not force:
             self._say(mav.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
-            return DENIED
+            return TEMPORARILY_REJECTED
         if not self.landed:
             self._say(mav.MAV_SEVERITY_EMERGENCY, "Forced disarm in air: vehicle fell")
             pos = self.kin_state.pos_enu_m.copy()
@@ -193,13 +214,14 @@ class Autopilot:
         return ACCEPTED
 
     def takeoff(self, alt_m: float = math.nan) -> int:
-        if not self.armed:
-            self._say(mav.MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed")
-            return DENIED
+        """NAV_TAKEOFF. As PX4's Commander (a mode-change intention to AUTO.TAKEOFF), it is accepted
+        while disarmed too: the vehicle waits in AUTO.TAKEOFF and the next arm climbs."""
         if not self.landed:
             self._say(mav.MAV_SEVERITY_WARNING, "Takeoff denied: already flying")
-            return DENIED
-        self._takeoff_alt_m = float(alt_m) if math.isfinite(alt_m) and alt_m > 0 else self.params["MIS_TAKEOFF_ALT"]
+            return TEMPORARILY_REJECTED
+        explicit = math.isfinite(alt_m) and alt_m > 0
+        self._takeoff_alt_m = float(alt_m) if explicit else self.params["MIS_TAKEOFF_ALT"]
+        self._takeoff_alt_explicit = explicit
         self._enter(FlightMode.TAKEOFF)
         return ACCEPTED
 
@@ -207,12 +229,12 @@ class Autopilot:
         if mode is FlightMode.OFFBOARD and not self.offboard_stream_ok():
             streamed_s = max(0.0, self.t_s - self._sp_stream_start_s)
             self._say(mav.MAV_SEVERITY_CRITICAL, f"Offboard denied: setpoints for {streamed_s:.1f}s, need 1s")
-            return DENIED
+            return TEMPORARILY_REJECTED
         if mode in (FlightMode.RTL, FlightMode.LAND) and not self.armed:
             self._say(mav.MAV_SEVERITY_WARNING, f"{mode.px4_name} denied: disarmed")
-            return DENIED
+            return TEMPORARILY_REJECTED
         if mode is FlightMode.TAKEOFF:
-            return self.takeoff() if self.armed else (self._enter(mode) or ACCEPTED)  # arm() starts the climb
+            return self.takeoff()  # while disarmed, arm() starts the climb
         self._enter(mode)
         return ACCEPTED
 
@@ -240,16 +262,23 @@ class Autopilot:
         return UNSUPPORTED
 
     def on_setpoint(self, frame: int, type_mask: int, pos_ned_m, vel_ned_m_s, yaw_rad: float,
-                    yaw_rate_rad_s: float) -> bool:
-        """Take one SET_POSITION_TARGET_LOCAL_NED; False when this vehicle cannot follow it.
+                    yaw_rate_rad_s: float, accel_ned_m_s2=(math.nan, math.nan, math.nan)) -> bool:
+        """Take one SET_POSITION_TARGET_LOCAL_NED as PX4's mavlink_receiver does; True when it is flown.
 
-        A NaN or infinite component counts as ignored, whatever the type mask says: PX4 copies the
-        fields into its trajectory setpoint, where NaN means "this axis is not controlled", so an
-        uncontrolled axis stops (velocity 0) or holds its altitude, and a NaN yaw keeps the heading.
-        Frames follow common.xml: BODY_NED is LOCAL_NED for positions and body (FRD, by yaw) for
-        velocities; BODY_OFFSET_NED is a body offset from the current position.
+        Only LOCAL_NED and BODY_NED are taken: any other frame is "unsupported" (a STATUSTEXT) and
+        neither flown nor counted in the offboard stream. A NaN or infinite component counts as
+        ignored, whatever the type mask says (PX4 copies the fields into its trajectory setpoint,
+        where NaN means "not controlled"). In BODY_NED the positions are dropped (NaN in PX4), and
+        the velocity is forward/right/down turned by the yaw, taken only when all three components
+        are used (PX4: any ignored one makes all three NaN). A setpoint with no position or velocity
+        left is not taken. One that fails PX4's input check (``_input_valid``) still feeds the
+        stream, so OFFBOARD stays, but it is not flown: the vehicle stops and waits (False).
         """
         if frame not in _FRAMES:
+            last_s = self._frame_warned_s.get(frame, -math.inf)
+            if self.t_s - last_s >= UNSUPPORTED_FRAME_WARN_S:
+                self._frame_warned_s[frame] = self.t_s
+                self._say(mav.MAV_SEVERITY_CRITICAL, f"SET_POSITION_TARGET_LOCAL_NED frame {frame} unsupported")
             return False
 
         def used(ignored: bool, v: float) -> float | None:
@@ -260,36 +289,30 @@ class Autopilot:
                     zip((_IGNORE_X, _IGNORE_Y, _IGNORE_Z), pos_ned_m, strict=True))
         vel = tuple(used(type_mask & bit, v) for bit, v in
                     zip((_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ), vel_ned_m_s, strict=True))
+        acc = tuple(used(type_mask & bit, v) for bit, v in
+                    zip((_IGNORE_AX, _IGNORE_AY, _IGNORE_AZ), accel_ned_m_s2, strict=True))
+        if frame == mav.MAV_FRAME_BODY_NED:
+            pos = (None, None, None)
+            if any(v is None for v in vel):
+                vel = (None, None, None)
+            else:
+                c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+                fwd, right = vel[0], vel[1]
+                vel = (c * fwd - s * right, s * fwd + c * right, vel[2])
+            if any(a is None for a in acc):
+                acc = (None, None, None)  # (only its presence matters: accelerations are not flown)
         if all(v is None for v in pos + vel):
             return False  # acceleration/attitude-only setpoints are not flown by this vehicle
-        if frame in (mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
-            c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-            if vel[0] is not None or vel[1] is not None:
-                # an ignored body component is 0 along that body axis (forward only: no sideways)
-                fwd, right = vel[0] or 0.0, vel[1] or 0.0
-                vel = (c * fwd - s * right, s * fwd + c * right, vel[2])
-        if frame == mav.MAV_FRAME_BODY_OFFSET_NED and pos[0] is not None and pos[1] is not None:
-            c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-            pos = (c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2])
-        if frame in (mav.MAV_FRAME_LOCAL_OFFSET_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
-            here = (self.pos_enu_m[1], self.pos_enu_m[0], -self.pos_enu_m[2])
-            pos = tuple(None if p is None else p + h for p, h in zip(pos, here, strict=True))
-        gap_s = self.t_s - self._sp_last_s
-        # a stream goes on (no gap longer than the offboard loss timeout): its altitude stays; a
-        # new stream never inherits one held by an earlier session, minutes and metres away
-        same_stream = self._setpoint is not None and gap_s <= self.params["COM_OF_LOSS_T"]
-        if pos[2] is None and vel[2] is None and (not same_stream or self._setpoint.pos_ned_m[2] is None):
-            pos = (pos[0], pos[1], -float(self.pos_enu_m[2]))  # hold the altitude it has
-        elif pos[2] is None and vel[2] is None:
-            pos = (pos[0], pos[1], self._setpoint.pos_ned_m[2])
+        valid = _input_valid(pos, vel, acc)
         self._setpoint = Setpoint(pos, vel, used(type_mask & _IGNORE_YAW, yaw_rad),
-                                  used(type_mask & _IGNORE_YAW_RATE, yaw_rate_rad_s))
+                                  used(type_mask & _IGNORE_YAW_RATE, yaw_rate_rad_s), valid, acc)
+        gap_s = self.t_s - self._sp_last_s
         if gap_s > self.params["COM_OF_LOSS_T"]:
             self._sp_stream_start_s = self.t_s
             if math.isfinite(gap_s):
                 log.info("offboard setpoint stream restarted after a %.2f s gap", gap_s)
         self._sp_last_s = self.t_s
-        return True
+        return valid
 
     # ----- mode logic ----------------------------------------------------------------------
     def _enter(self, mode: FlightMode) -> None:
@@ -374,14 +397,23 @@ class Autopilot:
             return self._hold_xy((0.0, 0.0)), ("vz", self._land_vz())
         if mode is FlightMode.OFFBOARD and self._setpoint is not None:
             sp = self._setpoint
+            if not sp.valid:
+                # PX4 mc_pos_control: invalid setpoints fail PositionControl::update(), and its
+                # failsafe setpoint is zero velocity on every axis (stop and wait), still in OFFBOARD
+                if not self._invalid_sp_warned:
+                    self._invalid_sp_warned = True
+                    self._say(mav.MAV_SEVERITY_WARNING, "Invalid setpoints: stop and wait")
+                return np.zeros(2), ("vz", 0.0)
+            self._invalid_sp_warned = False
             n_sp, e_sp, d_sp = sp.pos_ned_m
             vn, ve, vd = sp.vel_ned_m_s
-            v = np.array([ve or 0.0, vn or 0.0])
-            if n_sp is not None and e_sp is not None:
+            # x/y come in pairs (valid); an axis with only an acceleration is not flown: it stops
+            v = np.zeros(2) if vn is None else np.array([ve, vn])
+            if n_sp is not None:
                 v = v + self._hold_xy((e_sp, n_sp))
             if d_sp is not None:
                 return v, ("alt", -d_sp)
-            return v, ("vz", -(vd or 0.0))
+            return v, ("vz", -(vd if vd is not None else 0.0))
         if self.landed and not self._took_off:
             return np.zeros(2), ("vz", 0.0)
         return self._hold_xy(hold), ("alt", hold[2])
@@ -449,6 +481,8 @@ class Autopilot:
 
     def _update_yaw(self, dt_s: float) -> None:
         sp = self._setpoint if self.mode is FlightMode.OFFBOARD else None
+        if sp is not None and not sp.valid:
+            sp = None  # stop and wait: PX4's failsafe setpoint has no yaw, the heading is kept
         if sp is not None and sp.yaw_rad is not None:
             err = (sp.yaw_rad - self.yaw_rad + math.pi) % (2 * math.pi) - math.pi
             self.yaw_rad += max(-YAW_RATE_MAX_RAD_S * dt_s, min(YAW_RATE_MAX_RAD_S * dt_s, err))

@@ -42,6 +42,10 @@ MAX_LAG_WALL_S = 0.05
 of jumping ahead: a stalled vehicle must not fast-forward past setpoints still in its socket."""
 
 
+NO_ACK = None
+"""What ``_dispatch`` returns for a command PX4 leaves unanswered (no COMMAND_ACK)."""
+
+
 class LinkError(ValueError):
     """A MAVLink URL that cannot be used."""
 
@@ -243,7 +247,7 @@ class VehicleServer:
             self._command(link, msg, msg.command, params)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self.ap.on_setpoint(msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
-                                (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate)
+                                (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate, (msg.afx, msg.afy, msg.afz))
         elif kind == "PARAM_REQUEST_LIST":
             for i in range(len(self.ap.params)):
                 self._send_param(link, i)
@@ -265,9 +269,13 @@ class VehicleServer:
     def _param_set(self, link: Link, msg) -> None:
         try:
             _, p = self.ap.params.get(msg.param_id)
-            value = decode_wire_value(msg.param_value, msg.param_type) if p.is_int else float(msg.param_value)
-            if p.is_int and msg.param_type == mav.MAV_PARAM_TYPE_REAL32:
-                value = float(msg.param_value)  # a client that sends an int as a plain float
+            # PX4 mavlink_parameters: the declared type must be the parameter's own (INT32 for an
+            # int, REAL32 for a float), else "param types mismatch": nothing set, no PARAM_VALUE
+            if msg.param_type != p.mav_type:
+                log.info("PARAM_SET %s: param type %d, the parameter is %d", p.name, msg.param_type, p.mav_type)
+                self.ap.events.append((mav.MAV_SEVERITY_INFO, f"[pm] param types mismatch param: {p.name}"[:50]))
+                return
+            value = decode_wire_value(msg.param_value, msg.param_type)
             self.ap.params.set(p.name, value)
         except (ParamError, ValueError) as exc:
             log.info("PARAM_SET %s: %s", msg.param_id, exc)
@@ -282,6 +290,9 @@ class VehicleServer:
     def _command(self, link: Link, msg, command: int, p: list[float]) -> None:
         try:
             result = self._dispatch(link, command, p)
+            if result is NO_ACK:
+                self._flush_events()
+                return
         except (ValueError, OverflowError) as exc:  # BadCommandParam, or a conversion _int_param missed
             # MAV_RESULT_DENIED: "supported but has invalid parameters; retrying them will not work"
             log.info("command %d denied: %s", command, exc)
@@ -301,12 +312,15 @@ class VehicleServer:
         if built is not None:
             link.send(built)
 
-    def _dispatch(self, link: Link, command: int, p: list[float]) -> int:
+    def _dispatch(self, link: Link, command: int, p: list[float]) -> int | None:
+        """The MAV_RESULT to answer, or NO_ACK where PX4 sends no COMMAND_ACK at all."""
         ap = self.ap
         if command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             action = _int_param(p[0], "arm param1")
             if action not in (0, 1):
-                raise BadCommandParam(f"arm param1 = {p[0]!r}: 0 disarm or 1 arm")
+                # PX4 Commander: logged, cmd_result stays UNSUPPORTED, which is never answered
+                ap._say(mav.MAV_SEVERITY_CRITICAL, f"Unsupported ARM_DISARM param: {p[0]:.3f}")
+                return NO_ACK
             if action == 1:
                 return ap.arm()
             return ap.disarm(force=abs(p[1] - 21196.0) < 0.5)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from sitl.vehicle.autopilot import ACCEPTED, DENIED, Autopilot
+from sitl.vehicle.autopilot import ACCEPTED, TEMPORARILY_REJECTED, Autopilot
 from sitl.vehicle.modes import FlightMode
 from sitl.vehicle.params import ParamStore, default_params
 from sitl.vehicle.telemetry import Home, TelemetryBuilder
@@ -63,11 +63,10 @@ def test_takeoff_climbs_to_mis_takeoff_alt_then_holds():
     assert np.hypot(*ap.pos_enu_m[:2]) < 0.01
 
 
-def test_takeoff_param7_overrides_and_disarmed_takeoff_is_denied():
+def test_takeoff_param7_overrides_and_a_disarmed_takeoff_climbs_once_armed():
     ap = make()
-    assert ap.takeoff(12.0) == DENIED
+    assert ap.takeoff(12.0) == ACCEPTED and not ap.armed  # PX4: AUTO.TAKEOFF; the arm then climbs
     ap.arm()
-    assert ap.takeoff(12.0) == ACCEPTED
     run(ap, 8.0)
     assert ap.pos_enu_m[2] == pytest.approx(12.0, abs=0.5)
 
@@ -76,7 +75,7 @@ def test_offboard_needs_one_second_of_stream_and_times_out_to_hold_then_action()
     ap = airborne()
     sp = (mav.MAV_FRAME_LOCAL_NED, VEL_ONLY, (0, 0, 0), (3.0, 0.0, 0.0))
     run(ap, 0.5, sp)
-    assert ap.set_mode(FlightMode.OFFBOARD) == DENIED
+    assert ap.set_mode(FlightMode.OFFBOARD) == TEMPORARILY_REJECTED  # (PX4's Commander: a state refusal)
     run(ap, 0.6, sp)
     assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
     run(ap, 5.0, sp)
@@ -167,7 +166,7 @@ def test_geofence_breach_triggers_gf_action():
 
 def test_disarm_in_air_denied_unless_forced_and_preflight_auto_disarm():
     ap = airborne()
-    assert ap.disarm() == DENIED and ap.armed
+    assert ap.disarm() == TEMPORARILY_REJECTED and ap.armed
     ground = make()
     ground.arm()
     run(ground, 10.5)
@@ -182,7 +181,7 @@ def test_gps_loss_in_flight_lands_and_blocks_arming():
     assert ap.mode is FlightMode.LAND
     run(ap, 40.0)
     assert not ap.armed
-    assert ap.arm() == DENIED
+    assert ap.arm() == TEMPORARILY_REJECTED
 
 
 def test_hover_drains_the_battery_in_about_25_minutes_and_critical_level_returns():
@@ -262,24 +261,6 @@ def test_a_nan_in_a_used_setpoint_field_leaves_that_axis_uncontrolled(field):
     assert ap.yaw_rad == pytest.approx(0.3, abs=1e-9)
 
 
-def test_a_new_offboard_session_without_an_altitude_holds_the_one_it_has():
-    """A velocity setpoint with neither z nor vz holds the altitude: within one stream the stream's
-    own, in a new stream the vehicle's, never the one an earlier session held."""
-    ap = airborne(30.0)
-    no_z = VEL_ONLY | 0b100000  # vz ignored as well
-    _fly_setpoint(ap, POS_VEL, (0.0, 0.0, -30.0), (2.0, 0.0, 0.0), 0.0, 0.0, 3.0)  # session 1: 30 m
-    _fly_setpoint(ap, no_z, (0, 0, 0), (2.0, 0.0, 0.0), 0.0, 0.0, 3.0)  # the same stream: keeps 30 m
-    assert ap.mode is FlightMode.OFFBOARD and ap.pos_enu_m[2] == pytest.approx(30.0, abs=0.5)
-    ap.params.set("RTL_RETURN_ALT", 60.0)
-    assert ap.set_mode(FlightMode.RTL) == ACCEPTED  # the stream stops; the return climbs to 60 m
-    run(ap, 12.0)
-    taken_back_m = float(ap.pos_enu_m[2])
-    assert ap.mode is FlightMode.RTL and taken_back_m > 45.0
-    _fly_setpoint(ap, no_z, (0, 0, 0), (2.0, 0.0, 0.0), 0.0, 0.0, 8.0)  # session 2, taken back mid-climb
-    assert ap.mode is FlightMode.OFFBOARD
-    assert ap.pos_enu_m[2] == pytest.approx(taken_back_m, abs=3.0)  # (the climb's own overshoot)
-
-
 @pytest.mark.parametrize("how", ["hold", "pilot"])
 def test_hold_entered_at_speed_brakes_to_a_stop_and_holds_there(how):
     """PX4's Loiter (and Position mode with the sticks centred) holds the multicopter's braking
@@ -342,33 +323,6 @@ def test_takeoff_mode_selected_while_disarmed_climbs_to_mis_takeoff_alt_once_arm
     assert ap.mode is FlightMode.HOLD and ap.armed
     texts = [text for _, text in ap.events]
     assert texts.index("Takeoff complete") > texts.index("Armed")
-
-
-def test_body_ned_positions_are_local_ned_and_a_forward_only_body_velocity_is_rotated():
-    """common.xml: BODY_NED is LOCAL_NED for positions, body (by yaw) for velocities; an ignored body
-    velocity component is 0 along that body axis."""
-    ap = airborne(30.0)
-    ap.yaw_rad = math.pi / 2  # facing east
-    sp = (mav.MAV_FRAME_BODY_NED, POS_ONLY, (100.0, 0.0, -30.0), (0, 0, 0))
-    run(ap, 1.2, sp)
-    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
-    run(ap, 40.0, sp)
-    np.testing.assert_allclose(ap.pos_enu_m, [0.0, 100.0, 30.0], atol=0.3)  # north, as LOCAL_NED
-
-    ap = airborne(30.0)
-    ap.yaw_rad = math.pi / 2
-    forward_only = (mav.MAV_FRAME_BODY_NED, VEL_ONLY | 16 | 1024, (0, 0, 0), (5.0, 0.0, 0.0))  # vy ignored
-    run(ap, 1.2, forward_only)
-    assert ap.set_mode(FlightMode.OFFBOARD) == ACCEPTED
-    run(ap, 5.0, forward_only)
-    np.testing.assert_allclose(ap.vel_enu_m_s[:2], [5.0, 0.0], atol=0.05)  # east: forward
-
-    e0, n0 = ap.pos_enu_m[:2]
-    offset = (mav.MAV_FRAME_BODY_OFFSET_NED, POS_ONLY, (40.0, 0.0, 0.0), (0, 0, 0))  # 40 m ahead, once
-    ap.on_setpoint(*offset, 0.0, 0.0)
-    hold = (mav.MAV_FRAME_LOCAL_NED, POS_ONLY, tuple(ap._setpoint.pos_ned_m), (0, 0, 0))
-    run(ap, 30.0, hold)
-    np.testing.assert_allclose(ap.pos_enu_m[:2], [e0 + 40.0, n0], atol=0.5)  # a body offset still turns
 
 
 @pytest.mark.parametrize("gust_sigma_m_s, north_m", [(0.0, 300.0), (6.0, 0.0)])

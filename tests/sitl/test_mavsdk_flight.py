@@ -86,12 +86,12 @@ def test_offboard_denied_without_prior_setpoint_stream(sitl):
     conn = gcs(sitl.gcs_port)
     try:
         result = command(conn, mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
-        assert result == mav.MAV_RESULT_DENIED
+        assert result == mav.MAV_RESULT_TEMPORARILY_REJECTED
         # a single setpoint is not a stream of >= 1 s either
         conn.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                     0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         result = command(conn, mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
-        assert result == mav.MAV_RESULT_DENIED
+        assert result == mav.MAV_RESULT_TEMPORARILY_REJECTED
         unknown = command(conn, mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 8, 0)
         assert unknown == mav.MAV_RESULT_UNSUPPORTED
     finally:

@@ -114,9 +114,10 @@ def test_heartbeat_identity_telemetry_rates_and_message_requests(sitl):
         assert home.latitude == round(31.588333 * 1e7)
         assert command(conn, mav.MAV_CMD_REQUEST_MESSAGE, 9999) == mav.MAV_RESULT_DENIED
         assert command(conn, mav.MAV_CMD_DO_FENCE_ENABLE, 1) == mav.MAV_RESULT_UNSUPPORTED
-        # disarmed: takeoff and RTL are honestly refused, disarm is a no-op success
-        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7) == mav.MAV_RESULT_DENIED
-        assert command(conn, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mav.MAV_RESULT_DENIED
+        # disarmed: RTL is refused for now (PX4's Commander: temporarily), disarm is a no-op
+        # success, and a takeoff is taken as PX4 takes it (AUTO.TAKEOFF: the arm climbs; it is
+        # taken back at once here by the POSCTL below, so this test's vehicle stays on the ground)
+        assert command(conn, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mav.MAV_RESULT_TEMPORARILY_REJECTED
         assert command(conn, mav.MAV_CMD_INJECT_FAILURE, mav.FAILURE_UNIT_SENSOR_GPS,
                        mav.FAILURE_TYPE_OFF) == mav.MAV_RESULT_DENIED  # SYS_FAILURE_EN is 0
         # COMMAND_INT takes the same path: DO_SET_MODE to POSCTL, seen in the heartbeat
@@ -310,8 +311,10 @@ def test_malformed_commands_params_and_setpoints_are_answered_and_the_vehicle_fl
         assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, nan) == mav.MAV_RESULT_DENIED
         assert command(conn, mav.MAV_CMD_DO_SET_MODE, nan, 4, 3) == mav.MAV_RESULT_DENIED
         assert command(conn, mav.MAV_CMD_REQUEST_MESSAGE, math.inf) == mav.MAV_RESULT_DENIED
-        for name, value, kept in ((b"MPC_XY_VEL_MAX", 0.0, 20.0), (b"GF_ACTION", 3e9, 2)):
-            conn.mav.param_set_send(1, 1, name, value, mav.MAV_PARAM_TYPE_REAL32)
+        int_99 = struct.unpack("<f", struct.pack("<i", 99))[0]  # an INT32 value goes as its bytes
+        for name, value, ptype, kept in ((b"MPC_XY_VEL_MAX", 0.0, mav.MAV_PARAM_TYPE_REAL32, 20.0),
+                                         (b"GF_ACTION", int_99, mav.MAV_PARAM_TYPE_INT32, 2)):
+            conn.mav.param_set_send(1, 1, name, value, ptype)
             assert _statustext(conn, "Param set rejected: " + name.decode()) is not None
             stored = _param(conn, name.decode())  # an echo of the bad value would come first
             if stored.param_type == mav.MAV_PARAM_TYPE_INT32:
