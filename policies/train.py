@@ -219,6 +219,16 @@ def _radio_pool(cfg: TrainConfig, rng: np.random.Generator) -> dict[str, list[di
     return pool
 
 
+def _inside_fence_m(task: Task, u: np.ndarray) -> float:
+    """How far from the person along the unit bearing ``u`` a start stays a slot's flight inside
+    the task's fence (the person's own side of it: 0 for a person in the margin)."""
+    p = np.asarray(task.person_en_m, dtype=float) - np.asarray(task.fence_center_en_m, dtype=float)
+    r = max(task.fence_radius_m - task.step_m, 0.0)
+    b = float(p @ u)
+    disc = b * b - (float(p @ p) - r * r)
+    return max(-b + math.sqrt(disc), 0.0) if disc >= 0.0 else 0.0
+
+
 def sample_tasks(cfg: TrainConfig, rng: np.random.Generator, frac_hi: float,
                  radios: dict[str, list[dict[str, float] | None]]) -> list[Task]:
     """``tasks_per_env`` tasks: scenario, radio variant, shadowing and a start distance."""
@@ -231,7 +241,9 @@ def sample_tasks(cfg: TrainConfig, rng: np.random.Generator, frac_hi: float,
         frac = rng.uniform(min(cfg.curriculum_start_frac, frac_hi), frac_hi)
         d = max(frac * base.start_distance_m, 2.0 * base.found_radius_m)
         b = rng.uniform(0.0, 2.0 * math.pi) if cfg.start_bearing_deg is None else math.radians(cfg.start_bearing_deg)
-        start = np.asarray(base.person_en_m) + d * np.array([math.cos(b), math.sin(b)])
+        u = np.array([math.cos(b), math.sin(b)])
+        d = min(d, _inside_fence_m(base, u))  # (a start beyond the fence was moved onto it in one slot)
+        start = np.asarray(base.person_en_m) + d * u
         oracle = int(math.ceil(max(d - base.found_radius_m, 0.0) / base.step_m)) + 1
         budget = int(min(cfg.max_slots, max(60, cfg.slot_budget_factor * oracle)))
         tasks.append(make_task(sc, radio=radio, max_slots=budget, start_en_m=tuple(start),

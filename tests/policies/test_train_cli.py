@@ -132,3 +132,21 @@ def test_an_out_path_that_cannot_be_written_is_refused_before_training(tmp_path)
     made = tmp_path / "new" / "folder" / "t.pt"  # a missing folder is made, as the checkpoint did
     _cli("train", "rl", *SMALL, "--steps", "32", "--out", made)
     assert made.is_file() and not list(made.parent.glob(".write-test-*"))
+
+
+@pytest.mark.parametrize("scenario", ["valley", "plain_08r", "plain", "canyon"])
+def test_training_starts_lie_inside_the_fence(scenario):
+    """At the full start range some valley (10 %) and plain_08r (37 %) starts had lain beyond the
+    fence, where the environment's clip moved the drone onto it in one slot."""
+    import math
+
+    import numpy as np
+
+    from policies.train import TrainConfig, _radio_pool, sample_tasks
+
+    cfg = TrainConfig(algo="rl", scenarios=(scenario,), tasks_per_env=40, start_bearing_deg=None)
+    rng = np.random.default_rng(0)
+    tasks = sample_tasks(cfg, rng, 1.0, _radio_pool(cfg, np.random.default_rng(1)))
+    for t in tasks:
+        off = math.dist(t.start_en_m, t.fence_center_en_m)
+        assert off <= t.fence_radius_m - t.step_m + 1e-6, (scenario, t.start_en_m)
