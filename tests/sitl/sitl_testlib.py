@@ -218,3 +218,66 @@ def wait_heartbeat(conn, pred, timeout_s: float = 10.0):
         if hb is not None and hb.get_srcComponent() == 1 and pred(hb):
             return hb
     raise AssertionError("no heartbeat satisfying the condition")
+
+
+# -- a VehicleServer in the test's own process -----------------------------------------------------
+from sitl.vehicle.autopilot import Autopilot  # noqa: E402
+from sitl.vehicle.params import ParamStore, default_params  # noqa: E402
+from sitl.vehicle.server import Link, VehicleServer  # noqa: E402
+from sitl.vehicle.telemetry import Home, TelemetryBuilder  # noqa: E402
+
+
+class ServedVehicle:
+    """A VehicleServer on a thread: a pymavlink GCS link and, optionally, a companion link."""
+
+    def __init__(self, companion_port: int | None = None, speed: float = 8.0) -> None:
+        port = free_udp_port()
+        self.ap = Autopilot(ParamStore(default_params(40.0, 20.0, 0.0)))
+        links = [Link("gcs", f"udpout:127.0.0.1:{port}")]
+        if companion_port is not None:
+            links.append(Link("companion", f"udpout:127.0.0.1:{companion_port}"))
+        self.setpoints: list[tuple[int, int, bool]] = []
+        real = self.ap.on_setpoint
+
+        def recording(frame, mask, *args):
+            taken = real(frame, mask, *args)
+            self.setpoints.append((frame, mask, taken))
+            return taken
+
+        self.ap.on_setpoint = recording
+        self.server = VehicleServer(self.ap, TelemetryBuilder(self.ap, Home(31.588333, 50.026944), 1.7e9),
+                                    links, speed=speed)
+        self.errors: list[BaseException] = []
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        self.conn = gcs(port)
+
+    def _run(self) -> None:
+        try:
+            self.server.run()
+        except BaseException as exc:  # the test asserts there is none
+            self.errors.append(exc)
+
+    def close(self) -> None:
+        self.server.stop()
+        self.thread.join(5.0)
+        self.conn.close()
+        for link in self.server.links:
+            if link.conn is not None:
+                link.conn.close()
+
+
+def statustext(conn, needle: str, timeout_s: float = 3.0):
+    """The first STATUSTEXT holding ``needle`` within ``timeout_s``, or None."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+        if msg is not None and needle in msg.text:
+            return msg
+    return None
+
+
+def drain(conn) -> None:
+    """Read and drop every message that has come."""
+    while conn.recv_match(blocking=False) is not None:
+        pass

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 from sitl_testlib import FAST_SCENARIO, REPO, SPEED, command, free_udp_port, gcs, start_sitl, wait_heartbeat
+from sitl_testlib import statustext as _statustext
 
 from sitl.vehicle.modes import FlightMode
 from sitl.wire.codec import FrameDecoder, Report
@@ -289,15 +290,6 @@ def test_injected_mavlink_signal_loss_silences_the_vehicle_and_trips_offboard_lo
         assert hb.custom_mode in (FlightMode.HOLD.custom_mode, FlightMode.POSCTL.custom_mode)
     finally:
         conn.close()
-
-
-def _statustext(conn, needle: str, timeout_s: float = 3.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
-        if msg is not None and needle in msg.text:
-            return msg
-    return None
 
 
 def test_malformed_commands_params_and_setpoints_are_answered_and_the_vehicle_flies_on(sitl_factory):

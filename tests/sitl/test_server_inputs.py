@@ -5,47 +5,14 @@ of the vehicle; the MAVLink-signal restore is heard over COMMAND_INT as well as 
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mav
-from sitl_testlib import command, free_udp_port, gcs, wait_heartbeat
-
-from sitl.vehicle.autopilot import Autopilot
-from sitl.vehicle.params import ParamStore, default_params
-from sitl.vehicle.server import Link, VehicleServer
-from sitl.vehicle.telemetry import Home, TelemetryBuilder
+from sitl_testlib import ServedVehicle as Served
+from sitl_testlib import command, wait_heartbeat
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(60)]
-
-
-class Served:
-    """A VehicleServer running on a thread, sending to a ground station bound to 127.0.0.1."""
-
-    def __init__(self) -> None:
-        port = free_udp_port()
-        self.ap = Autopilot(ParamStore(default_params(40.0, 20.0, 0.0)))
-        self.server = VehicleServer(self.ap, TelemetryBuilder(self.ap, Home(31.588333, 50.026944), 1.7e9),
-                                    [Link("gcs", f"udpout:127.0.0.1:{port}")], speed=8.0)
-        self.errors: list[BaseException] = []
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        self.conn = gcs(port)
-
-    def _run(self) -> None:
-        try:
-            self.server.run()
-        except BaseException as exc:  # the test asserts there is none
-            self.errors.append(exc)
-
-    def close(self) -> None:
-        self.server.stop()
-        self.thread.join(5.0)
-        self.conn.close()
-        for link in self.server.links:
-            if link.conn is not None:
-                link.conn.close()
 
 
 @pytest.fixture

@@ -15,7 +15,6 @@ from __future__ import annotations
 import asyncio
 import math
 import struct
-import threading
 import time
 
 import numpy as np
@@ -23,13 +22,14 @@ import pytest
 from mavsdk.plugins.offboard import VelocityNedYaw
 from mavsdk.plugins.telemetry import FlightMode as MavsdkMode
 from pymavlink.dialects.v20 import common as mav
-from sitl_testlib import command, free_udp_port, gcs, mavsdk_drone, takeoff_to, wait_heartbeat, wait_mode
+from sitl_testlib import ServedVehicle as Served
+from sitl_testlib import command, free_udp_port, mavsdk_drone, takeoff_to, wait_heartbeat, wait_mode
+from sitl_testlib import drain as _drain
+from sitl_testlib import statustext as _statustext
 
 from sitl.vehicle.autopilot import ACCEPTED, TEMPORARILY_REJECTED, Autopilot
 from sitl.vehicle.modes import FlightMode
 from sitl.vehicle.params import ParamStore, default_params
-from sitl.vehicle.server import Link, VehicleServer
-from sitl.vehicle.telemetry import Home, TelemetryBuilder
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
 
@@ -206,46 +206,6 @@ def test_takeoff_while_disarmed_is_accepted_and_the_next_arm_climbs_to_its_altit
 
 
 # ----- the same over MAVLink: the server in this process --------------------------------------------
-class Served:
-    """A VehicleServer on a thread: a pymavlink GCS link and, optionally, a companion link."""
-
-    def __init__(self, companion_port: int | None = None, speed: float = 8.0) -> None:
-        port = free_udp_port()
-        self.ap = Autopilot(ParamStore(default_params(40.0, 20.0, 0.0)))
-        links = [Link("gcs", f"udpout:127.0.0.1:{port}")]
-        if companion_port is not None:
-            links.append(Link("companion", f"udpout:127.0.0.1:{companion_port}"))
-        self.setpoints: list[tuple[int, int, bool]] = []
-        real = self.ap.on_setpoint
-
-        def recording(frame, mask, *args):
-            taken = real(frame, mask, *args)
-            self.setpoints.append((frame, mask, taken))
-            return taken
-
-        self.ap.on_setpoint = recording
-        self.server = VehicleServer(self.ap, TelemetryBuilder(self.ap, Home(31.588333, 50.026944), 1.7e9),
-                                    links, speed=speed)
-        self.errors: list[BaseException] = []
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        self.conn = gcs(port)
-
-    def _run(self) -> None:
-        try:
-            self.server.run()
-        except BaseException as exc:  # the test asserts there is none
-            self.errors.append(exc)
-
-    def close(self) -> None:
-        self.server.stop()
-        self.thread.join(5.0)
-        self.conn.close()
-        for link in self.server.links:
-            if link.conn is not None:
-                link.conn.close()
-
-
 @pytest.fixture
 def served():
     s = Served()
@@ -255,19 +215,6 @@ def served():
         s.close()
     assert not s.thread.is_alive() and not s.errors and s.server.bad_messages == 0
 
-
-def _statustext(conn, needle: str, timeout_s: float = 3.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
-        if msg is not None and needle in msg.text:
-            return msg
-    return None
-
-
-def _drain(conn) -> None:
-    while conn.recv_match(blocking=False) is not None:
-        pass
 
 
 def _param_values(conn, name: str, timeout_s: float) -> list:
