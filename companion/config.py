@@ -351,15 +351,11 @@ def _check_fence(cfg: CompanionConfig, bad: Any, origins: dict[str, str]) -> Non
     """The allowed disc (the fence less its margin, one slot of flight) must contain home, where the
     search starts: a fence elsewhere sends the drone on a long transit clipped toward it."""
     margin = cfg.speed_m_s * cfg.slot_s
-    if cfg.geofence is None:
-        key, where = "search_radius_m", ""
-        fence = Geofence((0.0, 0.0), float(cfg.search_radius_m))
-    else:
-        key, where = "geofence", f"{cfg.geofence}: "
-        try:
-            fence = load_geofence(cfg.geofence)
-        except ConfigError as exc:
-            raise bad("geofence", str(exc)) from exc
+    key, where = ("search_radius_m", "") if cfg.geofence is None else ("geofence", f"{cfg.geofence}: ")
+    try:
+        fence = cfg.fence()
+    except ConfigError as exc:
+        raise bad("geofence", str(exc)) from exc
     if fence.radius_m <= margin:
         raise bad(key, f"{where}radius {fence.radius_m:g} m is not larger than the fence margin {margin:g} m "
                   "(one slot of flight, speed_m_s * slot_s): no room is left to search in")
