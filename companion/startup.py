@@ -31,10 +31,12 @@ from companion.vehicle import VehicleError
 log = logging.getLogger(__name__)
 
 TAKEOFF_ALT_M = 20.0
+"""takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
 CLIMB_SLACK_S = 60.0
 """vehicle seconds the climb to the search altitude may take beyond twice its flight at
 max_climb_m_s (the altitude loop's slow end, a vehicle slower than asked)"""
-"""takeoff climbs this high in Takeoff mode; the rest of the climb is flown in offboard"""
+IN_AIR_WAIT_S = 5.0
+"""wall seconds a takeoff start waits for the autopilot's landed state (EXTENDED_SYS_STATE, 1 Hz or more)"""
 
 FAILSAFE_MODES = frozenset({"RETURN_TO_LAUNCH", "LAND"})
 """modes the autopilot's failsafes put the vehicle in: the companion never takes offboard from them"""
@@ -52,6 +54,8 @@ class StartupMixin:
                 raise VehicleError(f"LoRa port {cfg.lora} did not open within {cfg.health_timeout_s:.0f} s "
                                    f"(at {cfg.baud} baud)")
             await asyncio.sleep(0.2)
+        if cfg.start == "takeoff" and not await self._on_the_ground():  # (a flying vehicle is no armable one)
+            return
         if not await self._unless_stopped(self.vehicle.wait_healthy(
                 max(deadline - time.monotonic(), 1.0), need_armable=cfg.start == "takeoff")):
             self._stopped("waiting for the vehicle's health")
@@ -86,6 +90,27 @@ class StartupMixin:
         elif not await self._handover():
             return
         await self._climb()
+
+    async def _on_the_ground(self) -> bool:
+        """A takeoff start is for a vehicle on the ground. One already in the air is someone's
+        flight: arming and a takeoff command would take it from its pilot with nobody asked (PX4
+        takes a takeoff in the air and climbs). The companion refuses and touches nothing; an
+        airborne start is a handover (``--wait-for-handover``), which the pilot confirms.
+        Waits up to IN_AIR_WAIT_S for the autopilot to say whether it flies."""
+        st = self.vehicle.state
+        deadline = time.monotonic() + IN_AIR_WAIT_S
+        while not st.in_air_known and time.monotonic() < deadline:
+            if self._stopped("waiting for the vehicle's landed state"):
+                return False
+            await asyncio.sleep(0.1)
+        if not st.in_air_known:
+            raise VehicleError(f"the vehicle did not report whether it is in the air within {IN_AIR_WAIT_S:.0f} s: "
+                               "a takeoff start needs to know it stands on the ground")
+        if st.in_air:
+            raise VehicleError(f"takeoff start refused: the vehicle is already in the air (mode {st.mode}); "
+                               "an airborne vehicle is taken only by a handover its pilot confirms: "
+                               "start the companion with --wait-for-handover")
+        return True
 
     def _stopped(self, where: str) -> bool:
         """True (and logged) when an operator stop has come: the startup goes no further."""

@@ -67,6 +67,8 @@ class VehicleState:
     mode: str = "UNKNOWN"
     armed: bool = False
     in_air: bool = False
+    in_air_known: bool = False
+    """True once the autopilot has said whether it is in the air (``in_air`` is a default before)"""
     t_boot_s: float | None = None
     """vehicle clock (LOCAL_POSITION_NED.time_boot_ms / 1000)"""
     pos_ned_m: tuple[float, float, float] | None = None
@@ -255,6 +257,7 @@ class Vehicle:
     async def _in_air_stream(self) -> None:
         async for in_air in self.telemetry.subscribe_in_air():
             self.state.in_air = bool(in_air)
+            self.state.in_air_known = True
 
     async def _armed_stream(self) -> None:
         async for armed in self.telemetry.subscribe_armed():

@@ -38,8 +38,12 @@ class Knobs:
     rate: float = 4.0
     """vehicle seconds per wall second (the SITL's speed factor)"""
     start_pos_ned_m: tuple[float, float, float] = (0.0, 0.0, -300.0)
-    armed: bool = True
-    in_air: bool = True
+    """(a shortcut: the takeoff leaves the fake where it stands, so a search starts at once)"""
+    armed: bool = False
+    in_air: bool = False
+    """a takeoff start is for a vehicle on the ground; a handover's tests say ``in_air=True``"""
+    landed_state_known: bool = True
+    """False: the autopilot never says whether it is in the air (no EXTENDED_SYS_STATE)"""
     mode0: str = "POSCTL"
     takeoff_s: float = 0.0
     """vehicle seconds the takeoff climb takes (the stop is looked at meanwhile)"""
@@ -98,6 +102,7 @@ class FakeVehicle(Vehicle):
         st.home_lat_deg, st.home_lon_deg = 47.0, 8.0
         st.lat_deg, st.lon_deg = 47.0, 8.0
         st.armed, st.in_air = self.k.armed, self.k.in_air
+        st.in_air_known = self.k.landed_state_known
         self.k.calls.append(("connect",))
 
     def close(self) -> None:

@@ -351,7 +351,7 @@ def test_a_handover_flag_file_left_from_before_does_not_confirm(missions, capsys
     flag.touch()
     old = time_mod.time() - 600.0
     os.utime(flag, (old, old))
-    k = Knobs(stop_at_t_s=125.0)
+    k = Knobs(stop_at_t_s=125.0, armed=True, in_air=True)
     m, fake = missions(k, start="handover", handover_confirm=str(flag))
 
     def touch():

@@ -83,7 +83,7 @@ def test_a_search_that_would_start_outside_the_geofence_is_not_started(missions,
 def test_a_vehicle_already_in_offboard_is_no_handover(missions, capsys):
     """The pilot's switch, not a state: a companion (re)started while the vehicle is in offboard
     neither streams into it nor takes it until the pilot has left offboard and chosen it again."""
-    k = Knobs(rate=8.0, mode0="OFFBOARD")
+    k = Knobs(rate=8.0, mode0="OFFBOARD", armed=True, in_air=True)
     m, fake = missions(k, policy=EAST, start="handover", handover_confirm="offboard", max_mission_s=6.0,
                        search_radius_m=FAR)
 
@@ -205,7 +205,7 @@ def test_a_handover_confirmed_after_the_pilot_landed_is_refused(missions, capsys
     import threading
 
     flag = tmp_path / "handover"
-    k = Knobs(rate=8.0)
+    k = Knobs(rate=8.0, armed=True, in_air=True)
     m, fake = missions(k, policy=EAST, start="handover", handover_confirm=str(flag), search_radius_m=FAR)
 
     def land_then_confirm():

@@ -112,3 +112,53 @@ def test_handover_never_arms_then_searches_after_the_pilot_selects_offboard(tmp_
         stop(sitl)
         if conn is not None:
             conn.close()
+
+
+def test_a_takeoff_start_over_a_pilots_flight_is_refused_and_touches_nothing(tmp_path):
+    """The pilot flies; a companion started with the default takeoff start would have armed and
+    sent a takeoff (PX4 takes one in the air) with nobody asked. It refuses, exits 2 and leaves
+    the vehicle in the pilot's mode."""
+    mav_port, gcs_port = free_udp_port(), free_udp_port()
+    pty = tmp_path / "lora"
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--scenario", str(SCENARIO), "--speed", str(SPEED),
+                             "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+                             "--lora-pty-link", str(pty)], cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=open(tmp_path / "sitl.log", "w"))
+    comp = None
+    conn = None
+    try:
+        deadline = time.monotonic() + 60
+        while not pty.exists():
+            assert sitl.poll() is None and time.monotonic() < deadline, "sitl run did not start"
+            time.sleep(0.05)
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+        assert heartbeat(conn, 15) is not None
+        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+                       math.nan) == mav.MAV_RESULT_ACCEPTED
+        auto_loiter = (3 << 24) | (4 << 16)  # PX4's custom mode once its takeoff has ended: AUTO.LOITER
+        deadline = time.monotonic() + 30.0
+        pilots = []
+        while not pilots or pilots[-1].custom_mode != auto_loiter:  # the pilot's climb
+            assert time.monotonic() < deadline, "the pilot's takeoff did not end in Hold"
+            hb = heartbeat(conn)
+            if hb is not None and hb.get_srcComponent() == 1:
+                pilots.append(hb)
+        comp = subprocess.Popen([sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
+                                 "--lora", str(pty), "--policy", "greedy", "--takeoff"], cwd=REPO,
+                                stdout=subprocess.PIPE, stderr=open(tmp_path / "companion.log", "w"), text=True)
+        out, _ = comp.communicate(timeout=90)
+        res = json.loads(out.strip().splitlines()[-1])
+        assert comp.returncode == 2 and "already in the air" in res["error"], res
+        assert res["slots"] == 0
+        log = (tmp_path / "companion.log").read_text()
+        assert "taking off" not in log
+        after = [hb for hb in (heartbeat(conn) for _ in range(4)) if hb is not None and hb.get_srcComponent() == 1]
+        assert after and all(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED for hb in after)
+        assert {hb.custom_mode for hb in after} == {pilots[-1].custom_mode}, "the vehicle's mode was changed"
+    finally:
+        if comp is not None:
+            stop(comp)
+        stop(sitl)
+        if conn is not None:
+            conn.close()
