@@ -167,7 +167,12 @@ class LoRaSAREnv(gym.Env):
     scenario file's key (a bad one is a ``ValueError`` naming it). ``reset(seed=..., options=...)`` takes the same
     keys plus ``scenario``, ``start_mode`` and ``task`` (a prebuilt ``Task``), so meta-RL
     can sample a task per episode; with no task keys the previous task is kept. Channel maps
-    are cached per (scenario, seed, person, radio, altitude).
+    are cached per (scenario, seed, person, radio, altitude). ``reset(seed=s)`` seeds the
+    episode's draws (start bearing, fading, noise, lost beacons), not the map: the terrain and
+    its shadowing field stay the scenario's, so episodes differ only in those draws unless
+    ``options={"shadow_seed": k}`` draws a fresh shadowing field on the same terrain (as
+    ``policies eval`` does per search) or ``options={"seed": k}`` builds the scenario's world
+    from another seed (another terrain geometry).
 
     ## Rendering
     None: ``metadata["render_modes"]`` is empty, ``render_mode`` must be None (any other value
