@@ -4,6 +4,10 @@
 #   make            build node/flgw/glgw .elf + .hex, print avr-size, enforce the budgets
 #   make test       build and run the host unit tests (gcc, ASan + UBSan)
 #   make sim        build the simavr harness build/sim/lorasim
+#   make test-images  test-only images under build/avr-test/ (never shipped, not in `all`):
+#                   BOARD_hang.elf  hal_avr.c with -DFW_TEST_HANG_AFTER_MS=3000: the main loop
+#                                   stops 3 s after each boot, the watchdog must reset it;
+#                   BOARD_nowdt.elf the same with -DFW_TEST_NO_WATCHDOG: the control, never recovers
 #   make clean
 
 MCU      ?= atmega328p
@@ -45,8 +49,12 @@ glgw_SRC := src/main_glgw.c src/glgw_app.c src/hal_avr.c $(LIB_SRC)
 GOLDEN_JSON := protocol/golden_vectors.json
 GOLDEN_H := $(BUILD)/gen/golden_vectors.h
 
-HOST_SRC := $(wildcard test/*.c) host/hal_host.c sim/sx1278_model.c $(LIB_SRC) $(APP_SRC)
+# The three main() files are in the host tests too (test/test_watchdog.c runs their loops),
+# each renamed to host_main_BOARD.
+MAIN_SRC := $(foreach p,$(PROGRAMS),src/main_$(p).c)
+HOST_SRC := $(wildcard test/*.c) host/hal_host.c sim/sx1278_model.c $(LIB_SRC) $(APP_SRC) $(MAIN_SRC)
 HOST_OBJ := $(patsubst %.c,$(BUILD)/host/%.o,$(HOST_SRC))
+$(foreach p,$(PROGRAMS),$(eval $(BUILD)/host/src/main_$(p).o: HOST_CFLAGS += -Dmain=host_main_$(p)))
 HOST_BIN := $(BUILD)/host/test_firmware
 
 SIM_SRC := $(wildcard sim/*.c) src/lora_math.c
@@ -56,7 +64,7 @@ SIM_BIN := $(BUILD)/sim/lorasim
 ELFS := $(foreach p,$(PROGRAMS),$(BUILD)/avr/$(p).elf)
 HEXS := $(ELFS:.elf=.hex)
 
-.PHONY: all test sim clean size budget
+.PHONY: all test sim clean size budget test-images
 all: $(HEXS) budget
 
 define avr_program
@@ -69,6 +77,31 @@ $(BUILD)/avr/$(1).elf: $$($(1)_OBJ)
 -include $$($(1)_OBJ:.o=.d)
 endef
 $(foreach p,$(PROGRAMS),$(eval $(call avr_program,$(p))))
+
+# Test-only images: the shipped objects of each board, linked with a hal_avr.o built with the
+# variant's switches (see the top of src/hal_avr.c). The hang time is fixed: the simavr test
+# (tests/firmware/test_simavr_watchdog.py) times the resets against it.
+TEST_HANG_MS := 3000
+TEST_VARIANTS := hang nowdt
+hang_DEFS := -DFW_TEST_HANG_AFTER_MS=$(TEST_HANG_MS)
+nowdt_DEFS := -DFW_TEST_HANG_AFTER_MS=$(TEST_HANG_MS) -DFW_TEST_NO_WATCHDOG
+TEST_ELFS := $(foreach p,$(PROGRAMS),$(foreach v,$(TEST_VARIANTS),$(BUILD)/avr-test/$(p)_$(v).elf))
+
+define avr_test_variant
+$(BUILD)/avr-test/$(1)/hal_avr.o: src/hal_avr.c
+	@mkdir -p $$(dir $$@)
+	$(AVR_CC) $(AVR_CFLAGS) $$($(1)_DEFS) -c $$< -o $$@
+-include $(BUILD)/avr-test/$(1)/hal_avr.d
+endef
+$(foreach v,$(TEST_VARIANTS),$(eval $(call avr_test_variant,$(v))))
+
+define avr_test_image
+$(BUILD)/avr-test/$(1)_$(2).elf: $$(filter-out %/hal_avr.o,$$($(1)_OBJ)) $(BUILD)/avr-test/$(2)/hal_avr.o
+	$(AVR_CC) $(AVR_LDFLAGS) $$^ -o $$@
+endef
+$(foreach p,$(PROGRAMS),$(foreach v,$(TEST_VARIANTS),$(eval $(call avr_test_image,$(p),$(v)))))
+
+test-images: $(TEST_ELFS)
 
 $(BUILD)/avr/%.hex: $(BUILD)/avr/%.elf
 	$(AVR_OBJCOPY) -O ihex -R .eeprom $< $@

@@ -31,6 +31,7 @@ void host_reset(void)
 {
     memset(&g_host, 0, sizeof(g_host));
     sxm_init(&g_host.chip, on_tx, on_dio0, NULL);
+    g_host.reset_cause = HAL_RESET_POWER_ON;
 }
 
 void host_bus_clear(void)
@@ -77,6 +78,24 @@ void host_uart_push_str(const char *s)
 void hal_init(void)
 {
     g_host.uart_rx_on = false; /* as hal_avr.c: transmitter only */
+    g_host.wdt_on = true;      /* as hal_avr.c: the watchdog runs from here on */
+    g_host.last_feed_us = g_host.now_us;
+}
+
+void hal_watchdog_feed(void)
+{
+    uint64_t gap = g_host.now_us - g_host.last_feed_us;
+    if (gap > g_host.max_feed_gap_us) {
+        g_host.max_feed_gap_us = gap;
+    }
+    g_host.last_feed_us = g_host.now_us;
+    g_host.wdt_feeds++;
+    g_host.fed_since_sleep = true;
+}
+
+uint8_t hal_reset_cause(void)
+{
+    return g_host.reset_cause;
 }
 
 void hal_spi_select(void)
@@ -145,9 +164,16 @@ uint16_t hal_uart_rx_overruns(void)
 void hal_sleep(void)
 {
     g_host.sleeps++;
+    if (!g_host.fed_since_sleep) {
+        g_host.sleeps_unfed++;
+    }
+    g_host.fed_since_sleep = false;
     if (g_host.dio0_edges > 0u || (g_host.uart_rx_on && g_host.uart_rx_pos < g_host.uart_rx_len)) {
         g_host.sleeps_refused++; /* as hal_avr.c: a latched edge or an unread byte */
-        return;
+    } else {
+        host_advance_us(1000u);
     }
-    host_advance_us(1000u);
+    if (g_host.on_sleep != NULL) {
+        g_host.on_sleep();
+    }
 }

@@ -6,7 +6,11 @@
  * the test says so, or by 1 ms per hal_sleep() call that sleeps. The UART is two byte
  * queues. Like hal_avr.c, the receiver starts off (host_reset = after hal_init): bytes
  * pushed while it is off are lost, and while it is on hal_sleep() returns at once, without
- * time passing, as long as a pushed byte has not been read.
+ * time passing, as long as a pushed byte has not been read. The watchdog is a set of
+ * counters: hal_init starts it, hal_watchdog_feed counts, hal_sleep counts the sleeps not
+ * preceded by a feed; hal_reset_cause returns reset_cause (HAL_RESET_POWER_ON after
+ * host_reset). on_sleep, when set, runs at the end of each hal_sleep(): the host tests use
+ * it to play a scenario into the real main() and to leave its endless loop (longjmp).
  */
 #ifndef HAL_HOST_H
 #define HAL_HOST_H
@@ -47,6 +51,14 @@ typedef struct {
     size_t n_tx;
     unsigned sleeps;
     unsigned sleeps_refused;            /* hal_sleep() calls that returned at once */
+    bool wdt_on;                        /* hal_init started the watchdog */
+    unsigned wdt_feeds;                 /* hal_watchdog_feed() calls */
+    unsigned sleeps_unfed;              /* hal_sleep() calls with no feed since the previous sleep */
+    bool fed_since_sleep;
+    uint64_t last_feed_us;              /* time of the last feed (of hal_init before the first) */
+    uint64_t max_feed_gap_us;           /* longest time between two feeds */
+    uint8_t reset_cause;                /* what hal_reset_cause() returns */
+    void (*on_sleep)(void);             /* test hook, see above */
 } host_board_t;
 
 extern host_board_t g_host;

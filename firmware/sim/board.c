@@ -19,6 +19,10 @@
 #define DIO0_PIN 2
 #define SPI_INSTANCE 0 /* the 328P's SPI is registered under the integer 0, not '0' */
 #define UART_INSTANCE '0'
+/* ATmega328P data-space addresses (datasheet register summary): MCUSR (I/O 0x34) and WDTCSR. */
+#define MCUSR_ADDR 0x54u
+#define MCUSR_WDRF 0x08u
+#define WDTCSR_ADDR 0x60u
 
 uint64_t board_now_us(const board_t *b)
 {
@@ -212,6 +216,11 @@ static avr_cycle_count_t stop_timer(struct avr_t *avr, avr_cycle_count_t when, v
     return 0;
 }
 
+uint8_t board_wdtcsr(const board_t *b)
+{
+    return b->avr->data[WDTCSR_ADDR];
+}
+
 void board_run_until(board_t *b, uint64_t t_us)
 {
     avr_cycle_count_t target = (avr_cycle_count_t)(t_us * CYCLES_PER_US);
@@ -233,6 +242,17 @@ void board_run_until(board_t *b, uint64_t t_us)
         bool now_reset = (b->avr->pc == 0u);
         if (now_reset && !at_reset) {
             b->resets++;
+            /* simavr's watchdog has just reset the core (avr_reset) and set WDRF; nothing has
+             * run since, so the firmware has not read and cleared MCUSR yet. A jump to 0 leaves
+             * MCUSR as the firmware left it (cleared at boot). */
+            if ((b->avr->data[MCUSR_ADDR] & MCUSR_WDRF) != 0u) {
+                b->wdt_resets++;
+            }
+            /* avr_reset dropped every cycle timer, ours too (the clock itself runs on). The SX1278
+             * is a chip of its own: the MCU's reset leaves it as it was, mid-TX included. */
+            avr_cycle_timer_register(b->avr, target - b->avr->cycle, stop_timer, b);
+            b->tx_timer_armed = false;
+            arm_tx_timer(b);
         }
         at_reset = now_reset;
     }

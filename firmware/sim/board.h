@@ -42,6 +42,7 @@ struct board {
     uint64_t out_t_us;                /* time of the first byte in out */
     uint64_t sleep_cycles;            /* cycles spent in SLEEP */
     uint32_t resets;                  /* times the PC came back to the reset vector */
+    uint32_t wdt_resets;              /* of those, resets by the watchdog (WDRF set) */
     bool crashed;
     bool tx_timer_armed;              /* a cycle timer will complete the chip's TX */
     uint64_t tx_timer_end_us;
@@ -57,5 +58,7 @@ void board_run_until(board_t *b, uint64_t t_us);
 /* Queue bytes for the USART RX; they enter at the baud rate as the firmware reads them. */
 size_t board_uart_queue(board_t *b, const uint8_t *data, size_t len);
 void board_pump_uart(board_t *b);
+/* The firmware's WDTCSR (watchdog control: WDE 0x08, WDIE 0x40, prescaler WDP3 0x20, WDP2..0). */
+uint8_t board_wdtcsr(const board_t *b);
 
 #endif /* SIM_BOARD_H */

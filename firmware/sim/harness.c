@@ -13,7 +13,9 @@
  *                            chip was listening, "rx BOARD 0" when the packet was missed.
  *   uart BOARD HEX           bytes for BOARD's USART RX (they enter at 9600 baud). Reply "ok".
  *   stat BOARD               "stat BOARD t_us=.. sleep_us=.. resets=.. crashed=.. tx=.. rx=..
- *                            rx_missed=.. mode=.. uart_pending=.. uart_dropped=.."
+ *                            rx_missed=.. mode=.. uart_pending=.. uart_dropped=.. wdt_resets=..
+ *                            wdtcsr=.." (resets: the PC back at 0; wdt_resets: those with WDRF set,
+ *                            i.e. by the watchdog; wdtcsr: the watchdog control register, decimal)
  *   quit                     "bye", exit 0.
  * Events: "tx BOARD START_US END_US HEX" (a packet left BOARD's antenna), "uart BOARD T_US HEX"
  * (bytes BOARD wrote on USART TX since the last report, first byte at T_US).
@@ -172,11 +174,11 @@ static void cmd_stat(harness_t *h, char *args)
     }
     fprintf(h->out,
             "stat %s t_us=%llu sleep_us=%llu resets=%u crashed=%d tx=%u rx=%u rx_missed=%u mode=%u "
-            "uart_pending=%zu uart_dropped=%u\n",
+            "uart_pending=%zu uart_dropped=%u wdt_resets=%u wdtcsr=%u\n",
             b->name, (unsigned long long)board_now_us(b), (unsigned long long)(b->sleep_cycles / 16u),
             (unsigned)b->resets, b->crashed ? 1 : 0, (unsigned)b->chip.n_tx, (unsigned)b->chip.n_rx,
             (unsigned)b->chip.n_rx_missed, (unsigned)sxm_mode(&b->chip), b->uart_q_len,
-            (unsigned)b->uart_q_dropped);
+            (unsigned)b->uart_q_dropped, (unsigned)b->wdt_resets, (unsigned)board_wdtcsr(b));
 }
 
 int main(int argc, char **argv)

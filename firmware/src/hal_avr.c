@@ -9,13 +9,32 @@
  * unused pin (a floating input draws current while the CPU idles).
  * Timer0 in CTC mode gives the 1 ms tick. Sleep is IDLE so the tick, SPI and USART
  * keep running (POWER_SAVE would stop a synchronously clocked timer).
+ * Watchdog: boot_reset_cause() in .init3 saves and clears MCUSR and switches the watchdog
+ * off before the C runtime starts (after a watchdog reset it stays on at its shortest
+ * timeout, 16 ms); hal_init switches it on at WDTO_1S in reset mode (no interrupt).
+ *
+ * Test-only switches (build/avr-test images, `make test-images`; never in `all`):
+ *   FW_TEST_HANG_AFTER_MS=N  hal_watchdog_feed() never returns once hal_millis() >= N (the
+ *                            main loop stops; interrupts keep running), and hal_init writes
+ *                            'R' and hal_reset_cause() on the USART at each boot;
+ *   FW_TEST_NO_WATCHDOG      with the above: hal_init leaves the watchdog off (the control
+ *                            that shows the recovery is the watchdog's).
  */
 #include "hal.h"
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
+#include <avr/wdt.h>
 #include <util/atomic.h>
+
+#if defined(FW_TEST_NO_WATCHDOG) && !defined(FW_TEST_HANG_AFTER_MS)
+#error "FW_TEST_NO_WATCHDOG is only for the hang test image (FW_TEST_HANG_AFTER_MS)"
+#endif
+
+_Static_assert(HAL_RESET_POWER_ON == (1u << PORF) && HAL_RESET_EXTERNAL == (1u << EXTRF) &&
+                   HAL_RESET_BROWN_OUT == (1u << BORF) && HAL_RESET_WATCHDOG == (1u << WDRF),
+               "hal.h's reset-cause bits are MCUSR's");
 
 #ifndef F_CPU
 #error "F_CPU must be defined by the Makefile"
@@ -41,6 +60,21 @@ static volatile uint16_t g_rx_overruns;
 static volatile uint8_t g_tx_buf[TX_RING];
 static volatile uint8_t g_tx_head;
 static volatile uint8_t g_tx_tail;
+/* MCUSR at boot. In .noinit: .init4 clears .bss after boot_reset_cause() has written it. */
+static uint8_t g_reset_cause __attribute__((section(".noinit")));
+
+/* Runs from .init3, straight after .init2 has set the stack pointer and __zero_reg__, before
+ * .data is copied and .bss cleared (.init4) and before main(): the earliest C can run. WDRF
+ * must be cleared before WDE can be, and the 16 ms watchdog a watchdog reset leaves on must
+ * not run through the C runtime's start-up. naked: no prologue, no ret (it falls through
+ * into .init4); used: nothing calls it, the linker script's KEEP(*(.init3)) places it. */
+void boot_reset_cause(void) __attribute__((naked, used, section(".init3")));
+void boot_reset_cause(void)
+{
+    g_reset_cause = MCUSR;
+    MCUSR = 0u;
+    wdt_disable();
+}
 
 ISR(TIMER0_COMPA_vect)
 {
@@ -109,7 +143,31 @@ void hal_init(void)
     PORTD |= (uint8_t)(1u << PD0);
 
     set_sleep_mode(SLEEP_MODE_IDLE);
+#ifndef FW_TEST_NO_WATCHDOG
+    /* Reset mode, ~1 s (the 128 kHz watchdog oscillator, 2^17 cycles): README "Watchdog". */
+    wdt_enable(WDTO_1S);
+#endif
     sei();
+#ifdef FW_TEST_HANG_AFTER_MS
+    const uint8_t boot_marker[2] = {(uint8_t)'R', hal_reset_cause()};
+    (void)hal_uart_write(boot_marker, sizeof(boot_marker));
+#endif
+}
+
+void hal_watchdog_feed(void)
+{
+#ifdef FW_TEST_HANG_AFTER_MS
+    while (hal_millis() >= (uint32_t)(FW_TEST_HANG_AFTER_MS)) {
+        /* the main loop is stuck here; the tick and the USART interrupts run on */
+    }
+#endif
+    wdt_reset();
+}
+
+uint8_t hal_reset_cause(void)
+{
+    return (uint8_t)(g_reset_cause & (HAL_RESET_POWER_ON | HAL_RESET_EXTERNAL | HAL_RESET_BROWN_OUT |
+                                      HAL_RESET_WATCHDOG));
 }
 
 void hal_spi_select(void)

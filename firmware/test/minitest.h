@@ -29,5 +29,6 @@ void suite_sx1278(void);
 void suite_nmea(void);
 void suite_wire(void);
 void suite_apps(void);
+void suite_watchdog(void);
 
 #endif /* MINITEST_H */
