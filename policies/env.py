@@ -175,16 +175,21 @@ class LoRaSAREnv(gym.Env):
     from another seed (another terrain geometry).
 
     ## Rendering
-    None: ``metadata["render_modes"]`` is empty, ``render_mode`` must be None (any other value
-    is a ``ValueError`` at construction) and ``render()`` returns None.
+    ``render_mode="rgb_array"``: ``render()`` returns the search area from above as a
+    ``(256, 256, 3)`` uint8 frame, north up, spanning the fence (``policies.render``): the
+    terrain's hillshade, the fence (white), the person (red cross) and its found radius (red
+    ring), the path flown (yellow) and the drone (blue; white-rimmed when the last slot's
+    beacon was lost). ``render_mode=None`` (the default): ``render()`` returns None. Any other
+    mode is a ``ValueError`` at construction. ``metadata["render_fps"]`` (4) is a playback rate:
+    a slot is 2 s of flight.
 
     ## Version history
     * v0: initial version. (Under the same id: a discrete action that is not an integer, such
       as -0.5, 1.9, True or "3", was truncated to a move, and is now a ``ValueError``;
-      ``render_mode`` is now checked.)
+      ``render_mode`` is now checked. ``render_mode="rgb_array"`` added.)
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
     discrete = True
 
     def __init__(self, scenario: Any = "plain", history_len: int = 8, reward_mode: str = "power",
@@ -197,8 +202,8 @@ class LoRaSAREnv(gym.Env):
         if int(history_len) < 1:
             raise ValueError(f"history_len must be >= 1, got {history_len!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']} (this environment "
-                             f"does not render), got {render_mode!r}")
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
         self.history_len = int(history_len)
         self.reward_mode = reward_mode
         self.start_mode = start_mode
@@ -214,6 +219,9 @@ class LoRaSAREnv(gym.Env):
         self._rows = np.zeros(shape, dtype=np.float32)
         self.pos_en_m = np.zeros(2)
         self.slot = 0
+        self._path: list[np.ndarray] = []
+        self._received = True
+        self._render_bg: tuple[Task, np.ndarray] | None = None
 
     def _make_action_space(self) -> spaces.Space:
         return spaces.Discrete(5)
@@ -236,13 +244,23 @@ class LoRaSAREnv(gym.Env):
         last = np.array(int(Move.H)) if self.discrete else np.zeros(2)
         rep = self.task.observe(self.pos_en_m[None], self.np_random)
         self._push(rep, last)
+        self._path = [self.pos_en_m.copy()]
+        self._received = bool(rep["received"][0])
         info = self._info(rep)
         info["start_fallback"] = fell_back
         return self._rows.copy(), info
 
-    def render(self) -> None:
-        """No rendering (``render_mode`` is always None): returns None, as gymnasium specifies."""
-        return None
+    def render(self) -> np.ndarray | None:
+        """The frame of the slot just flown (``render_mode="rgb_array"``), else None."""
+        if self.render_mode is None:
+            return None
+        if self.task is None:
+            raise RuntimeError("LoRaSAR: call reset() before render()")
+        from policies import render as R
+
+        if self._render_bg is None or self._render_bg[0] is not self.task:
+            self._render_bg = (self.task, R.background(self.task))
+        return R.frame(self.task, np.array(self._path), self._received, self._render_bg[1])
 
     def step(self, action: Any):
         if self.task is None:
@@ -253,6 +271,8 @@ class LoRaSAREnv(gym.Env):
         self.slot += 1
         rep = self.task.observe(self.pos_en_m[None], self.np_random)
         self._push(rep, last)
+        self._path.append(self.pos_en_m.copy())
+        self._received = bool(rep["received"][0])
         d_after = float(self.task.distance_m(self.pos_en_m))
         terminated = bool(hover and d_after <= self.task.found_radius_m)
         truncated = bool(not terminated and self.slot >= self.task.max_slots)

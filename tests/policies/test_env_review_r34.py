@@ -192,8 +192,8 @@ def test_the_start_distribution_is_unchanged():
 
 @pytest.mark.parametrize("cls", [LoRaSAREnv, LoRaSARContinuousEnv])
 def test_an_unsupported_render_mode_is_refused_at_construction(cls):
-    assert cls.metadata["render_modes"] == []
-    for mode in ("human", "rgb_array", "ansi"):
+    assert cls.metadata["render_modes"] == ["rgb_array"]  # (the thirty-fifth round added it)
+    for mode in ("human", "ansi", "rgb"):
         with pytest.raises(ValueError, match="render_mode"):
             cls(render_mode=mode)
     env = cls()
@@ -202,5 +202,6 @@ def test_an_unsupported_render_mode_is_refused_at_construction(cls):
 
 
 def test_gym_make_with_a_render_mode_is_refused():
+    # (since the thirty-fifth round "human" is gymnasium's own: make wraps the rgb_array frames)
     with pytest.raises(ValueError, match="render_mode"), pytest.warns(UserWarning):
-        gym.make("LoRaSAR-v0", render_mode="human")
+        gym.make("LoRaSAR-v0", render_mode="ansi")
