@@ -17,7 +17,7 @@ help:
 	@echo "make demo      set up, then fly a simulated search mission in the canyon end to end"
 	@echo "make test      set up, then run lint, firmware host/simavr tests and the whole test suite"
 	@echo "make lint      ruff check"
-	@echo "make bench     benchmark tables (world, environment, policies, companion, SITL, firmware)"
+	@echo "make bench     benchmark tables (world, environment, policies, training, companion, SITL, firmware, search: long, 200 episodes a pair)"
 	@echo "make missions  the whole regression mission library"
 	@echo "make maps      render the built-in scenario maps into out/maps/"
 	@echo "make results   regenerate the README's results block (search table, trajectory figure)"
@@ -30,7 +30,9 @@ debs:
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@test -x $(PY) || { echo "==> creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+	@test -x $(PY) || { echo "==> creating $(VENV)"; \
+	  $(PYTHON) -m ensurepip --version >/dev/null 2>&1 || bash scripts/install-debs.sh python3-venv; \
+	  $(PYTHON) -m venv $(VENV); }
 	@echo "==> installing Python packages into $(VENV) (first time: torch is large, a few minutes)"
 	@$(PY) -m pip install -q --upgrade pip
 	@$(PY) -m pip install -q -e '.[dev]'

@@ -20,8 +20,9 @@ from companion import config as config_mod
 
 EPILOG = """\
 examples:
-  # against the simulator (python -m sitl run --scenario canyon --lora-pty-link /tmp/lorasar-lora)
-  python -m companion --policy bayes --takeoff --record /tmp/flight1
+  # against the simulator (python -m sitl run --scenario canyon --lora-pty-link /tmp/lorasar-lora):
+  # the canyon's height map and its 3 km search area, which the companion does not know by itself
+  python -m companion --policy bayes --takeoff --terrain canyon --search-radius-m 3000 --record /tmp/flight1
   # on the drone's companion computer, after the pilot has flown up and selected offboard
   python -m companion --config /etc/lorasar/companion.toml --wait-for-handover
   # check that a record replays to the same decisions
@@ -30,7 +31,9 @@ examples:
 safety: the companion streams setpoints >= 1 s before offboard, clips every move to its own
 geofence, stops commanding at once on any mode change it did not ask for (and never takes control
 back), hovers and searches an expanding square when reports stop, returns on low battery or when
-the mission budget is spent, and puts the vehicle in Hold on SIGINT/SIGTERM or a late decision.
+the mission budget is spent, and puts the vehicle in Hold on SIGINT/SIGTERM (a late decision: zero
+velocity at once, Hold at the second in a row). A takeoff start (the default) is refused on a vehicle
+already in the air.
 """
 
 

@@ -84,19 +84,22 @@ class CompanionConfig:
     handover_confirm: str = "offboard"
     """handover confirmation: 'offboard' (pilot selects offboard), 'key' (Enter on stdin), or a file path"""
     max_mission_s: float = 1200.0
-    """mission time budget on the vehicle clock, seconds; when spent: return to launch"""
+    """mission time budget on the vehicle clock, seconds, counted from the search's start (the takeoff and the
+    climb are not in it); when spent: return to launch"""
     record: str | None = None
     """folder for the flight record (JSON lines, summary, KML, GPX, PNG; '{utc}' becomes the start time)"""
     on_found: str = "hold"
     """after the person is found: 'hold' over the estimate or 'return' to launch"""
     lost_lora_slots: int = 5
-    """slots without a report before hovering, then flying an expanding-square search"""
+    """slots without a heard beacon (no report, or the gateway's missed-beacon reports) before hovering, then
+    flying an expanding-square search"""
     pattern_leg_m: float = 80.0
     """first leg of the expanding-square search pattern, metres (grows by one leg every two legs)"""
     battery_reserve: float = 0.25
     """battery fraction at which the mission ends with a return to launch"""
     health_timeout_s: float = 60.0
-    """how long to wait for the autopilot and its health checks at startup, seconds (wall clock)"""
+    """how long to wait at startup for the LoRa port, the autopilot and its health checks, seconds (wall clock);
+    then exit 2"""
     link_timeout_s: float = 3.0
     """no heartbeat for this long (wall clock) means the autopilot link is lost"""
     watchdog_fraction: float = 0.5

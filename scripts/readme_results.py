@@ -54,8 +54,8 @@ def markdown_table(search: list[dict]) -> str:
                          f"{_f(r.get('paper_gap_m'), 'd')} |")
             continue
         lines.append(
-            f"| {title} | {r['policy']} | {r['episodes']} | {r['success_rate']:.1%} | {r['slots_median']:.0f} | "
-            f"{r['slots_p90']:.0f} | {r['oracle_ratio_median']:.2f} | {_f(r.get('trajectory_gap_m'), '.0f')} | "
+            f"| {title} | {r['policy']} | {r['episodes']} | {r['success_rate']:.1%} | {r['slots_median']:g} | "
+            f"{r['slots_p90']:g} | {r['oracle_ratio_median']:.2f} | {_f(r.get('trajectory_gap_m'), '.0f')} | "
             f"{_f(r.get('estimate_error_m'), '.0f')} | {paper} | {_f(r.get('paper_gap_m'), 'd')} |")
     return "\n".join(lines)
 

@@ -37,7 +37,7 @@ from sitl.bench_search import POLICIES, available_policies, bench_search, format
 
 REPO = Path(__file__).resolve().parents[1]
 #: the vehicle README's documented largest reliable speed factor (sitl/vehicle/README.md)
-DOCUMENTED_MAX_SPEED = 8
+DOCUMENTED_MAX_SPEED = 16
 
 
 def row(section: str, what: str, value, unit: str, target=None, note: str = "", higher_is_better: bool = True):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import signal
 import sys
@@ -26,7 +27,8 @@ def add_parser(subparsers) -> None:
         "run", help="run the PX4-flavoured MAVLink vehicle and the LoRa gateway stream",
         description=("Simulate the drone: a MAVLink 2 vehicle that MAVSDK flies like PX4 SITL, the "
                      "person's beacon, the channel and the gateways' report frames on a pseudo-terminal. "
-                     "Runs until SIGINT/SIGTERM, then exits 0 and flushes the record."))
+                     "Runs until SIGINT/SIGTERM, then exits 0 and flushes the record."),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--scenario", required=True, help="built-in scenario name or a .toml path")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--link-seed", type=int, default=None,
@@ -44,18 +46,19 @@ def add_parser(subparsers) -> None:
                    help="gateway implementation behind the pty: Python twins, firmware under simavr, or none")
     p.add_argument("--lora-mode", choices=["onboard", "ground"], default="onboard",
                    help="the stream of the FL gateway on the drone's UART, or of the GL gateway at the station")
-    p.add_argument("--lora-pty-link", default=None, help="create this symlink to the gateway pty")
+    p.add_argument("--lora-pty-link", default=None, help=("create this symlink to the gateway pty (the companion's --lora default is "
+                         "/tmp/lorasar-lora; without this option the pty's name is the system's, printed at start)"))
     p.add_argument("--lora-stream-record", default=None, help="also record the raw serial stream (for replay)")
     p.add_argument("--record", default=None, help="write one JSON line per slot (state and ground truth)")
     p.add_argument("--vehicle", choices=["sim", "external"], default="sim",
                    help="simulate the vehicle, or follow an external one (--follow)")
     p.add_argument("--follow", default=None, help="MAVLink URL of the external vehicle, e.g. udpin:127.0.0.1:14551")
     p.add_argument("--pilot-override-at-s", type=float, default=None,
-                   help="simulated time at which the pilot flips the RC switch to POSCTL")
-    p.add_argument("--gps-failure-at-s", type=float, default=None, help="simulated time at which GPS fails")
+                   help="simulated time (s) at which the pilot flips the RC switch to POSCTL")
+    p.add_argument("--gps-failure-at-s", type=float, default=None, help="simulated time (s) at which GPS fails")
     p.add_argument("--wind-m-s", default="0,0", help="constant wind EAST,NORTH in m/s (costs battery)")
     p.add_argument("--gust-sigma-m-s", type=float, default=0.0,
-                   help="gust strength, standard deviation per horizontal axis (pushes the vehicle)")
+                   help="gust strength in m/s, standard deviation per horizontal axis (pushes the vehicle)")
     p.add_argument("--log-level", default="WARNING", type=str.upper, choices=LOG_LEVELS,
                    help="logging level (%(choices)s; any case)")
     p.set_defaults(func=run)
