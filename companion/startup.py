@@ -149,6 +149,12 @@ class StartupMixin:
             self.policy_error = f"policy {self.cfg.policy} cannot start a search (reset before arming): {exc!r}"
             self.sup.fail(self.policy_error)
             return False
+        if getattr(self.worker.policy, "uses_terrain", False) and not self.cfg.terrain:
+            msg = (f"policy {self.cfg.policy} has no height map (--terrain): it models the ground as flat; "
+                   "over relief (a canyon, ridges) its 95 % radius may stay above found_max_radius95_m "
+                   f"({self.cfg.found_max_radius95_m:.0f} m) and the search may not end with a find")
+            log.warning("%s", msg)
+            self._event("no height map: the policy models flat ground")
         return True
 
     async def _hold_own_takeoff(self) -> None:

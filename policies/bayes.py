@@ -81,6 +81,8 @@ from policies.tasks import HOVER_SPEED_FRACTION
 
 class BayesPolicy(FarFieldPlanner, RefinedGrids):
     name = "bayes"
+    uses_terrain = True
+    """reads ``SearchContext.terrain`` (the area's height map); without one it models flat ground"""
 
     def __init__(self, seed: int | None = 0, params: PlannerParams | None = None, **overrides):
         self.params = params or PlannerParams()

@@ -25,6 +25,17 @@ class AlwaysEast:
         return None
 
 
+class EastWithMap(AlwaysEast):
+    """AlwaysEast that says it reads the height map (as bayes does)."""
+
+    name = "east_with_map"
+    uses_terrain = True
+
+    def reset(self, ctx: SearchContext, seed: int | None = None) -> None:
+        super().reset(ctx, seed)
+        self.terrain = ctx.terrain
+
+
 class RandomWalk:
     """Seeded random moves, depending on the whole history: replay must reproduce them exactly."""
 

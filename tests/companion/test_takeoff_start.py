@@ -32,3 +32,18 @@ def test_a_takeoff_start_on_the_ground_takes_off(missions, capsys):
     m, fake = missions(k, policy=EAST, start="takeoff", max_mission_s=6.0, search_radius_m=50000.0)
     rc, res = fly(m, capsys)
     assert rc == 0 and "arm_and_takeoff" in k.names() and res["slots"] > 0
+
+
+def test_a_policy_that_reads_the_height_map_is_warned_of_its_absence(missions, capsys, caplog):
+    """The docs review's by-hand canyon flight: bayes with no --terrain flew the canyon as flat
+    ground, passed 12 m from the person and could not declare a find; nothing had said why."""
+    k = Knobs(rate=8.0)
+    m, fake = missions(k, policy=f"{POLICIES}:EastWithMap", start="takeoff", max_mission_s=4.0,
+                       search_radius_m=50000.0)
+    rc, res = fly(m, capsys)
+    assert rc == 0 and "has no height map (--terrain)" in caplog.text
+    caplog.clear()
+    k2 = Knobs(rate=8.0)
+    m2, _ = missions(k2, policy=EAST, start="takeoff", max_mission_s=4.0, search_radius_m=50000.0)
+    rc, res = fly(m2, capsys)
+    assert rc == 0 and "no height map" not in caplog.text
