@@ -108,7 +108,7 @@ def loop(policy: str, speed: float, scenario: str, timeout_s: float, of_loss_s: 
         mission.write_text(f'name = "bench"\nscenario = "{scenario}"\npolicy = "{policy}"\nspeed = {speed}\n'
                            f"{seed_line}[vehicle_params]\nCOM_OF_LOSS_T = {of_loss_s}\n")
         t0 = time.monotonic()
-        out = subprocess.run([sys.executable, "-m", "sitl", "mission", str(mission), "--report", tmp], cwd=REPO,
+        out = subprocess.run([sys.executable, "-m", "sitl", "mission", str(mission), "--report", tmp, "--no-figures"], cwd=REPO,
                              capture_output=True, text=True, timeout=timeout_s)
         wall = time.monotonic() - t0
         lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]

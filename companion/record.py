@@ -7,7 +7,8 @@ Layout of ``DIR``::
                    {"type": "end", ...} (the result) last
     summary.json   outcome, counters, estimate (written at the end)
     track.kml      trajectory for Google Earth;  track.gpx  the same as GPX 1.1
-    flight.png     received power vs slot, and the trajectory on the local map
+    flight.png     received power vs slot, and the trajectory on the local map (the geofence, the
+                   estimate, its 95 % circle and a zoom around it); the title says the outcome
 
 NaN is written as null so that every line is strict JSON.
 
@@ -83,6 +84,8 @@ class FlightRecord:
         self._header: dict[str, Any] | None = None
         """the header begun as line 1 with room reserved after it (``begin``), if any"""
         self._header_bytes = 0
+        self.header_fields: dict[str, Any] = {}
+        """every header field written so far (``begin`` and ``header``): what the picture knows of the flight"""
         self.t0_utc: str | None = None
         """the UTC at the search start ``t0_s`` (slot 0's boundary), set with the first slot: the GPX time base"""
 
@@ -101,6 +104,7 @@ class FlightRecord:
         Call it before any other line."""
         self._header = {"type": "header", "created_utc": datetime.now(UTC).isoformat(), "search_started": False,
                         **fields}
+        self.header_fields.update(self._header)
         text = json.dumps(jsonable(self._header), allow_nan=False)
         self._header_bytes = len(text) + reserve_bytes + 1
         self._write_raw(text.ljust(self._header_bytes - 1) + "\n")
@@ -109,6 +113,7 @@ class FlightRecord:
         """The header's search fields: into line 1 when ``begin`` wrote it (rewritten in place,
         the same length), else a header line of its own (a record without ``begin``, or fields
         too long for the room reserved: readers take the last header line)."""
+        self.header_fields.update(fields)
         if self._header is None or self.closed:
             self._write({"type": "header", "created_utc": datetime.now(UTC).isoformat(), **fields})
             return
@@ -173,7 +178,7 @@ class FlightRecord:
         # start_utc, is earlier by the whole startup), start_utc only for a record without one
         write_gpx(self.folder / "track.gpx", track, self.t0_utc or summary.get("start_utc"))
         try:
-            write_png(self.folder / "flight.png", self.slots, summary)
+            write_png(self.folder / "flight.png", self.slots, summary, self.header_fields)
         except Exception:  # noqa: BLE001 - a picture must never cost the record
             log.exception("flight.png could not be drawn; the rest of the record is complete")
 
@@ -253,40 +258,159 @@ def write_gpx(path: Path, track: list[tuple], start_utc: str | None) -> None:
     )
 
 
-def write_png(path: Path, slots: list[dict[str, Any]], summary: dict[str, Any]) -> None:
-    import matplotlib
+def _finite(*values: Any) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in values)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+def _truth_en_m(header: dict[str, Any]) -> tuple[float, float] | None:
+    """The person's true position when the record knows it (a simulation), else None."""
+    for part in (header.get("context"), header.get("config")):
+        if isinstance(part, dict) and part.get("simulation"):
+            t = part.get("truth_en_m")
+            if isinstance(t, list | tuple) and len(t) == 2 and _finite(*t):
+                return float(t[0]), float(t[1])
+    return None
+
+
+def _latlon_text(est: dict[str, Any]) -> str | None:
+    lat, lon = est.get("lat_deg"), est.get("lon_deg")
+    if not _finite(lat, lon):
+        return None
+    return f"{abs(lat):.6f}\N{DEGREE SIGN}{'N' if lat >= 0 else 'S'} {abs(lon):.6f}\N{DEGREE SIGN}{'E' if lon >= 0 else 'W'}"
+
+
+def outcome_text(slots: list[dict[str, Any]], summary: dict[str, Any]) -> str:
+    """``found in N slots`` (N: the first slot whose look was accepted, counted from 1) or
+    ``not found: <reason>`` from what the record has."""
+    if summary.get("found"):
+        first = next((s["slot"] for s in slots if s.get("found_accepted", s.get("found"))
+                      and isinstance(s.get("slot"), int)), None)
+        n = first + 1 if first is not None else summary.get("slots")
+        return f"found in {n} slots" if n is not None else "found"
+    reason = summary.get("reason") or summary.get("error") or "no reason recorded"
+    flown = f" ({len(slots)} slots flown)" if slots else " (no slot flown)"
+    return f"not found: {reason}{flown}"
+
+
+def flight_figure(slots: list[dict[str, Any]], summary: dict[str, Any], header: dict[str, Any] | None = None):
+    """The figure of ``flight.png``: P_rx per slot; the track over the geofence with the estimate, its
+    95 % circle and a zoom on them (the person too when the record knows the truth: a simulation)."""
+    import textwrap
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    header = header or {}
+    fig = Figure(figsize=(12.5, 5.8))
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.0, 1.05]})
+    title = outcome_text(slots, summary)
+    policy = summary.get("policy") or header.get("policy")
+    fig.suptitle("\n".join(textwrap.wrap((f"{policy}: " if policy else "") + title, 110)), fontsize=11)
     k = [s["slot"] for s in slots]
     prx = [s.get("prx_dbm") if s.get("prx_dbm") is not None else math.nan for s in slots]
     ax1.plot(k, prx, ".-", lw=0.8, ms=3)
     ax1.set_xlabel("slot")
     ax1.set_ylabel("received power P_rx (dBm)")
-    ax1.set_title("received power per slot (gaps: beacon lost)")
+    ax1.set_title("received power per slot (gaps: beacon lost)", fontsize=10)
     ax1.grid(alpha=0.3)
-    east = [s["pos_enu_m"][0] for s in slots if s.get("pos_enu_m")]
-    north = [s["pos_enu_m"][1] for s in slots if s.get("pos_enu_m")]
-    ax2.plot(east, north, "-", lw=1.2, label="drone")
-    if east:
-        ax2.plot(east[0], north[0], "go", label="search start")
+    pts = [s["pos_enu_m"][:2] for s in slots if s.get("pos_enu_m") and _finite(*s["pos_enu_m"][:2])]
+    east = [p[0] for p in pts]
+    north = [p[1] for p in pts]
+    truth = _truth_en_m(header)
     est = summary.get("estimate") or {}
-    if est.get("east_m") is not None:
-        ax2.plot(est["east_m"], est["north_m"], "r*", ms=12, label="estimate")
-        ax2.add_patch(plt.Circle((est["east_m"], est["north_m"]), est.get("radius95_m") or 0.0,
-                                 fill=False, color="r", ls="--"))
+    has_est = _finite(est.get("east_m"), est.get("north_m"))
+    r95 = est.get("radius95_m") if has_est and _finite(est.get("radius95_m")) else None
+    ctx = header.get("context") if isinstance(header.get("context"), dict) else {}
+    found_r = ctx.get("found_radius_m") if _finite(ctx.get("found_radius_m")) else None
+
+    def draw_map(ax, main: bool) -> None:
+        ax.plot(east, north, "-", lw=1.2, color="tab:blue", label="drone" if main else None)
+        if east:
+            if main:
+                ax.plot(east[0], north[0], "go", label="search start")
+            ax.plot(east[-1], north[-1], "o", color="tab:blue", mec="k", ms=6, gid="track-end",
+                    label="track's end" if main else None)
+        if truth is not None:
+            ax.plot(*truth, marker="P", color="k", mec="w", ms=10 if main else 7, ls="none", gid="person",
+                    label="person (simulation's truth)" if main else None)
+            if found_r and not main:
+                ax.add_patch(Circle(truth, float(found_r), fill=False, color="k", lw=1.0, ls="-",
+                                    label=f"found radius {float(found_r):.0f} m"))
+        if has_est:
+            ax.plot(est["east_m"], est["north_m"], "r*", ms=12 if main else 8, gid="estimate",
+                    label="estimate" if main else None)
+            if r95 is not None:
+                ax.add_patch(Circle((est["east_m"], est["north_m"]), float(r95), fill=False, color="r", ls="--",
+                                    lw=1.3, gid="estimate-r95", label=f"95 % radius {float(r95):.0f} m" if main else None))
+
+    draw_map(ax2, True)
     fence = summary.get("fence") or {}
-    if fence.get("radius_m"):
-        c = fence.get("center_en_m", (0.0, 0.0))
-        ax2.add_patch(plt.Circle(tuple(c), fence["radius_m"], fill=False, color="k", ls=":"))
-    ax2.set_aspect("equal", adjustable="datalim")
+    lim = None
+    if _finite(fence.get("radius_m")) and fence["radius_m"] > 0:
+        c = tuple(fence.get("center_en_m") or (0.0, 0.0))
+        rad = float(fence["radius_m"])
+        ax2.add_patch(Circle(c, rad, fill=False, color="k", ls=":", gid="geofence",
+                             label=f"geofence (radius {rad / 1000:.1f} km)"))
+        lim = (c[0] - 1.05 * rad, c[0] + 1.05 * rad, c[1] - 1.05 * rad, c[1] + 1.05 * rad)
+    if lim is not None:
+        ax2.set_xlim(lim[0], lim[1])
+        ax2.set_ylim(lim[2], lim[3])
+        ax2.set_aspect("equal", adjustable="box")
+    else:
+        ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel("east (m)")
     ax2.set_ylabel("north (m)")
-    ax2.set_title("trajectory")
-    ax2.legend(loc="best", fontsize=8)
     ax2.grid(alpha=0.3)
+    note = "no estimate (the policy gives none)"
+    if has_est:
+        where = _latlon_text(est) or f"({est['east_m']:.0f}, {est['north_m']:.0f}) m"
+        note = f"estimate {where}, " + (f"r95 {float(r95):.0f} m" if r95 is not None else "no 95 % radius")
+    ax2.set_title(f"trajectory\n{note}", fontsize=10)
+    if has_est:  # the zoom: at the fence's scale the 95 % circle lies under the estimate's marker
+        half = max(3.0 * float(r95 or 0.0), 200.0)
+        ex, ny = float(est["east_m"]), float(est["north_m"])
+        ins = ax2.inset_axes(_inset_corner(ax2, east, north, (ex, ny)), gid="zoom")
+        draw_map(ins, False)
+        ins.set_xlim(ex - half, ex + half)
+        ins.set_ylim(ny - half, ny + half)
+        ins.set_aspect("equal", adjustable="box")
+        step = 10 ** math.floor(math.log10(half))  # a grid instead of tick labels, which would cover the map's
+        ins.set_xticks([ex + i * step for i in range(-int(half // step), int(half // step) + 1)])
+        ins.set_yticks([ny + i * step for i in range(-int(half // step), int(half // step) + 1)])
+        ins.tick_params(labelleft=False, labelbottom=False, length=0)
+        ins.grid(alpha=0.4)
+        ins.text(0.5, 0.97, f"zoom \N{PLUS-MINUS SIGN}{half:.0f} m (grid {step:.0f} m)",
+                 transform=ins.transAxes, ha="center", va="top", fontsize=7,
+                 bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+        if truth is not None and found_r:
+            ins.legend(loc="lower right", fontsize=7, framealpha=0.8)
+        ax2.indicate_inset_zoom(ins, edgecolor="0.4")
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=8, framealpha=0.9)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    return fig
+
+
+def _inset_corner(ax, east: list[float], north: list[float], keep: tuple[float, float]) -> list[float]:
+    """The inset's bounds (axes fraction) in the corner of ``ax`` that hides the fewest track points
+    and not the point ``keep`` (the estimate)."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    w = h = 0.42
+    best, where = None, [0.56, 0.56, w, h]
+    for cx, cy in ((0.56, 0.56), (0.02, 0.56), (0.56, 0.02), (0.02, 0.02)):
+        def inside(e: float, n: float, cx: float = cx, cy: float = cy) -> bool:
+            fx, fy = (e - x0) / ((x1 - x0) or 1.0), (n - y0) / ((y1 - y0) or 1.0)
+            return cx <= fx <= cx + w and cy <= fy <= cy + h
+        cost = sum(inside(e, n) for e, n in zip(east, north, strict=False)) + 10_000 * inside(*keep)
+        if best is None or cost < best:
+            best, where = cost, [cx, cy, w, h]
+    return where
+
+
+def write_png(path: Path, slots: list[dict[str, Any]], summary: dict[str, Any],
+              header: dict[str, Any] | None = None) -> None:
+    """``flight.png`` (see ``flight_figure``)."""
+    fig = flight_figure(slots, summary, header)
+    fig.savefig(path, dpi=110)

@@ -238,7 +238,7 @@ def fly_measured(speed: float, policy: str = "bayes", scenario: str = "canyon", 
 
     report = Path(tempfile.mkdtemp(prefix=f"bench-mission-k{speed:g}-"))
     cmd = [sys.executable, "-m", "sitl", "mission", scenario, "--policy", policy, "--speed", str(speed),
-           "--report", str(report)]
+           "--report", str(report), "--no-figures"]  # (the flight alone is timed)
     t0 = time.monotonic()
     with open(report / "mission.log", "w") as log_fh:
         proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=log_fh, text=True)

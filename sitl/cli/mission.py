@@ -37,7 +37,12 @@ or SIGINT stops the SITL and the companion (by PID) and exits 128 + the signal n
 
 ``--report DIR`` must be a new or empty folder, or an earlier report of this command (it holds
 ``sitl.log``); only this command's own files in it (``flight/``, ``sitl.jsonl``,
-``result.json``) are replaced.
+``result.json``, ``mission.png``) are replaced. Its pictures: ``flight/flight.png`` (the
+companion's record: P_rx per slot, the track inside the geofence, the estimate with its 95 %
+circle and a zoom on them, the outcome in the title) and ``mission.png`` (the track and the
+SITL's own return leg over the terrain map with its mean power, the estimate, its 95 % circle
+and the found radius, a zoom around the person, P_rx and the distance to the person per slot);
+``--no-figures`` skips ``mission.png``.
 
 The companion is given the scenario's height map (``--terrain``, as a rescue team has a DEM)
 and, unless the mission says ``look_confirm = "none"`` under ``[companion]``, a simulated
@@ -139,6 +144,8 @@ def add_parser(sub) -> None:
     p.add_argument("--lora-link", choices=["python", "simavr"], default=None,
                    help="gateway implementation behind the pty (default python)")
     p.add_argument("--timeout-s", type=float, default=None, help="wall-clock limit in s, > 0 (default from the budget); reaching it exits 2")
+    p.add_argument("--no-figures", action="store_true",
+                   help="skip mission.png in the report folder (the companion's flight/flight.png is its record's)")
     p.set_defaults(func=run)
 
 
@@ -310,7 +317,7 @@ def prepare_report(report: Path) -> None:
     if flight_dir.is_symlink():
         flight_dir.unlink()
     shutil.rmtree(flight_dir, ignore_errors=True)  # a previous run's record must not steer this one
-    for stale in ("sitl.jsonl", "result.json"):
+    for stale in ("sitl.jsonl", "result.json", "mission.png"):
         (report / stale).unlink(missing_ok=True)
 
 
@@ -537,6 +544,18 @@ def _error_line(args: Any, mission: dict[str, Any], error: str) -> str:
                        "error": error})
 
 
+def draw_figure(target: str, mission: dict[str, Any], res: dict[str, Any]) -> Path | None:
+    """``mission.png`` in the report folder, as ``sitl missions`` draws it; a failure is reported on
+    stderr and never changes the mission's result."""
+    from sitl.cli._missions_report import draw_mission_figure
+
+    try:
+        return draw_mission_figure(Path(target), Path(res["report"]), res, mission)
+    except Exception as exc:  # noqa: BLE001 - a picture must never cost the result
+        print(f"sitl mission: mission.png could not be drawn: {exc!r}", file=sys.stderr)
+        return None
+
+
 def run(args) -> int:
     # first: a SIGTERM (``sitl missions --timeout-s``), SIGHUP or SIGINT must stop the children by PID
     _SIGNALS.install()
@@ -563,6 +582,8 @@ def run(args) -> int:
     if not_flown:
         res["error"] = not_flown
     (Path(res["report"]) / "result.json").write_text(json.dumps(res, indent=2))
+    if not getattr(args, "no_figures", False):
+        draw_figure(args.target, mission, res)
     failed = [k for k, v in checks.items() if v != "ok"]
     for k in failed:
         print(f"sitl mission: expectation {k}: {checks[k]}", file=sys.stderr)

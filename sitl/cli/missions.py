@@ -310,7 +310,9 @@ def _fly_once(path: Path, mdir: Path, timeout_s: float) -> tuple[int, dict, str]
     stale = mdir / "flight" / "flight.jsonl"  # a previous attempt's record must not be read as this one's
     if stale.exists():
         stale.unlink()
-    cmd = [sys.executable, "-m", "sitl", "mission", str(mdir / "mission.toml"), "--report", str(mdir)]
+    # --no-figures: this runner draws mission.png itself once the mission is over (run(), below)
+    cmd = [sys.executable, "-m", "sitl", "mission", str(mdir / "mission.toml"), "--report", str(mdir),
+           "--no-figures"]
     log_path = mdir / "mission.log"
     killer = None
     with open(log_path, "w") as log_fh:

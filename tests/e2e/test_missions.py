@@ -25,8 +25,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 def _fly(name: str, report: Path) -> dict:
+    figures = [] if name == "canyon" else ["--no-figures"]  # (one mission draws mission.png: ~4 s each)
     out = subprocess.run([sys.executable, "-m", "sitl", "mission", str(MISSIONS / f"{name}.toml"),
-                          "--report", str(report)], cwd=REPO, capture_output=True, text=True, timeout=400)
+                          "--report", str(report), *figures], cwd=REPO, capture_output=True, text=True, timeout=400)
     (report / "mission.stderr").write_text(out.stderr)
     lines = [ln for ln in out.stdout.strip().splitlines() if ln.startswith("{")]
     result = json.loads(lines[-1]) if lines else {"error": f"no result line; stderr: {out.stderr[-2000:]}"}
@@ -68,6 +69,7 @@ def test_canyon_closed_loop_finds_the_person(flown):
     assert any("PERSON FOUND" in e["text"] and e.get("statustext_sent") for e in events)
     summary = json.loads((Path(res["report"]) / "flight" / "summary.json").read_text())
     assert summary["estimate"]["lat_deg"] == pytest.approx(31.5939, abs=1e-3)
+    assert (Path(res["report"]) / "mission.png").stat().st_size > 10_000  # the flown mission drawn
 
 
 def test_pilot_override_stops_commanding_and_never_retakes(flown):
