@@ -18,6 +18,26 @@ FAULT_KEYS = {"pilot_override_slot", "lora_blackout_slots", "link_drop_slot", "l
               "serial_garbage_bytes", "sigterm_slot", "low_battery_reserve"}
 
 
+SET_BY_MISSION = {
+    "start": "set by sitl mission itself: it always takes off (a handover is flown by tests/e2e/test_handover.py)",
+    "simulation": "set by sitl mission itself: it always flies in simulation",
+    "truth_en_m": "set by sitl mission itself: the scenario's person",
+    "lora": "set by sitl mission itself: the SITL's gateway pty",
+    "mavlink": "set by sitl mission itself: the SITL's port",
+    "record": "set by sitl mission itself: the report folder's flight/",
+}
+"""[companion] keys the mission sets (a value from the file would have reached the companion as a
+second, conflicting option, or as an option it does not have)"""
+
+
+def _companion_keys() -> frozenset[str]:
+    import dataclasses
+
+    from companion.config import CompanionConfig
+
+    return frozenset(f.name for f in dataclasses.fields(CompanionConfig))
+
+
 class MissionFileError(ValueError):
     """A mission file is wrong; the message names the file and the key."""
 
@@ -84,8 +104,12 @@ def _check_values(path: Path, data: dict[str, Any]) -> None:
                 isinstance(value, list) and value and all(isinstance(m, str) for m in value))):
             fail(key, "a mode name or a list of mode names expected")
     for key, value in data.get("companion", {}).items():
-        if not isinstance(value, str | int | float | bool):
-            fail(f"companion.{key}", "a string, number or true/false expected (a companion option)")
+        if key in SET_BY_MISSION:
+            fail(f"companion.{key}", SET_BY_MISSION[key])
+        if key not in _companion_keys():
+            fail(f"companion.{key}", "not a python -m companion setting (python -m companion --help lists them)")
+        if not isinstance(value, str | int | float) or isinstance(value, bool):
+            fail(f"companion.{key}", "a string or a number expected (a companion option's value)")
     for key, value in data.get("vehicle_params", {}).items():
         if not (_is_num(value) or isinstance(value, bool)):
             fail(f"vehicle_params.{key}", "a number expected (a PX4 parameter value)")

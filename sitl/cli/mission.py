@@ -12,7 +12,10 @@ A mission file (TOML) names the scenario and may add expectations and faults::
     seed = 1                         speed = 8                tags = ["safety"]
     known_failure = "why (issue N)"  # optional: search targets not met yet (see sitl missions)
     link_seed = 3                    # optional: the LoRa link's own seed (fading); default the scenario's
-    [companion]                      # any python -m companion setting, e.g. lost_lora_slots = 3
+    [companion]                      # python -m companion settings, e.g. lost_lora_slots = 3 (not start,
+                                     #   simulation, truth_en_m, lora, mavlink, record: the mission sets
+                                     #   them; battery_reserve is 0.10 unless set here, the field's 0.25
+                                     #   would end a 600-slot search near slot 450)
     [vehicle_params]                 # PX4 parameters set over the GCS link first, e.g. COM_OF_LOSS_T = 3.0
     [expect]                         # found = true, found_within_slots = 80, max_estimate_error_m = 60,
                                      # max_ratio = 3.0, final_mode = "AUTO.LOITER" (or a list of
