@@ -91,25 +91,48 @@ def oracle_slots(scenario: str) -> int:
     return make_task(scenario).oracle_slots
 
 
+GEOMETRY_STYLES = [("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 2)), "P")]
+"""Line style and marker of the i-th geometry (start bearing, shadowing field), cycled."""
+
+
 def plot(rows: list[dict], path: Path, scenario: str) -> None:
+    """Slots to find against training slots: a colour per arm (``policies.figures``'s policy
+    colours), a line style and marker per geometry, both in the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    fig, ax = plt.subplots(figsize=(7, 4))
-    colors = {"rl": "tab:orange", "meta": "tab:green", "rl+init": "tab:purple"}
-    for algo in colors:
-        geos = sorted({(r["bearing_deg"], r["shadow_seed"]) for r in rows if r["algo"] == algo})
-        for j, g in enumerate(geos):
-            rr = [r for r in rows if r["algo"] == algo and (r["bearing_deg"], r["shadow_seed"]) == g]
-            ax.plot([r["train_slots"] / 1000 for r in rr], [r["slots_median"] for r in rr], "-o", ms=3,
-                    color=colors[algo], alpha=0.7, label=algo if j == 0 else None)
-    ax.axhline(oracle_slots(scenario), color="k", ls="--", lw=1, label="oracle")
+    from policies.figures import policy_colour
+
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    arms = [a for a in ("rl", "meta", "rl+init") if any(r["algo"] == a for r in rows)]
+    arms += [a for a in dict.fromkeys(r["algo"] for r in rows) if a not in arms]
+    geos = sorted({(r["bearing_deg"], r["shadow_seed"]) for r in rows})
+    style = {g: GEOMETRY_STYLES[j % len(GEOMETRY_STYLES)] for j, g in enumerate(geos)}
+    for algo in arms:
+        for g in geos:
+            rr = sorted((r for r in rows if r["algo"] == algo and (r["bearing_deg"], r["shadow_seed"]) == g),
+                        key=lambda r: r["train_slots"])
+            if rr:
+                ls, mk = style[g]
+                ax.plot([r["train_slots"] / 1000 for r in rr], [r["slots_median"] for r in rr], ls=ls, marker=mk,
+                        ms=4.5, lw=1.3, color=policy_colour(algo), alpha=0.85)
+    oracle = oracle_slots(scenario)
+    ax.axhline(oracle, color=policy_colour("oracle"), ls=(0, (1, 1)), lw=1.6)
+    handles = [Line2D([], [], color=policy_colour(a), lw=2.5, label=a) for a in arms]
+    handles.append(Line2D([], [], color=policy_colour("oracle"), ls=(0, (1, 1)), lw=1.6,
+                          label=f"oracle ({oracle} slots)"))
+    shadows = {g[1] for g in geos}
+    handles += [Line2D([], [], color="0.35", ls=style[g][0], marker=style[g][1], ms=4.5,
+                       label=f"bearing {g[0]:g}°" + ("" if len(shadows) == 1 else f", shadow {g[1]}")) for g in geos]
+    shadow = f", shadow field {next(iter(shadows))}" if len(shadows) == 1 else ""
     ax.set(xlabel="training slots on the new geometry (thousands)", ylabel="slots to find (median, 601 = not found)",
-           title=f"{scenario}, one radio geometry per line: learning on its own searches")
+           title=f"{scenario}{shadow}: each arm learning on one geometry's own searches\n"
+                 "colour: the arm; line style and marker: the geometry (start bearing)")
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(handles=handles, fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 

@@ -8,8 +8,10 @@ person, one row per option set (arm), so two settings can be compared by eye.
 
 The search is ``python -m policies eval``'s search ``--search`` of ``--seed`` (random start
 bearing at the scenario's distance). The colour is log10 of each cell's posterior mass
-(1e-5 and below black); each panel's title gives the slot, the posterior's mass within 200 m
-of the person and the drone's distance to them.
+(1e-5 and below black; one colour bar for all panels); the axes are in km (labelled on the
+outer panels); the white cross and dashed circle are bayes's ``estimate()`` at that slot and
+its 95 % radius, to scale; each panel's title gives the slot, the posterior's mass within
+200 m of the person, the drone's distance to them and the 95 % radius.
 """
 
 from __future__ import annotations
@@ -25,9 +27,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from policies.cli.eval import parse_bayes_arm  # noqa: E402
 
 
-def snapshots(scenario: str, seed: int, search: int, slots: list[int], options: dict) -> tuple[list, object, int]:
+def snapshots(scenario: str, seed: int, search: int, slots: list[int], options: dict,
+              estimates: dict | None = None) -> tuple[list, object, int]:
     """Fly the search with bayes (``options``); (the whole-area grid, its posterior, the path
-    so far and the slot) at each of ``slots`` the search reached, the task, the slots it took."""
+    so far and the slot) at each of ``slots`` the search reached, the task, the slots it took.
+    ``estimates``, when given, gets ``slot -> policy.estimate()`` (an ``Estimate`` or None) at
+    each of those slots."""
     from policies.bayes import BayesPolicy
     from policies.evaluation import episode_task
     from policies.rollout import run_episode
@@ -45,6 +50,8 @@ def snapshots(scenario: str, seed: int, search: int, slots: list[int], options: 
         if slot in want:
             post = pol._post if pol.grid is pol.coarse else pol.coarse.position_posterior()
             taken.append((slot, pol.coarse, post.copy(), np.array(path)))
+            if estimates is not None:
+                estimates[slot] = pol.estimate()
         return cmd
 
     pol.act = act
@@ -73,35 +80,66 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-    fig, axes = plt.subplots(len(arms), len(slots), figsize=(3.3 * len(slots), 3.5 * len(arms)), squeeze=False)
+    fig, axes = plt.subplots(len(arms), len(slots), figsize=(3.1 * len(slots) + 1.2, 3.3 * len(arms) + 0.9),
+                             squeeze=False, sharex=True, sharey=True, layout="constrained")
+    km = FuncFormatter(lambda v, _: f"{v / 1000:g}")
+    im = None
     for row, (name, opts) in enumerate(arms):
-        taken, task, found_at = snapshots(args.scenario, args.seed, args.search, slots, opts)
+        ests: dict = {}
+        taken, task, found_at = snapshots(args.scenario, args.seed, args.search, slots, opts, ests)
         person = np.asarray(task.person_en_m, dtype=float)
         for col, slot in enumerate(slots):
             ax = axes[row][col]
-            ax.set_xticks([])
-            ax.set_yticks([])
+            ax.xaxis.set_major_formatter(km)
+            ax.yaxis.set_major_formatter(km)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.yaxis.set_major_locator(MaxNLocator(4))
+            ax.tick_params(labelsize=7)
+            if row == len(arms) - 1:
+                ax.set_xlabel("east (km)", fontsize=8)
+            if col == 0:
+                ax.set_ylabel(f"{name}\nnorth (km)", fontsize=8)
             hit = [t for t in taken if t[0] == slot]
             if not hit:
-                ax.set_title(f"{name}: found at slot {found_at}", fontsize=8)
+                ax.set_facecolor("0.92")
+                ax.set_aspect("equal")
+                ax.text(0.5, 0.5, f"slot {slot} not reached:\nfound at slot {found_at}", transform=ax.transAxes,
+                        ha="center", va="center", fontsize=8)
+                ax.set_title(f"{name}, slot {slot}", fontsize=8)
                 continue
             _, g, post, path = hit[0]
             img = np.log10(np.maximum(post.reshape(g.shape), 1e-8))
-            ax.imshow(img, origin="lower", extent=[g.e.min(), g.e.max(), g.n.min(), g.n.max()],
-                      vmin=-5, vmax=0, cmap="magma")
+            im = ax.imshow(img, origin="lower", extent=[g.e.min(), g.e.max(), g.n.min(), g.n.max()],
+                           vmin=-5, vmax=0, cmap="magma")
             ax.plot(path[:, 0], path[:, 1], "-", color="cyan", lw=1.2)
             ax.plot(*path[-1], "o", color="cyan", ms=3)
-            ax.plot(*person, "*", color="lime", ms=11)
+            ax.plot(*person, "*", color="lime", ms=11, mec="k", mew=0.5)
+            est = ests.get(slot)
+            r95 = ""
+            if est is not None:
+                ax.plot(est.east_m, est.north_m, "+", color="white", ms=9, mew=1.6)
+                ax.add_patch(Circle((est.east_m, est.north_m), est.radius95_m, fill=False, color="white", lw=1.0,
+                                    ls="--"))
+                r95 = f", r95 {est.radius95_m:.0f} m"
+            ax.set(xlim=(g.e.min(), g.e.max()), ylim=(g.n.min(), g.n.max()), aspect="equal")  # (a circle is clipped)
             near = float(post[np.hypot(g.e - person[0], g.n - person[1]) < 200.0].sum())
-            ax.set_title(f"{name}, slot {slot}: {near:.2f} within 200 m, "
-                         f"{float(np.hypot(*(path[-1] - person))):.0f} m off", fontsize=8)
+            ax.set_title(f"{name}, slot {slot}: {near:.2f} within 200 m,\n"
+                         f"{float(np.hypot(*(path[-1] - person))):.0f} m off{r95}", fontsize=8)
         print(f"{name}: found at slot {found_at}" if found_at <= task.max_slots else f"{name}: not found")
-    fig.suptitle(f"bayes's whole-area posterior (log10 mass), {args.scenario} search {args.search} "
-                 f"of seed {args.seed}; star: the person", fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1, 0.95), h_pad=2.0)
+    if im is not None:
+        fig.colorbar(im, ax=axes, shrink=0.8, label="log10 posterior mass per cell (1e-5 and below: black)")
+    keys = [Line2D([], [], color="cyan", lw=1.2, marker="o", ms=3, label="path flown, the drone"),
+            Line2D([], [], ls="none", marker="*", color="lime", mec="k", ms=10, label="the person"),
+            Line2D([], [], ls="--", marker="+", color="0.2", ms=9, label="estimate() and its 95 % radius (to scale)")]
+    fig.legend(handles=keys, loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle(f"bayes's whole-area posterior, {args.scenario} search {args.search} of seed {args.seed}",
+                 fontsize=9)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=80)
+    fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
     return 0
 

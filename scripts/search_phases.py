@@ -13,7 +13,10 @@ and the excess: where the slots above the oracle's go.
     python scripts/search_phases.py --policy bayes,rl --scenario plain --episodes 24 --out out/phases
 
 Prints a markdown table (or ``--json``: one object per policy and scenario) and, with
-``--out``, a PNG of stacked bars per policy.
+``--out``, a PNG of stacked bars per policy (in the policy colours of ``policies.figures``),
+each row labelled with how many of its searches found the person; the slots of searches that
+never reached a phase's mark (the rest of their battery) are hatched and pale, not drawn as
+if the phase took that long.
 """
 
 from __future__ import annotations
@@ -59,14 +62,30 @@ def phases(episodes: list[EpisodeResult], within_m: list[float], budget: int) ->
     return names or [], np.array(rows, dtype=float)
 
 
-def summarise(policy: str, scenario: str, names: list[str], spent: np.ndarray, oracle: np.ndarray) -> dict:
+def censored(episodes: list[EpisodeResult], within_m: list[float], budget: int) -> np.ndarray:
+    """An (episodes, phases) bool array: the phase's mark was never reached, so the slots the
+    search spent in it are the rest of its battery (censored), not the time the phase takes.
+    The last phase is censored exactly where the search did not find the person."""
+    return np.array([[c > budget for c in phase_marks(ep, within_m, budget)[1]] for ep in episodes], dtype=bool)
+
+
+def summarise(policy: str, scenario: str, names: list[str], spent: np.ndarray, oracle: np.ndarray,
+              cens: np.ndarray | None = None, oracle_cens: np.ndarray | None = None) -> dict:
+    """The row of one policy; ``cens`` / ``oracle_cens`` (see :func:`censored`) add how many
+    searches found the person and, per phase, the mean slots of searches stuck in it."""
     total = spent.sum(axis=1)
+    cens = np.zeros(spent.shape, dtype=bool) if cens is None else np.asarray(cens, dtype=bool)
+    oracle_cens = np.zeros(oracle.shape, dtype=bool) if oracle_cens is None else np.asarray(oracle_cens, dtype=bool)
     return {"policy": policy, "scenario": scenario, "episodes": int(spent.shape[0]),
+            "found": int((~cens[:, -1]).sum()) if cens.size else 0,
+            "oracle_found": int((~oracle_cens[:, -1]).sum()) if oracle_cens.size else 0,
             "slots_mean": float(total.mean()), "slots_median": float(np.median(total)),
             "oracle_slots_mean": float(oracle.sum(axis=1).mean()),
             "phases": [{"phase": n, "slots_mean": float(spent[:, j].mean()),
                         "slots_median": float(np.median(spent[:, j])), "oracle_slots_mean": float(oracle[:, j].mean()),
-                        "excess_slots_mean": float(spent[:, j].mean() - oracle[:, j].mean())}
+                        "excess_slots_mean": float(spent[:, j].mean() - oracle[:, j].mean()),
+                        "censored_slots_mean": float(np.where(cens[:, j], spent[:, j], 0.0).mean()),
+                        "oracle_censored_slots_mean": float(np.where(oracle_cens[:, j], oracle[:, j], 0.0).mean())}
                        for j, n in enumerate(names)]}
 
 
@@ -74,7 +93,8 @@ def format_rows(rows: list[dict]) -> str:
     out = []
     for r in rows:
         excess = r["slots_mean"] - r["oracle_slots_mean"]
-        out.append(f"\n{r['policy']} in {r['scenario']}, {r['episodes']} searches: mean {r['slots_mean']:.1f} slots "
+        found = f" ({r['found']}/{r['episodes']} found)" if "found" in r else ""
+        out.append(f"\n{r['policy']} in {r['scenario']}, {r['episodes']} searches{found}: mean {r['slots_mean']:.1f} slots "
                    f"(median {r['slots_median']:.0f}), oracle {r['oracle_slots_mean']:.1f}\n")
         out.append("| phase | slots (mean) | slots (median) | oracle (mean) | excess | share of the excess |")
         out.append("|---|---:|---:|---:|---:|---:|")
@@ -85,36 +105,64 @@ def format_rows(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, seed: int | None = None) -> None:
+    """Stacked bars of the mean slots per phase, a row per policy (the oracle once per scenario,
+    above them), in the phase's colour; the part of a phase's mean that comes from searches
+    that never reached its mark (the rest of their battery: censored) is hatched and pale.
+    Row labels say how many searches found the person and carry the policy's colour."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
-    labels, bars, seen = [], [], set()
+    from policies.figures import policy_colour
+
+    bars, seen = [], set()  # (label, policy, [(done, censored) per phase])
     for r in rows:
-        if r["scenario"] not in seen:  # the oracle once per scenario, above its policies
+        if r["scenario"] not in seen:
             seen.add(r["scenario"])
-            labels.append(f"oracle ({r['scenario']})")
-            bars.append([p["oracle_slots_mean"] for p in r["phases"]])
-        labels.append(f"{r['policy']} ({r['scenario']})")
-        bars.append([p["slots_mean"] for p in r["phases"]])
+            bars.append((f"oracle ({r['scenario']}), {r.get('oracle_found', r['episodes'])}/{r['episodes']} found",
+                         "oracle", [(p["oracle_slots_mean"] - p.get("oracle_censored_slots_mean", 0.0),
+                                     p.get("oracle_censored_slots_mean", 0.0)) for p in r["phases"]]))
+        found = f", {r['found']}/{r['episodes']} found" if "found" in r else ""
+        bars.append((f"{r['policy']} ({r['scenario']}){found}", r["policy"],
+                     [(p["slots_mean"] - p.get("censored_slots_mean", 0.0), p.get("censored_slots_mean", 0.0))
+                      for p in r["phases"]]))
     names = [p["phase"] for p in rows[0]["phases"]]
-    fig, ax = plt.subplots(figsize=(9, 0.6 * len(labels) + 2.4))
+    fig, ax = plt.subplots(figsize=(9.5, 0.6 * len(bars) + 2.6))
     colors = plt.cm.viridis(np.linspace(0.1, 0.9, max(len(names), 2)))
-    for i, b in enumerate(bars):
+    any_cens = False
+    for i, (_, pol, segs) in enumerate(bars):
         left = 0.0
-        for j, v in enumerate(b):
-            ax.barh(i, v, left=left, color=colors[j % len(colors)], label=names[j] if i == 0 else None)
-            left += v
-    ax.set_yticks(range(len(labels)), labels)
+        for j, (done, cens) in enumerate(segs):
+            ax.barh(i, done, left=left, color=colors[j % len(colors)], label=names[j] if i == 0 else None)
+            left += done
+            if cens > 0:
+                any_cens = True
+                ax.barh(i, cens, left=left, color=colors[j % len(colors)], alpha=0.35, hatch="///",
+                        edgecolor="0.35", lw=0)
+                left += cens
+        ax.barh(i, left, fill=False, edgecolor=policy_colour(pol), lw=1.6)  # the row's outline: the policy
+    ax.set_yticks(range(len(bars)), [b[0] for b in bars])
+    for tick, (_, pol, _) in zip(ax.get_yticklabels(), bars, strict=True):
+        tick.set_color(policy_colour(pol))
     ax.invert_yaxis()
     ax.set_xlabel("mean slots spent (a slot is 2 s)")
-    ax.set_title("Where the search spends its slots")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=min(len(names), 3), fontsize=8)
+    n = sorted({r["episodes"] for r in rows})
+    run = f"{n[0]} searches" if len(n) == 1 else "searches"
+    ax.set_title(f"Where the search spends its slots ({run} per scenario{'' if seed is None else f', seed {seed}'})")
+    handles, _ = ax.get_legend_handles_labels()
+    if any_cens:
+        handles.append(Patch(facecolor="0.85", hatch="///", edgecolor="0.35",
+                             label="censored: the mark never reached (a search not found\n"
+                                   "spends the rest of its battery in the phase it is stuck in)"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8)
+    ax.grid(axis="x", alpha=0.3)
+    ax.set_axisbelow(True)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -162,16 +210,18 @@ def main(argv: list[str] | None = None) -> int:
             if bar is not None:
                 bar.close()
         names, ospent = phases(oracle.episodes, within, base.max_slots)
+        ocens = censored(oracle.episodes, within, base.max_slots)
         for p in policies:
             _, spent = phases(runs[p].episodes, within, base.max_slots)
-            rows.append(summarise(p, sc, names, spent, ospent))
+            rows.append(summarise(p, sc, names, spent, ospent, censored(runs[p].episodes, within, base.max_slots),
+                                  ocens))
     if args.json:
         for r in rows:
             print(json.dumps(r))
     else:
         print(format_rows(rows))
     if args.out:
-        plot(rows, args.out / "search_phases.png")
+        plot(rows, args.out / "search_phases.png", seed=args.seed)
         print(f"\nwrote {args.out / 'search_phases.png'}", file=sys.stderr)
     return 0
 

@@ -8,9 +8,28 @@ import sys
 from pathlib import Path
 
 
+def _figure_help() -> str:
+    import textwrap
+
+    from policies.figures import FIGURE_NAMES
+
+    lines = ["figures (--out DIR), per scenario:"]
+    for n, what in FIGURE_NAMES.items():
+        lines.append(f"  SCENARIO_{n}.png")
+        lines.extend(textwrap.wrap(what, 74, initial_indent="      ", subsequent_indent="      "))
+    lines.extend(textwrap.wrap(
+        "Every title names the run (scenario, episodes, seed, beacon loss when there is one, dynamics when "
+        "not ideal). With --loss P the names get _lossPCT (canyon_loss50_received_power.png), with "
+        "--dynamics multicopter _multicopter, so such runs do not overwrite each other; a run into the "
+        "same folder that differs only in --seed, --episodes or --policy replaces the files (and says so).",
+        76, initial_indent="  ", subsequent_indent="  "))
+    return "\n".join(lines)
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="fly policies on seeded searches; print the table, write figures",
-                       description=__doc__)
+                       description=__doc__, epilog=_figure_help(),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", default="oracle,greedy,bayes",
                    help="comma-separated policies (oracle, greedy, rl, meta, bayes)")
     p.add_argument("--scenario", default="canyon", help="comma-separated scenario names or TOML paths")
@@ -24,7 +43,8 @@ def add_parser(sub) -> None:
                    help="ideal: the environment's slot move (the commanded velocity at once, as the paper); "
                         "multicopter: the SITL vehicle's kinematics (5 m/s^2: turns and stops cost what "
                         "they cost in flight); the oracle flies the same")
-    p.add_argument("--out", type=Path, default=None, help="write the PNG figures into this folder")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write the PNG figures into this folder (their names and what they show: below)")
     p.add_argument("--json", action="store_true", help="print one JSON object per policy and scenario")
     p.add_argument("--set", dest="options", action="append", default=[], metavar="POLICY.KEY=VALUE",
                    help="an option for one policy's constructor, repeatable; VALUE is JSON (a list "
@@ -147,9 +167,13 @@ def run(args: argparse.Namespace) -> int:
             for n, opts in options.items():
                 bar.write(f"{n} options: " + ", ".join(f"{k}={v!r}" for k, v in opts.items()))
         if args.out is not None:
-            from policies.figures import write_figures
+            from policies.figures import figure_paths, write_figures
 
-            figs = write_figures(args.out, task, {n: runs[n] for n in names})
-            bar.write("figures: " + ", ".join(str(f) for f in figs), file=sys.stderr if args.json else sys.stdout)
+            before = {f for f in figure_paths(args.out, task.scenario.name, args.loss, args.dynamics) if f.exists()}
+            figs = write_figures(args.out, task, {n: runs[n] for n in names}, seed=args.seed, loss=args.loss,
+                                 dynamics=args.dynamics)
+            replaced = f" (replaced {len(before)} from an earlier run)" if before else ""
+            bar.write("figures: " + ", ".join(str(f) for f in figs) + replaced,
+                      file=sys.stderr if args.json else sys.stdout)
     bar.close()
     return 0
