@@ -17,7 +17,7 @@ all with the same learner and budget (PPO-clipped REINFORCE, see ``policies.trai
 every ``--eval-every`` training slots both are judged on ``--eval-episodes`` fresh searches
 of that geometry (new fading and beacon losses, the whole 600-slot battery).
 
-    python scripts/paper_protocol.py                          # 4 bearings, ~15 min on 2 cores
+    python scripts/paper_protocol.py                          # 4 bearings, rl and meta: ~27 min on 2 cores
     python scripts/paper_protocol.py --bearings 30 --steps 300000 --eval-every 100000
 
 Prints one table row per geometry, algorithm and checkpoint, writes the rows as JSON lines
@@ -138,7 +138,7 @@ def plot(rows: list[dict], path: Path, scenario: str) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--scenario", default="canyon")
     ap.add_argument("--bearings", default="30,120,210,300", help="start bearings, deg from east (one geometry each)")

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from policies.cli import HelpFormatter
+
 
 def _figure_help() -> str:
     import textwrap
@@ -29,7 +31,7 @@ def _figure_help() -> str:
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="fly policies on seeded searches; print the table, write figures",
                        description=__doc__, epilog=_figure_help(),
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=HelpFormatter)
     p.add_argument("--policy", default="oracle,greedy,bayes",
                    help="comma-separated policies (oracle, greedy, rl, meta, bayes)")
     p.add_argument("--scenario", default="canyon", help="comma-separated scenario names or TOML paths")

@@ -10,12 +10,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from policies.cli import HelpFormatter
 from policies.train import TrainConfig
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("train", help="train the rl or meta policy (writes a resumable weights file)",
-                       description=__doc__)
+                       description=__doc__, formatter_class=HelpFormatter)
     p.add_argument("algo", choices=("rl", "meta"), help="rl: REINFORCE (Algorithm 1); meta: MAML-style (Algorithm 2)")
     p.add_argument("--scenarios", default=None,
                    help="comma-separated scenario names or TOML paths (default: rl plain,canyon; meta plain)")
@@ -39,7 +40,10 @@ def add_parser(sub) -> None:
     p.add_argument("--alpha1", type=float, default=TrainConfig.alpha1, help="meta: adaptation rate alpha_1")
     p.add_argument("--radio-variants", type=int, default=None,
                    help="radio variants per scenario (default: rl 0, meta 6)")
-    p.add_argument("--reward-mode", choices=("shaped", "power"), default=TrainConfig.reward_mode)
+    p.add_argument("--reward-mode", choices=("shaped", "power"), default=TrainConfig.reward_mode,
+                   help="power: the paper's reward (received power a slot); shaped: metres closed toward the person a "
+                        "slot, a tenth of the power reward, a slot cost and a bonus on the find (training only: "
+                        "it reads the person's simulated position)")
     p.add_argument("--curriculum-start-frac", type=float, default=TrainConfig.curriculum_start_frac,
                    help="start distances begin at this fraction of the scenario's")
     p.add_argument("--curriculum-success", type=float, default=TrainConfig.curriculum_success,
