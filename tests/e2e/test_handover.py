@@ -58,25 +58,37 @@ def heartbeat(conn, timeout_s: float = 5.0):
     return conn.recv_match(type="HEARTBEAT", blocking=True, timeout=timeout_s)
 
 
-def test_handover_never_arms_then_searches_after_the_pilot_selects_offboard(tmp_path):
-    from sitl.world.scenario import load_scenario
-
-    sc = load_scenario(str(SCENARIO))
+def start_sitl(tmp_path: Path) -> tuple[subprocess.Popen, Path, int, int]:
+    """``sitl run`` on free loopback ports: (process, its gateway pty link, MAVLink port, GCS port)."""
     mav_port, gcs_port = free_udp_port(), free_udp_port()
     pty = tmp_path / "lora"
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--scenario", str(SCENARIO), "--speed", str(SPEED),
                              "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
                              "--lora-pty-link", str(pty)], cwd=REPO, stdout=subprocess.DEVNULL,
                             stderr=open(tmp_path / "sitl.log", "w"))
+    return sitl, pty, mav_port, gcs_port
+
+
+def ground_station(sitl: subprocess.Popen, pty: Path, gcs_port: int):
+    """Once the SITL is up (its pty exists): a pymavlink ground station that has heard the vehicle."""
+    deadline = time.monotonic() + 60
+    while not pty.exists():
+        assert sitl.poll() is None and time.monotonic() < deadline, "sitl run did not start"
+        time.sleep(0.05)
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+    assert heartbeat(conn, 15) is not None
+    return conn
+
+
+def test_handover_never_arms_then_searches_after_the_pilot_selects_offboard(tmp_path):
+    from sitl.world.scenario import load_scenario
+
+    sc = load_scenario(str(SCENARIO))
+    sitl, pty, mav_port, gcs_port = start_sitl(tmp_path)
     comp = None
     conn = None
     try:
-        deadline = time.monotonic() + 60
-        while not pty.exists():
-            assert sitl.poll() is None and time.monotonic() < deadline, "sitl run did not start"
-            time.sleep(0.05)
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
-        assert heartbeat(conn, 15) is not None
+        conn = ground_station(sitl, pty, gcs_port)
         conn.mav.param_set_send(1, 1, b"COM_OF_LOSS_T", 5.0, mav.MAV_PARAM_TYPE_REAL32)
         comp = subprocess.Popen([sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
                                  "--lora", str(pty), "--policy", "oracle", "--simulation", "--truth-en-m",
@@ -118,21 +130,11 @@ def test_a_takeoff_start_over_a_pilots_flight_is_refused_and_touches_nothing(tmp
     """The pilot flies; a companion started with the default takeoff start would have armed and
     sent a takeoff (PX4 takes one in the air) with nobody asked. It refuses, exits 2 and leaves
     the vehicle in the pilot's mode."""
-    mav_port, gcs_port = free_udp_port(), free_udp_port()
-    pty = tmp_path / "lora"
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--scenario", str(SCENARIO), "--speed", str(SPEED),
-                             "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                             "--lora-pty-link", str(pty)], cwd=REPO, stdout=subprocess.DEVNULL,
-                            stderr=open(tmp_path / "sitl.log", "w"))
+    sitl, pty, mav_port, gcs_port = start_sitl(tmp_path)
     comp = None
     conn = None
     try:
-        deadline = time.monotonic() + 60
-        while not pty.exists():
-            assert sitl.poll() is None and time.monotonic() < deadline, "sitl run did not start"
-            time.sleep(0.05)
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
-        assert heartbeat(conn, 15) is not None
+        conn = ground_station(sitl, pty, gcs_port)
         assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
         assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
                        math.nan) == mav.MAV_RESULT_ACCEPTED

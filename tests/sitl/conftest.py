@@ -6,6 +6,8 @@ hangs); teardown asserts it exited 0, so a crash or a hang fails the test that c
 
 from __future__ import annotations
 
+import signal
+
 import pytest
 from sitl_testlib import SitlProcess, start_sitl
 
@@ -36,3 +38,12 @@ def sitl_factory():
 def sitl(sitl_factory) -> SitlProcess:
     """One simulated vehicle on the fast test scenario."""
     return sitl_factory()
+
+
+@pytest.fixture
+def restore_signals():
+    """``sitl mission`` installs SIGTERM/SIGHUP/SIGINT handlers: put pytest's back afterwards."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
+    yield
+    for sig, handler in saved.items():
+        signal.signal(sig, handler)

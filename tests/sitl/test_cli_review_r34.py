@@ -31,15 +31,6 @@ ORACLE_MISSION = REPO / "tests" / "missions" / "canyon_oracle.toml"
 
 
 @pytest.fixture
-def restore_signals():
-    """``sitl mission`` installs SIGTERM/SIGHUP/SIGINT handlers: put pytest's back afterwards."""
-    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
-    yield
-    for sig, handler in saved.items():
-        signal.signal(sig, handler)
-
-
-@pytest.fixture
 def no_processes(monkeypatch, restore_signals):
     """Fail the test if the CLI starts any process (the SITL, the companion, a mission)."""
     def refuse(*args, **kwargs):

@@ -176,17 +176,6 @@ def test_draw_mission_figure_writes_the_png_and_nothing_without_a_record(tmp_pat
     assert draw_mission_figure(FAST_SCENARIO, tmp_path / "empty", result_line()) is None
 
 
-@pytest.fixture
-def restore_signals():
-    """``sitl mission`` installs SIGTERM/SIGHUP/SIGINT handlers: put pytest's back afterwards."""
-    import signal
-
-    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
-    yield
-    for sig, handler in saved.items():
-        signal.signal(sig, handler)
-
-
 @pytest.mark.parametrize("no_figures", [False, True])
 def test_sitl_mission_report_draws_mission_png(tmp_path, monkeypatch, restore_signals, capsys, no_figures):
     rep = tmp_path / "rep"
