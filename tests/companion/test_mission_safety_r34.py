@@ -95,14 +95,15 @@ def test_a_vehicle_already_in_offboard_is_no_handover(missions, capsys):
         await asyncio.sleep(0.5)
         n_before = len(k.setpoints)
         assert n_before > 0 and not m.sup.commanding  # ... zero setpoints stream for the switch
+        assert all(v == (0.0, 0.0, 0.0) for _, v, _ in k.setpoints)  # (zero: the switch flies nothing)
         fake._set_mode("OFFBOARD")  # ... and selects it again: now it is a handover
         return await asyncio.wait_for(run, 30.0)
 
     rc = asyncio.run(pilot())
     out = capsys.readouterr().out
     res = json.loads([ln for ln in out.splitlines() if ln.startswith("{")][-1])
-    assert rc == 0 and res["slots"] > 0
-    assert any("handover: pilot selected offboard" in e for e in res["events"]) or m.history
+    assert rc == 0 and res["slots"] > 0 and m.history
+    assert "start_offboard" not in k.names()  # the pilot's switch took offboard, the companion asked for none
 
 
 def test_a_found_without_an_estimate_reports_no_radius(missions, capsys, tmp_path):

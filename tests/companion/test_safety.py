@@ -344,3 +344,30 @@ def test_the_fence_clip_assumes_a_stop_when_the_vehicles_acceleration_is_not_kno
         assert left_to_margin > 1000.0
     # a known limit is used, not the assumption
     assert params(brake_accel_m_s2=4.0, assumed_brake_accel_m_s2=2.5).fence_brake_accel_m_s2 == 4.0
+
+
+def _in_phase(phase: Phase, **kw) -> Supervisor:
+    """A searching supervisor driven into ``phase`` the way a mission gets there."""
+    sup = searching(lost_lora_slots=2, **kw)
+    if phase is Phase.FOUND:
+        sup.on_policy((0.0, 0.0), (0.0, 0.0), True, (300.0, 0.0), ground_speed_m_s=0.0)
+    else:
+        t = 2.0
+        while sup.phase is not phase:
+            sup.on_slot(t, (0.0, 0.0), False, 0.9, ground_speed_m_s=0.0)  # beacons lost: hover, then the pattern
+            t += 2.0
+            assert t < 40.0, f"never reached {phase}"
+    assert sup.phase is phase
+    return sup
+
+
+@pytest.mark.parametrize("phase", [Phase.LORA_HOVER, Phase.LORA_PATTERN, Phase.FOUND])
+def test_battery_and_budget_return_in_every_flying_phase(phase):
+    """The test audit: a reserve or budget checked in the search alone passed every companion
+    test; a drone in a long LoRa blackout, or flying to a found, would never have returned."""
+    sup = _in_phase(phase)
+    d = sup.on_slot(30.0, (10.0, 0.0), False, 0.2, ground_speed_m_s=5.0)
+    assert d.action is Action.RTL and "battery" in d.reason
+    sup = _in_phase(phase, max_mission_s=100.0)
+    d = sup.on_slot(sup.t_start_s + 100.0, (10.0, 0.0), False, 0.9, ground_speed_m_s=5.0)
+    assert d.action is Action.RTL and "budget" in d.reason

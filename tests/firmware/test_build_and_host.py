@@ -36,7 +36,9 @@ def test_budget_check_fails_the_build_when_exceeded(firmware_built) -> None:
 
 
 def test_host_unit_tests_pass(firmware_built) -> None:
-    subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), "test"], capture_output=True, text=True, check=False)
+    made = subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), "test"], capture_output=True, text=True,
+                          check=False)
+    assert made.returncode == 0, made.stdout + made.stderr  # (else a stale binary would be run below)
     proc = subprocess.run([str(BUILD_DIR / "host" / "test_firmware")], capture_output=True, text=True,
                           timeout=120, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -175,8 +175,8 @@ def test_malformed_nmea_and_corrupt_packets_never_hang_or_reset(lorasim) -> None
         sim.uart("flgw", junk + overlong + bad_sum + truncated)
         for board in ("flgw", "glgw"):
             n = int(rng.integers(1, 256))
-            assert sim.rx(board, rng.bytes(n), int(rng.integers(0, 256)), int(rng.integers(0, 256)),
-                          crc_ok=bool(k % 2)) in (True, False)
+            sim.rx(board, rng.bytes(n), int(rng.integers(0, 256)), int(rng.integers(0, 256)),
+                   crc_ok=bool(k % 2))
         tx, uart = run_collect(sim, sim.now_us + 1_000_000)
         assert uart == [] and tx == [], f"round {k}: garbage produced output"
         sleep_seen.append(sim.stat("flgw")["sleep_us"])

@@ -64,8 +64,7 @@ def test_firmware_in_the_loop_gives_the_twins_bytes(range_channel, firmware_buil
         stats = {board: fw.sim.stat(board) for board in fw.sim.boards}
     finally:
         fw.close()
-    kinds = {(o.beacon_received, o.report is not None) for o in [py.step(n + 1, drone_at(n + 1, 1200.0))]}
-    assert kinds  # the Python link still works after the comparison
+    py.step(n + 1, drone_at(n + 1, 1200.0))  # the Python link steps on after the comparison (raises if not)
     assert py.beacons_received < n and py.beacons_received > n // 3, "the path mixes received and missed"
     for board, st in stats.items():
         assert st["resets"] == 0 and st["crashed"] == 0, (board, st)

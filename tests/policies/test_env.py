@@ -56,7 +56,7 @@ def test_hover_within_radius_terminates_and_hover_elsewhere_does_not():
         assert not term
     assert info["distance_m"] == pytest.approx(40.0)
     _, _, term, _, _ = env.step(int(Move.H))
-    assert term and slots + 1 == 11
+    assert term and slots + 1 == 11 and env.slot == 11  # (the env's own count: hover, 9 moves, the found hover)
 
 
 class _Command:

@@ -44,11 +44,19 @@ def test_the_table_pairs_every_arm_with_the_first():
 
 def test_the_entry_point_flies_each_arm_on_the_same_searches(capsys):
     assert ow.main(["--geometries", "2", "--episodes", "1", "--jobs", "1", "--arm", "default=",
-                    "--arm", "uniform=low_ground_prior=0", "--json"]) == 0
+                    "--arm", "again=", "--arm", "uniform=low_ground_prior=0", "--json"]) == 0
     out = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
     assert len(out) == 1
     import json
     row = json.loads(out[0])
     assert row["geometry"] == 2 and row["oracle"] == 31 and 1 <= row["default"] <= 601 and 1 <= row["uniform"] <= 601
+    # the same search for every arm: an arm repeated under another name flies it again to the slot,
+    # and both are the search the script's world and seeds define, flown here independently
+    from policies.registry import make
+    from policies.rollout import run_episode
+
+    task = ow.world("canyon", 2).with_shadow_seed(2 * 100003 + 0)
+    alone = run_episode(make("bayes"), task, seed=0, start_mode="bearing").slots
+    assert row["again"] == row["default"] == alone
     with pytest.raises(SystemExit):
         ow.main(["--arm", "bad=nope=1"])

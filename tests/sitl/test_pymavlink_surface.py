@@ -138,11 +138,23 @@ def test_scheduled_pilot_override_switches_to_posctl(sitl_factory):
     try:
         conn.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_SYSTEM_TIME,
                                    0, 0, 0, 0, 0, 0)
-        hb = wait_heartbeat(conn, lambda h: h.custom_mode == FlightMode.POSCTL.custom_mode, timeout_s=10.0)
-        assert hb.base_mode & mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        text = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=1.0)
-        # the takeover was announced (it may have come before this heartbeat)
-        assert text is None or "Pilot" in text.text or "Mode" in text.text
+        texts: list[str] = []
+        hb = None
+        deadline = time.monotonic() + 10.0
+        while hb is None and time.monotonic() < deadline:  # the heartbeat, and every STATUSTEXT on the way
+            m = conn.recv_match(type=["HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if m is not None and m.get_type() == "STATUSTEXT":
+                texts.append(m.text)
+            elif (m is not None and m.get_srcComponent() == 1
+                  and m.custom_mode == FlightMode.POSCTL.custom_mode):
+                hb = m
+        assert hb is not None and hb.base_mode & mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:  # (the announcement may come just after the heartbeat)
+            m = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+            if m is not None:
+                texts.append(m.text)
+        assert any("Pilot took over" in t for t in texts), texts
     finally:
         conn.close()
 

@@ -36,7 +36,8 @@ def test_shadowing_sigma_and_decorrelation():
     # the same place gives the same shadowing within a mission (bilinear lookup is deterministic)
     e = np.array([12.3, 500.0])
     n = np.array([-40.0, 77.0])
-    assert np.array_equal(f.at(e, n), f.at(e, n))
+    one_by_one = np.array([f.at(e[i:i + 1], n[i:i + 1])[0] for i in range(2)])
+    assert np.array_equal(f.at(e, n), one_by_one) and np.array_equal(f.at(e, n), f.at(e.copy(), n.copy()))
 
 
 def test_shadowing_spread_falls_with_elevation():
