@@ -34,6 +34,8 @@ class CommandMixin:
         est = self.policy.estimate() if hasattr(self.policy, "estimate") else None
         est_en = (est.east_m, est.north_m) if est is not None else None
         est_finite = est is None or all(math.isfinite(v) for v in (est.east_m, est.north_m, est.radius95_m))
+        if est is not None and est_finite:
+            self.last_estimate = self._estimate_dict(est, pos_en)  # the best guess, should no find come
         ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
         entry["ground_speed_m_s"] = ground_speed
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,
@@ -75,6 +77,9 @@ class CommandMixin:
         return d
 
     def _set_estimate(self, est: Any, pos_en: tuple[float, float]) -> None:
+        self.estimate = self._estimate_dict(est, pos_en)
+
+    def _estimate_dict(self, est: Any, pos_en: tuple[float, float]) -> dict[str, Any]:
         st = self.vehicle.state
         east, north = (est.east_m, est.north_m) if est is not None else pos_en
         # a policy that gives no estimate (greedy, rl, meta) found the person where it hovers, with
@@ -82,4 +87,4 @@ class CommandMixin:
         radius = est.radius95_m if est is not None else None
         lat, lon = (en_to_latlon(east, north, st.home_lat_deg, st.home_lon_deg)
                     if math.isfinite(st.home_lat_deg) else (math.nan, math.nan))
-        self.estimate = {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}
+        return {"east_m": east, "north_m": north, "radius95_m": radius, "lat_deg": lat, "lon_deg": lon}

@@ -87,6 +87,22 @@ EXIT_ERROR = 2
 """configuration, startup, link or internal error (the vehicle was put in Hold if we commanded it)"""
 
 
+STATUSTEXT_CHARS = 50
+"""MAVLink STATUSTEXT's text field"""
+
+
+def position_text(prefix: str, e: dict[str, Any]) -> str:
+    """A STATUSTEXT of a position: 5 decimals (about 1 m, finer than any 95 % radius) keep the
+    worst case, "NO FIND best -89.12345,-179.12345 r95 unknown", within the 50 characters (six
+    had cut the radius off west of Greenwich and south of the equator: "r95 10" for 100 m)."""
+    r = e.get("radius95_m")
+    r95 = "r95 unknown" if r is None else f"r95 {r:.0f}m"
+    text = f"{prefix} {e['lat_deg']:.5f},{e['lon_deg']:.5f} {r95}"
+    if len(text) > STATUSTEXT_CHARS:  # (a radius of a million km): the radius, not the position, shortened
+        text = f"{prefix} {e['lat_deg']:.5f},{e['lon_deg']:.5f} r95 big"
+    return text
+
+
 class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
     def __init__(self, cfg: CompanionConfig) -> None:
         self.cfg = cfg
@@ -122,6 +138,9 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         self.deadline_t_s: float | None = None
         self.deadline_slot = 0
         self.estimate: dict[str, Any] | None = None
+        self.last_estimate: dict[str, Any] | None = None
+        """the policy's last finite estimate (kept every slot): the unconfirmed best guess of a
+        search that ends without a find"""
         self.latencies_s: list[float] = []
         self.decision_s: list[float] = []
         self.ingest: SerialIngest | None = None
@@ -373,18 +392,29 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         if self.stop_event.is_set():
             await self._execute(self.sup.stop(self.stop_reason or "operator stop"))
         if self.estimate is not None and self.sup.found:
-            e = self.estimate
-            r95 = "r95 unknown" if e["radius95_m"] is None else f"r95 {e['radius95_m']:.0f}m"
-            text = f"PERSON FOUND lat {e['lat_deg']:.6f} lon {e['lon_deg']:.6f} {r95}"
+            text = position_text("PERSON FOUND", self.estimate)
             sent = await self.vehicle.status_text(text)
-            self._event(text, statustext_sent=sent, estimate=e)
+            self._event(text, statustext_sent=sent, estimate=self.estimate)
+        elif self.unconfirmed_estimate() is not None:  # no find: the policy's best guess, said to be one
+            e = self.unconfirmed_estimate()
+            text = position_text("NO FIND best", e)
+            sent = await self.vehicle.status_text(text)
+            self._event(text, statustext_sent=sent, unconfirmed_estimate=e)
+
+    def unconfirmed_estimate(self) -> dict[str, Any] | None:
+        """The policy's last finite estimate when the search ended without a find (None after a
+        find, or from a policy that gives none): where to look first, not a found person."""
+        if self.sup.found or self.last_estimate is None:
+            return None
+        return {**self.last_estimate, "confirmed": False}
 
     def result(self, error: str | None) -> dict[str, Any]:
         found = self.sup.found
         lat_sorted = sorted(self.latencies_s)
         return {
             "found": found, "slots": self.slot, "reason": error or self.sup.end_reason or self.stop_reason,
-            "estimate": self.estimate, "policy": self.cfg.policy, "events": self.sup.events[-20:],
+            "estimate": self.estimate, "unconfirmed_estimate": self.unconfirmed_estimate(),
+            "policy": self.cfg.policy, "events": self.sup.events[-20:],
             "record": str(self.record.folder) if self.record else None, "start_utc": self.start_utc,
             "ingest": self.ingest.snapshot() if self.ingest is not None else None,
             "frame_to_setpoint_ms_median": (lat_sorted[len(lat_sorted) // 2] * 1e3) if lat_sorted else None,

@@ -173,10 +173,11 @@ class FlightRecord:
         track = [t for t in track if t[0] is not None and t[1] is not None
                  and math.isfinite(t[0]) and math.isfinite(t[1])]
         estimate = summary.get("estimate") or {}
-        write_kml(self.folder / "track.kml", track, estimate)
+        guess = summary.get("unconfirmed_estimate") or {}
+        write_kml(self.folder / "track.kml", track, estimate, guess)
         # the track's t_s counts from the search start: its UTC is the base (the process start,
         # start_utc, is earlier by the whole startup), start_utc only for a record without one
-        write_gpx(self.folder / "track.gpx", track, self.t0_utc or summary.get("start_utc"))
+        write_gpx(self.folder / "track.gpx", track, self.t0_utc or summary.get("start_utc"), estimate, guess)
         try:
             write_png(self.folder / "flight.png", self.slots, summary, self.header_fields)
         except Exception:  # noqa: BLE001 - a picture must never cost the record
@@ -212,24 +213,56 @@ def slot_values(slots: list[dict[str, Any]], key: str) -> list[float]:
     return [s[key] for s in slots if s.get(key) is not None]
 
 
-def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any]) -> None:
-    coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt or 0.0):.1f}" for lat, lon, alt, _ in track)
-    placemark = ""
-    lat, lon = estimate.get("lat_deg"), estimate.get("lon_deg")
+def _latlon(e: dict[str, Any]) -> tuple[float, float] | None:
+    """An estimate's (lat, lon), None without a finite one (NaN with an unknown home: no point)."""
+    lat, lon = e.get("lat_deg"), e.get("lon_deg")
     if (isinstance(lat, int | float) and isinstance(lon, int | float)
-            and math.isfinite(lat) and math.isfinite(lon)):  # (NaN with an unknown home: no point)
-        r95 = estimate.get("radius95_m")
-        radius = "no 95% radius (the policy gives no estimate)" if r95 is None else f"95% radius {r95:.0f} m"
-        placemark = (
-            "<Placemark><name>person estimate</name><description>"
-            f"{radius}</description>"
-            f"<Point><coordinates>{estimate['lon_deg']:.7f},{estimate['lat_deg']:.7f},0</coordinates></Point>"
-            "</Placemark>"
-        )
+            and math.isfinite(lat) and math.isfinite(lon)):
+        return float(lat), float(lon)
+    return None
+
+
+def _circle(lat: float, lon: float, radius_m: float, n: int = 72) -> str:
+    """KML coordinates of a ring ``radius_m`` around (lat, lon) on the ground (local sphere)."""
+    pts = []
+    for k in range(n + 1):
+        a = 2.0 * math.pi * k / n
+        dlat = math.degrees(radius_m * math.cos(a) / 6371008.8)
+        dlon = math.degrees(radius_m * math.sin(a) / (6371008.8 * math.cos(math.radians(lat))))
+        pts.append(f"{lon + dlon:.7f},{lat + dlat:.7f},0")
+    return " ".join(pts)
+
+
+def _kml_point(name: str, e: dict[str, Any]) -> str:
+    where = _latlon(e)
+    if where is None:
+        return ""
+    lat, lon = where
+    r95 = e.get("radius95_m")
+    radius = "no 95% radius (the policy gives no estimate)" if r95 is None else f"95% radius {r95:.0f} m"
+    ring = ""
+    if isinstance(r95, int | float) and math.isfinite(r95) and r95 > 0:
+        ring = (f"<Placemark><name>{escape(name)}: 95% radius {r95:.0f} m</name><styleUrl>#r95</styleUrl>"
+                "<Polygon><altitudeMode>clampToGround</altitudeMode><outerBoundaryIs><LinearRing>"
+                f"<coordinates>{_circle(lat, lon, float(r95))}</coordinates>"
+                "</LinearRing></outerBoundaryIs></Polygon></Placemark>")
+    return (f"<Placemark><name>{escape(name)}</name><description>{radius}</description>"
+            f"<Point><coordinates>{lon:.7f},{lat:.7f},0</coordinates></Point></Placemark>{ring}")
+
+
+def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any],
+              unconfirmed: dict[str, Any] | None = None) -> None:
+    """The track, the person's estimate with its 95 % circle, or, after a search without a find,
+    the policy's best guess named as one."""
+    coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt or 0.0):.1f}" for lat, lon, alt, _ in track)
+    placemark = _kml_point("person estimate", estimate) or _kml_point(
+        "best guess, NOT CONFIRMED (no find)", unconfirmed or {})
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<kml xmlns="http://www.opengis.net/kml/2.2"><Document><name>LoRa SAR flight</name>'
         '<Style id="track"><LineStyle><color>ff0000ff</color><width>3</width></LineStyle></Style>'
+        '<Style id="r95"><LineStyle><color>ff00ffff</color><width>2</width></LineStyle>'
+        '<PolyStyle><color>3300ffff</color></PolyStyle></Style>'
         "<Placemark><name>drone track</name><styleUrl>#track</styleUrl>"
         "<LineString><altitudeMode>relativeToGround</altitudeMode>"
         f"<coordinates>{coords}</coordinates></LineString></Placemark>{placemark}"
@@ -237,7 +270,20 @@ def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any]) -> None:
     )
 
 
-def write_gpx(path: Path, track: list[tuple], start_utc: str | None) -> None:
+def _gpx_wpt(name: str, e: dict[str, Any]) -> str:
+    where = _latlon(e)
+    if where is None:
+        return ""
+    r95 = e.get("radius95_m")
+    desc = "no 95% radius" if r95 is None else f"95% radius {r95:.0f} m"
+    return (f'<wpt lat="{where[0]:.7f}" lon="{where[1]:.7f}"><name>{escape(name)}</name>'
+            f"<desc>{escape(desc)}</desc></wpt>")
+
+
+def write_gpx(path: Path, track: list[tuple], start_utc: str | None, estimate: dict[str, Any] | None = None,
+              unconfirmed: dict[str, Any] | None = None) -> None:
+    """The track, and the person's estimate (or a search's unconfirmed best guess) as a waypoint,
+    before the track as GPX 1.1 orders them."""
     t0 = None
     if start_utc:
         try:
@@ -254,6 +300,7 @@ def write_gpx(path: Path, track: list[tuple], start_utc: str | None) -> None:
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<gpx version="1.1" creator="lorasar companion" xmlns="http://www.topografix.com/GPX/1/1">'
+        f"{_gpx_wpt('person estimate', estimate or {}) or _gpx_wpt('best guess NOT CONFIRMED', unconfirmed or {})}"
         f"<trk><name>{escape('LoRa SAR flight')}</name><trkseg>{''.join(pts)}</trkseg></trk></gpx>\n"
     )
 

@@ -373,6 +373,8 @@ class Vehicle:
         """Send a MAVLink STATUSTEXT from our component (seen by the GCS); False if it failed."""
         if self.system is None:
             return False
+        if len(text) > 50:  # STATUSTEXT's field: never cut a figure off unsaid
+            log.warning("STATUSTEXT longer than 50 characters, cut: %r", text)
         fields = {"severity": 6, "text": text[:50], "id": 0, "chunk_seq": 0}
         msg = MavlinkMessage(message_name="STATUSTEXT", system_id=0, component_id=0, target_system_id=0,
                              target_component_id=0, fields_json=json.dumps(fields))

@@ -1,9 +1,12 @@
 """Local tangent plane around a home point, to and from WGS-84 latitude/longitude.
 
 The world works in east/north/up metres around home; MAVLink speaks NED and degrees.
-Over a search area (tens of kilometres) a local tangent plane with the WGS-84 radii of
-curvature at home is accurate to well under a metre and exactly invertible, which is all
-the companion and the SITL need (they share this module, so they agree bit for bit).
+The plane uses the WGS-84 radii of curvature at home and is exactly invertible. Against an exact
+ECEF east/north/up conversion it is off by about 0.9 m at 4 km from home, 8 m at 12 km and 12 m
+at 15 km (an output review, thirty-fifth round): well under a search's 95 % radius, and the
+companion and the SITL share this module, so they agree bit for bit. A real autopilot's local
+frame (PX4: an azimuthal equidistant projection about its EKF origin) may differ by more at
+range; the companion's lat/lon of an estimate is taken from home with this module.
 """
 
 from __future__ import annotations

@@ -36,6 +36,15 @@ class EastWithMap(AlwaysEast):
         self.terrain = ctx.terrain
 
 
+class EastWithGuess(AlwaysEast):
+    """AlwaysEast with an estimate it never declares found: a search that ends without a find."""
+
+    name = "east_with_guess"
+
+    def estimate(self) -> Estimate | None:
+        return Estimate(500.0, -200.0, 120.0)
+
+
 class RandomWalk:
     """Seeded random moves, depending on the whole history: replay must reproduce them exactly."""
 

@@ -69,6 +69,8 @@ def test_canyon_closed_loop_finds_the_person(flown):
     assert any("PERSON FOUND" in e["text"] and e.get("statustext_sent") for e in events)
     summary = json.loads((Path(res["report"]) / "flight" / "summary.json").read_text())
     assert summary["estimate"]["lat_deg"] == pytest.approx(31.5939, abs=1e-3)
+    assert summary["unconfirmed_estimate"] is None  # (a find: no best guess beside it)
+    assert any(e["text"].startswith("PERSON FOUND 31.59") for e in events)
     assert (Path(res["report"]) / "mission.png").stat().st_size > 10_000  # the flown mission drawn
 
 

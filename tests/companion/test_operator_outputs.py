@@ -1,0 +1,76 @@
+"""What the operator gets at the end (the thirty-fifth round's output review): a STATUSTEXT that
+keeps its radius in every hemisphere, the 95 % circle in the KML, the estimate as a GPX waypoint,
+and, after a search without a find, the policy's best guess, said to be unconfirmed."""
+
+from __future__ import annotations
+
+import json
+import math
+import xml.etree.ElementTree as ET
+
+from companion_testlib import POLICIES, Knobs, fly
+
+from companion.mission import STATUSTEXT_CHARS, position_text
+from companion.record import write_gpx, write_kml
+
+KML = "{http://www.opengis.net/kml/2.2}"
+GPX = "{http://www.topografix.com/GPX/1/1}"
+
+
+def _haversine_m(lat1, lon1, lat2, lon2):
+    p1, p2 = math.radians(lat1), math.radians(lat2)
+    a = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon2 - lon1) / 2) ** 2
+    return 2 * 6371008.8 * math.asin(math.sqrt(a))
+
+
+def test_the_statustext_keeps_its_radius_west_and_south():
+    """Six decimals had cut 'r95 100m' to 'r95 10' at Tahiti (lat -17.5, lon -149.6)."""
+    for lat, lon in ((-17.529101, -149.559533), (-89.999999, -179.999999), (37.7, -122.4), (31.59, 50.03)):
+        for r in (100.0, 120.0, 99999.0, None):
+            for prefix in ("PERSON FOUND", "NO FIND best"):
+                text = position_text(prefix, {"lat_deg": lat, "lon_deg": lon, "radius95_m": r})
+                assert len(text) <= STATUSTEXT_CHARS, text
+                assert text.endswith("r95 unknown" if r is None else f"r95 {r:.0f}m"), text
+    assert position_text("PERSON FOUND", {"lat_deg": -17.529101, "lon_deg": -149.559533, "radius95_m": 100.0}) \
+        == "PERSON FOUND -17.52910,-149.55953 r95 100m"
+
+
+def test_the_kml_draws_the_95_circle_and_the_gpx_holds_the_estimate(tmp_path):
+    est = {"lat_deg": 31.5939, "lon_deg": 50.0379, "radius95_m": 80.0}
+    track = [(31.59, 50.03, 300.0, 0.0), (31.591, 50.031, 300.0, 2.0)]
+    write_kml(tmp_path / "t.kml", track, est)
+    root = ET.parse(tmp_path / "t.kml").getroot()
+    rings = root.findall(f".//{KML}LinearRing/{KML}coordinates")
+    assert len(rings) == 1
+    pts = [tuple(map(float, c.split(",")[:2])) for c in rings[0].text.split()]
+    dists = [_haversine_m(est["lat_deg"], est["lon_deg"], lat, lon) for lon, lat in pts]
+    assert len(pts) > 36 and max(abs(d - 80.0) for d in dists) < 0.5 and pts[0] == pts[-1]
+    write_gpx(tmp_path / "t.gpx", track, "2026-12-24T10:00:00+00:00", est)
+    g = ET.parse(tmp_path / "t.gpx").getroot()
+    children = [c.tag for c in g]
+    assert children == [f"{GPX}wpt", f"{GPX}trk"]  # GPX 1.1: waypoints before the track
+    w = g.find(f"{GPX}wpt")
+    assert float(w.get("lat")) == 31.5939 and float(w.get("lon")) == 50.0379
+    assert "95% radius 80 m" in w.find(f"{GPX}desc").text
+
+
+def test_a_search_without_a_find_reports_the_best_guess_as_unconfirmed(missions, capsys, tmp_path):
+    """A search that ended on its budget (or the battery) had reported no position at all, though
+    the policy's last estimate stood 81 m from the person in the review's valley flight."""
+    rec = tmp_path / "rec"
+    k = Knobs(rate=8.0)
+    m, fake = missions(k, policy=f"{POLICIES}:EastWithGuess", start="takeoff", max_mission_s=6.0,
+                       search_radius_m=50000.0, record=str(rec))
+    rc, res = fly(m, capsys)
+    assert rc == 0 and not res["found"] and res["estimate"] is None
+    guess = res["unconfirmed_estimate"]
+    assert guess["confirmed"] is False and (guess["east_m"], guess["north_m"], guess["radius95_m"]) == \
+        (500.0, -200.0, 120.0) and math.isfinite(guess["lat_deg"])
+    texts = [c[1] for c in k.calls if c[0] == "status_text"]
+    assert texts and texts[-1].startswith("NO FIND best") and texts[-1].endswith("r95 120m")
+    summary = json.loads((rec / "summary.json").read_text())
+    assert summary["unconfirmed_estimate"]["radius95_m"] == 120.0
+    kml = (rec / "track.kml").read_text()
+    assert "NOT CONFIRMED" in kml and "person estimate" not in kml
+    assert "best guess NOT CONFIRMED" in (rec / "track.gpx").read_text()
+
