@@ -169,7 +169,7 @@ class FlightRecord:
         self._fh.close()
         self.closed = True
         (self.folder / "summary.json").write_text(json.dumps(jsonable(summary), indent=2, allow_nan=False))
-        track = [(s.get("lat_deg"), s.get("lon_deg"), s.get("alt_m"), s.get("t_s")) for s in self.slots]
+        track = [(s.get("lat_deg"), s.get("lon_deg"), s.get("alt_amsl_m"), s.get("t_s")) for s in self.slots]
         track = [t for t in track if t[0] is not None and t[1] is not None
                  and math.isfinite(t[0]) and math.isfinite(t[1])]
         estimate = summary.get("estimate") or {}
@@ -213,6 +213,10 @@ def slot_values(slots: list[dict[str, Any]], key: str) -> list[float]:
     return [s[key] for s in slots if s.get(key) is not None]
 
 
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and math.isfinite(v)
+
+
 def _latlon(e: dict[str, Any]) -> tuple[float, float] | None:
     """An estimate's (lat, lon), None without a finite one (NaN with an unknown home: no point)."""
     lat, lon = e.get("lat_deg"), e.get("lon_deg")
@@ -254,7 +258,10 @@ def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any],
               unconfirmed: dict[str, Any] | None = None) -> None:
     """The track, the person's estimate with its 95 % circle, or, after a search without a find,
     the policy's best guess named as one."""
-    coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt or 0.0):.1f}" for lat, lon, alt, _ in track)
+    # the altitude above sea level (GLOBAL_POSITION_INT), absolute; where the autopilot gave none the
+    # track is drawn on the ground rather than at a height above the wrong reference
+    amsl = bool(track) and all(_finite(alt) for _, _, alt, _ in track)
+    coords = " ".join(f"{lon:.7f},{lat:.7f},{(alt if amsl else 0.0):.1f}" for lat, lon, alt, _ in track)
     placemark = _kml_point("person estimate", estimate) or _kml_point(
         "best guess, NOT CONFIRMED (no find)", unconfirmed or {})
     path.write_text(
@@ -264,7 +271,7 @@ def write_kml(path: Path, track: list[tuple], estimate: dict[str, Any],
         '<Style id="r95"><LineStyle><color>ff00ffff</color><width>2</width></LineStyle>'
         '<PolyStyle><color>3300ffff</color></PolyStyle></Style>'
         "<Placemark><name>drone track</name><styleUrl>#track</styleUrl>"
-        "<LineString><altitudeMode>relativeToGround</altitudeMode>"
+        f"<LineString><altitudeMode>{'absolute' if amsl else 'clampToGround'}</altitudeMode>"
         f"<coordinates>{coords}</coordinates></LineString></Placemark>{placemark}"
         "</Document></kml>\n"
     )
@@ -296,7 +303,8 @@ def write_gpx(path: Path, track: list[tuple], start_utc: str | None, estimate: d
         if t0 is not None and t_s is not None:
             stamp = datetime.fromtimestamp(t0.timestamp() + float(t_s), UTC)
             when = f"<time>{stamp.strftime('%Y-%m-%dT%H:%M:%S.%fZ')}</time>"
-        pts.append(f'<trkpt lat="{lat:.7f}" lon="{lon:.7f}"><ele>{(alt or 0.0):.1f}</ele>{when}</trkpt>')
+        ele = f"<ele>{alt:.1f}</ele>" if _finite(alt) else ""  # (above sea level, or none)
+        pts.append(f'<trkpt lat="{lat:.7f}" lon="{lon:.7f}">{ele}{when}</trkpt>')
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<gpx version="1.1" creator="lorasar companion" xmlns="http://www.topografix.com/GPX/1/1">'

@@ -76,6 +76,8 @@ class VehicleState:
     lat_deg: float = math.nan
     lon_deg: float = math.nan
     rel_alt_m: float = math.nan
+    amsl_m: float = math.nan
+    """altitude above mean sea level (GLOBAL_POSITION_INT.alt): the KML's and the GPX's altitude"""
     home_lat_deg: float = math.nan
     home_lon_deg: float = math.nan
     battery_fraction: float | None = None
@@ -244,6 +246,7 @@ class Vehicle:
             self.state.lat_deg = pos.latitude_deg
             self.state.lon_deg = pos.longitude_deg
             self.state.rel_alt_m = pos.relative_altitude_m
+            self.state.amsl_m = pos.absolute_altitude_m
 
     async def _battery_stream(self) -> None:
         async for bat in self.telemetry.subscribe_battery():

@@ -52,6 +52,17 @@ def test_the_kml_draws_the_95_circle_and_the_gpx_holds_the_estimate(tmp_path):
     w = g.find(f"{GPX}wpt")
     assert float(w.get("lat")) == 31.5939 and float(w.get("lon")) == 50.0379
     assert "95% radius 80 m" in w.find(f"{GPX}desc").text
+    # altitudes above sea level (absolute); none known: on the ground, no <ele> (it had been the height
+    # above the terrain's datum drawn relativeToGround: up to 217 m high over the valley's relief)
+    assert root.find(f".//{KML}LineString/{KML}altitudeMode").text == "absolute"
+    assert root.find(f".//{KML}LineString/{KML}coordinates").text.split()[0].endswith(",300.0")
+    assert [e.text for e in g.iter(f"{GPX}ele")] == ["300.0", "300.0"]
+    blind = [(31.59, 50.03, float("nan"), 0.0), (31.591, 50.031, None, 2.0)]
+    write_kml(tmp_path / "b.kml", blind, est)
+    write_gpx(tmp_path / "b.gpx", blind, None, est)
+    b = ET.parse(tmp_path / "b.kml").getroot()
+    assert b.find(f".//{KML}LineString/{KML}altitudeMode").text == "clampToGround"
+    assert not list(ET.parse(tmp_path / "b.gpx").getroot().iter(f"{GPX}ele"))
 
 
 def test_a_search_without_a_find_reports_the_best_guess_as_unconfirmed(missions, capsys, tmp_path):

@@ -70,6 +70,8 @@ def test_canyon_closed_loop_finds_the_person(flown):
     summary = json.loads((Path(res["report"]) / "flight" / "summary.json").read_text())
     assert summary["estimate"]["lat_deg"] == pytest.approx(31.5939, abs=1e-3)
     assert summary["unconfirmed_estimate"] is None  # (a find: no best guess beside it)
+    searching = [s for s in slots if s["phase"] == "search"]
+    assert searching and all(abs(s["alt_amsl_m"] - 300.0) < 15.0 for s in searching)  # (SITL: sea level = datum)
     assert any(e["text"].startswith("PERSON FOUND 31.59") for e in events)
     assert (Path(res["report"]) / "mission.png").stat().st_size > 10_000  # the flown mission drawn
 
