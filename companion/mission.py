@@ -310,6 +310,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             readings = self._take_readings()
             t_trigger_s = st.t_boot_s
             pos = st.pos_enu_m or pos
+            fix = (st.lat_deg, st.lon_deg, st.amsl_m)  # the GPS position with pos, not after the decision
             summary = summarize_slot(readings)
             obs = SlotObservation(slot=k, t_s=t_b - self.t0_s, pos_enu_m=tuple(pos), received=summary["received"],
                                   rssi_dbm=summary["rssi_dbm"], snr_db=summary["snr_db"],
@@ -357,6 +358,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
                 self.deadline_t_s = t_b + cfg.slot_s * (1 + cfg.watchdog_fraction)
                 self.deadline_slot = k + 1
             entry.update(self._slot_entry(k, t_b, pos, readings, obs, d))
+            entry["lat_deg"], entry["lon_deg"], entry["alt_amsl_m"] = fix
             entry["t_trigger_s"] = t_trigger_s
             entry["arrivals_t_s"] = self.arrivals_t_s
             if self.record is not None:

@@ -8,6 +8,7 @@ import json
 import math
 import xml.etree.ElementTree as ET
 
+import pytest
 from companion_testlib import POLICIES, Knobs, fly
 
 from companion.mission import STATUSTEXT_CHARS, position_text
@@ -85,3 +86,25 @@ def test_a_search_without_a_find_reports_the_best_guess_as_unconfirmed(missions,
     assert "NOT CONFIRMED" in kml and "person estimate" not in kml
     assert "best guess NOT CONFIRMED" in (rec / "track.gpx").read_text()
 
+
+
+def test_a_slots_lat_lon_is_the_fix_taken_with_its_position(missions, capsys, tmp_path):
+    """The review's valley flight: the slot's lat/lon (the KML's and the GPX's track) had been read
+    after the decision, up to 32 m from the position the slot records."""
+    rec = tmp_path / "rec"
+    k = Knobs(rate=8.0)
+    m, fake = missions(k, policy=f"{POLICIES}:EastWithGuess", start="takeoff", max_mission_s=6.0,
+                       search_radius_m=50000.0, record=str(rec))
+    decide = m._decide
+
+    async def moved_meanwhile(history):
+        fake.state.lat_deg += 0.001  # the fix moves on while the policy thinks
+        return await decide(history)
+
+    m._decide = moved_meanwhile
+    fly(m, capsys)
+    slots = [json.loads(ln) for ln in (rec / "flight.jsonl").read_text().splitlines()]
+    slots = [s for s in slots if s["type"] == "slot" and s["asked_policy"]]
+    assert len(slots) >= 2
+    lats = [s["lat_deg"] for s in slots]
+    assert lats[0] == 47.0 and all(b - a == pytest.approx(0.001) for a, b in zip(lats, lats[1:], strict=False))
