@@ -373,6 +373,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         return {
             "slot": k, "t_s": t_b - (self.t0_s or 0.0), "t_boot_s": st.t_boot_s, "pos_enu_m": list(pos),
             "lat_deg": st.lat_deg, "lon_deg": st.lon_deg, "alt_m": pos[2], "alt_amsl_m": st.amsl_m,
+            "unix_minus_boot_s": st.unix_minus_boot_s,
             "frames": [r.raw_hex for r in readings], "seqs": [r.seq for r in readings],
             "received": obs.received, "rssi_dbm": obs.rssi_dbm, "snr_db": obs.snr_db, "prx_dbm": obs.prx_dbm,
             "obs": dataclasses.asdict(obs), "phase": self.sup.phase.value, "action": d.action.value,

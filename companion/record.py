@@ -138,11 +138,19 @@ class FlightRecord:
         self._write({"type": "slot", **entry})
 
     def _stamp_search_start(self, entry: dict[str, Any]) -> None:
-        """The UTC of the search start ``t0_s``, from the first slot as it is written: now, less
-        the vehicle time since ``t0_s`` (its ``t_boot_s``, the vehicle clock when recorded; else
-        its ``t_s``, its boundary's time from ``t0_s``); into the header line as ``t0_utc``."""
-        now = datetime.now(UTC).timestamp()
+        """The UTC of the search start ``t0_s``, from the first slot as it is written, into the
+        header line as ``t0_utc`` (and ``t0_utc_source``): the autopilot's UNIX time at ``t0_s``
+        where the slot carries it (``unix_minus_boot_s``: SYSTEM_TIME, GPS-set on PX4); else this
+        computer's clock now, less the vehicle time since ``t0_s`` (its ``t_boot_s``, the vehicle
+        clock when recorded; else its ``t_s``, its boundary's time from ``t0_s``)."""
         t0_s = (self._header or {}).get("t0_s")
+        offset = entry.get("unix_minus_boot_s")
+        if isinstance(t0_s, int | float) and isinstance(offset, int | float) and math.isfinite(offset + t0_s):
+            self.t0_utc = datetime.fromtimestamp(float(offset) + float(t0_s), UTC).isoformat()
+            if self._header is not None and not self.closed:
+                self.header(t0_utc=self.t0_utc, t0_utc_source="autopilot (SYSTEM_TIME)")
+            return
+        now = datetime.now(UTC).timestamp()
         since = None
         t_boot = entry.get("t_boot_s")
         if isinstance(t0_s, int | float) and isinstance(t_boot, int | float) and math.isfinite(t_boot - t0_s):
@@ -153,7 +161,7 @@ class FlightRecord:
             since = 0.0
         self.t0_utc = datetime.fromtimestamp(now - since, UTC).isoformat()
         if self._header is not None and not self.closed:
-            self.header(t0_utc=self.t0_utc)
+            self.header(t0_utc=self.t0_utc, t0_utc_source="companion clock")
 
     def event(self, t_s: float | None, text: str, **fields: Any) -> None:
         self._write({"type": "event", "t_s": t_s, "text": text, **fields})

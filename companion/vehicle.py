@@ -77,6 +77,9 @@ class VehicleState:
     lon_deg: float = math.nan
     rel_alt_m: float = math.nan
     amsl_m: float = math.nan
+    unix_minus_boot_s: float | None = None
+    """the autopilot's UNIX time less its clock (SYSTEM_TIME; GPS-set on PX4): the record's UTC,
+    where a companion computer without a real-time clock has no right time of its own"""
     """altitude above mean sea level (GLOBAL_POSITION_INT.alt): the KML's and the GPX's altitude"""
     home_lat_deg: float = math.nan
     home_lon_deg: float = math.nan
@@ -205,7 +208,7 @@ class Vehicle:
             ("mode", self._mode_stream()), ("heartbeat", self._heartbeat_stream()),
             ("local", self._local_stream()), ("position", self._position_stream()),
             ("battery", self._battery_stream()), ("in_air", self._in_air_stream()),
-            ("armed", self._armed_stream()), ("home", self._home_stream()),
+            ("armed", self._armed_stream()), ("home", self._home_stream()), ("epoch", self._epoch_stream()),
         )]
 
     async def _mode_stream(self) -> None:
@@ -261,6 +264,12 @@ class Vehicle:
         async for in_air in self.telemetry.subscribe_in_air():
             self.state.in_air = bool(in_air)
             self.state.in_air_known = True
+
+    async def _epoch_stream(self) -> None:
+        async for usec in self.telemetry.subscribe_unix_epoch_time():
+            boot = self.state.t_boot_s
+            if usec and usec > 0 and boot is not None:  # (0: the autopilot has no time yet)
+                self.state.unix_minus_boot_s = usec / 1e6 - boot
 
     async def _armed_stream(self) -> None:
         async for armed in self.telemetry.subscribe_armed():

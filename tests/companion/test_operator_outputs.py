@@ -108,3 +108,27 @@ def test_a_slots_lat_lon_is_the_fix_taken_with_its_position(missions, capsys, tm
     assert len(slots) >= 2
     lats = [s["lat_deg"] for s in slots]
     assert lats[0] == 47.0 and all(b - a == pytest.approx(0.001) for a, b in zip(lats, lats[1:], strict=False))
+
+
+def test_the_records_utc_is_the_autopilots_time_where_it_gives_one(tmp_path):
+    """A companion computer without a real-time clock (a Pi in the field) stamped the GPX from its
+    own clock: 68 s off the gateways' GPS time in the review's flight."""
+    import dataclasses
+    from datetime import UTC, datetime
+
+    from companion.record import FlightRecord
+    from policies.api import SearchContext
+
+    rec = FlightRecord(tmp_path)
+    rec.begin(config={"weights": None}, policy="greedy", seed=0, start_utc="2030-01-01T00:00:00+00:00")
+    rec.header(context=dataclasses.asdict(SearchContext()), t0_s=100.0, home_lat_deg=47.0, home_lon_deg=8.0)
+    unix_at_boot = datetime(2026, 12, 24, 10, 0, 0, tzinfo=UTC).timestamp()
+    for k in range(2):
+        rec.slot({"slot": k, "t_s": 2.0 * k, "t_boot_s": 100.5 + 2.0 * k, "lat_deg": 47.0, "lon_deg": 8.0,
+                  "alt_amsl_m": 300.0, "unix_minus_boot_s": unix_at_boot})
+    rec.finish({"fence": {}, "start_utc": None})
+    headers = [json.loads(ln) for ln in (tmp_path / "flight.jsonl").read_text().splitlines()
+               if json.loads(ln)["type"] == "header"]
+    assert headers[-1]["t0_utc"] == "2026-12-24T10:01:40+00:00"  # boot + t0_s 100 s
+    assert headers[-1]["t0_utc_source"] == "autopilot (SYSTEM_TIME)"
+    assert "<time>2026-12-24T10:01:42.000000Z</time>" in (tmp_path / "track.gpx").read_text()
