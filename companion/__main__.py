@@ -15,6 +15,7 @@ import asyncio
 import json
 import logging
 import sys
+import time
 
 from companion import config as config_mod
 
@@ -72,8 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _logging(level: str) -> None:
+    """Log lines stamped in UTC with a Z (the record's and the GPX's time zone; a local time with no
+    zone had read 19:13 under TZ=Asia/Tehran at 15:43 UTC)."""
     logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO), stream=sys.stderr,
-                        format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
+                        format="%(asctime)s.%(msecs)03dZ %(levelname)-7s %(name)s: %(message)s",
+                        datefmt="%Y-%m-%dT%H:%M:%S")
+    for handler in logging.getLogger().handlers:
+        if handler.formatter is not None:
+            handler.formatter.converter = time.gmtime
 
 
 def main(argv: list[str] | None = None) -> int:
