@@ -4,7 +4,8 @@ The policy is rebuilt from the record's header (name, seed, weights, search cont
 again on every slot where the mission asked it, with the history exactly as recorded: at the
 length the flown command was computed on (the slot's ``history_len``; a late decision carried
 over into the next slot was computed on one slot less than that slot's history). Any different
-move or velocity is a mismatch; the command exits 1 when there is one.
+move, velocity or estimate (position and 95 % radius, where the record has one) is a mismatch;
+the command exits 1 when there is one.
 """
 
 from __future__ import annotations
@@ -70,8 +71,15 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
         rec_vel = entry.get("policy_vel_en_m_s") or [math.nan, math.nan]
         same_move = cmd.move == entry.get("move")
         same_vel = all(abs(a - b) <= tol * max(1.0, abs(b)) for a, b in zip(cmd.vel_en_m_s, rec_vel, strict=True))
-        if not (same_move and same_vel and bool(cmd.found) == bool(entry.get("found", False))):
+        rec_est = entry.get("estimate")  # the estimate the companion read after the command, if any
+        est = policy.estimate() if rec_est is not None and hasattr(policy, "estimate") else None
+        replayed_est = None if est is None else [est.east_m, est.north_m, est.radius95_m]
+        same_est = rec_est is None or (replayed_est is not None and all(
+            abs(a - b) <= tol * max(1.0, abs(b))
+            for a, b in zip(replayed_est, (rec_est["east_m"], rec_est["north_m"], rec_est["radius95_m"]), strict=True)))
+        if not (same_move and same_vel and same_est and bool(cmd.found) == bool(entry.get("found", False))):
             mismatches.append({"slot": entry["slot"], "recorded_move": entry.get("move"), "replayed_move": cmd.move,
-                               "recorded_vel": rec_vel, "replayed_vel": list(cmd.vel_en_m_s), "history_len": n})
+                               "recorded_vel": rec_vel, "replayed_vel": list(cmd.vel_en_m_s), "history_len": n,
+                               "recorded_estimate": rec_est, "replayed_estimate": replayed_est})
     return {"folder": str(folder), "policy": name, "slots": len(slots), "checked": checked,
             "mismatches": mismatches}

@@ -168,3 +168,35 @@ def test_replay_asks_a_carried_over_decision_at_the_history_it_was_computed_on(t
     rec.finish({"fence": {}, "start_utc": None})
     res = replay_record(str(tmp_path))
     assert res["checked"] == 9 and res["mismatches"] == []
+
+
+def test_replay_catches_a_changed_estimate(tmp_path):
+    """The output review: replay compared moves and velocities only; an estimate (the position the
+    operator is given) that differed on replay passed."""
+    from companion.policy_loader import load_policy, reset_policy
+    from companion.replay import replay as replay_record
+
+    guess = str(Path(__file__).with_name("policies_for_tests.py")) + ":EastWithGuess"
+    for name, tamper in (("good", None), ("bad", 4)):
+        folder = tmp_path / name
+        ctx = SearchContext(simulation=False)
+        pol = load_policy(guess)
+        reset_policy(pol, ctx, 0)
+        rec = FlightRecord(folder)
+        rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=guess, seed=0)
+        history = []
+        for k in range(6):
+            obs = SlotObservation(k, 2.0 * k, (40.0 * k, 0.0, 300.0), True, -110.0, -3.0, -112.0)
+            history.append(obs)
+            cmd = pol.act(list(history))
+            est = pol.estimate()
+            r95 = est.radius95_m + (1.0 if k == tamper else 0.0)
+            rec.slot({"slot": k, "t_s": obs.t_s, "pos_enu_m": list(obs.pos_enu_m), "lat_deg": 31.5, "lon_deg": 50.0,
+                      "obs": dataclasses.asdict(obs), "asked_policy": True, "move": cmd.move,
+                      "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": False, "prx_dbm": obs.prx_dbm,
+                      "received": True, "estimate": {"east_m": est.east_m, "north_m": est.north_m,
+                                                     "radius95_m": r95}})
+        rec.finish({"found": False, "fence": {"center_en_m": [0, 0], "radius_m": 1000.0}, "start_utc": None})
+        res = replay_record(str(folder))
+        assert res["checked"] == 6
+        assert [m["slot"] for m in res["mismatches"]] == ([] if tamper is None else [tamper])
