@@ -5,8 +5,9 @@ Layout of ``DIR``::
     flight.jsonl   line 1 {"type": "header", ...}; then {"type": "slot", ...} per slot and
                    {"type": "event", ...} / {"type": "telemetry", ...} lines, each flushed;
                    {"type": "end", ...} (the result) last
-    summary.json   outcome, counters, estimate (written at the end)
-    track.kml      trajectory for Google Earth;  track.gpx  the same as GPX 1.1
+    summary.json   outcome, counters, estimate (or, with no find, the unconfirmed best guess)
+    track.kml      trajectory for Google Earth, the estimate and its 95 % circle on the ground
+    track.gpx      the trajectory and the estimate as a waypoint, GPX 1.1 (altitudes above sea level)
     flight.png     received power vs slot, and the trajectory on the local map (the geofence, the
                    estimate, its 95 % circle and a zoom around it); the title says the outcome
 

@@ -77,10 +77,10 @@ class VehicleState:
     lon_deg: float = math.nan
     rel_alt_m: float = math.nan
     amsl_m: float = math.nan
+    """altitude above mean sea level (GLOBAL_POSITION_INT.alt): the KML's and the GPX's altitude"""
     unix_minus_boot_s: float | None = None
     """the autopilot's UNIX time less its clock (SYSTEM_TIME; GPS-set on PX4): the record's UTC,
     where a companion computer without a real-time clock has no right time of its own"""
-    """altitude above mean sea level (GLOBAL_POSITION_INT.alt): the KML's and the GPX's altitude"""
     home_lat_deg: float = math.nan
     home_lon_deg: float = math.nan
     battery_fraction: float | None = None
