@@ -43,6 +43,15 @@ def stop(proc: subprocess.Popen) -> int:
     return proc.returncode
 
 
+def stop_all(comp: subprocess.Popen | None, sitl: subprocess.Popen, conn) -> None:
+    """Stop the companion and the SITL by PID and close the ground station."""
+    if comp is not None:
+        stop(comp)
+    stop(sitl)
+    if conn is not None:
+        conn.close()
+
+
 def command(conn, cmd: int, *params: float, timeout_s: float = 5.0) -> int | None:
     p = list(params) + [0.0] * (7 - len(params))
     deadline = time.monotonic() + timeout_s
@@ -119,11 +128,7 @@ def test_handover_never_arms_then_searches_after_the_pilot_selects_offboard(tmp_
         assert any(x["type"] == "event" and x["text"] == "handover: pilot selected offboard" for x in lines)
         assert sum(1 for x in lines if x["type"] == "slot") >= 10
     finally:
-        if comp is not None:
-            stop(comp)
-        stop(sitl)
-        if conn is not None:
-            conn.close()
+        stop_all(comp, sitl, conn)
 
 
 def test_a_takeoff_start_over_a_pilots_flight_is_refused_and_touches_nothing(tmp_path):
@@ -159,8 +164,4 @@ def test_a_takeoff_start_over_a_pilots_flight_is_refused_and_touches_nothing(tmp
         assert after and all(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED for hb in after)
         assert {hb.custom_mode for hb in after} == {pilots[-1].custom_mode}, "the vehicle's mode was changed"
     finally:
-        if comp is not None:
-            stop(comp)
-        stop(sitl)
-        if conn is not None:
-            conn.close()
+        stop_all(comp, sitl, conn)
