@@ -59,6 +59,23 @@ class RecordTail:
         return new
 
 
+def latlon_error_m(est: dict[str, Any], scenario: Any) -> float | None:
+    """Metres from the estimate's reported lat/lon (what the operator is sent) to the person's, the
+    person placed on the globe from the scenario's home (haversine on the mean sphere; the error
+    judged in east/north would pass a companion whose lat/lon conversion was wrong)."""
+    lat, lon = est.get("lat_deg"), est.get("lon_deg")
+    if not (isinstance(lat, int | float) and isinstance(lon, int | float) and math.isfinite(lat + lon)):
+        return None
+    from sitl.world.geodesy import enu_to_geodetic
+
+    plat, plon, _ = enu_to_geodetic((scenario.person_en_m[0], scenario.person_en_m[1], 0.0),
+                                    scenario.home_lat_deg, scenario.home_lon_deg)
+    p1, p2 = math.radians(float(plat)), math.radians(lat)
+    a = (math.sin((p2 - p1) / 2) ** 2
+         + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon - float(plon)) / 2) ** 2)
+    return 2.0 * 6371008.8 * math.asin(math.sqrt(min(1.0, a)))
+
+
 def judge(mission: dict[str, Any], scenario: Any, flight: list[dict[str, Any]], summary: dict[str, Any],
           sitl_rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Compare the flight with the world model's oracle and the truth."""
@@ -86,11 +103,13 @@ def judge(mission: dict[str, Any], scenario: Any, flight: list[dict[str, Any]], 
         gaps.append(math.dist(tuple(s["pos_enu_m"][:2]), oracle))
     est = summary.get("estimate") or {}
     est_err = (math.dist((est["east_m"], est["north_m"]), person) if est.get("east_m") is not None else None)
+    latlon_err = latlon_error_m(est, scenario)
     return {
         "found": found, "slots": slots, "oracle_slots": oracle_slots,
         "ratio": (slots / oracle_slots) if slots else None,
         "trajectory_gap_m": (sum(gaps) / len(gaps)) if gaps else None,
-        "estimate_error_m": est_err, "estimate_radius95_m": est.get("radius95_m"),
+        "estimate_error_m": est_err, "estimate_latlon_error_m": latlon_err,
+        "estimate_radius95_m": est.get("radius95_m"),
         "success": bool(found and slots <= scenario.max_slots),
         "hover_distance_m": hover_dist if math.isfinite(hover_dist) else None,
         "flown_slots": len(flight),
@@ -116,6 +135,9 @@ def check_expectations(expect: dict[str, Any], res: dict[str, Any]) -> dict[str,
         elif key == "max_estimate_error_m":
             err = res["estimate_error_m"]
             check(key, err is not None and err <= want, f"estimate_error_m={err} > {want}")
+            ll = res.get("estimate_latlon_error_m")  # the position the operator is given, read back
+            if out[key] == "ok" and ll is not None and ll > want:
+                check(key, False, f"estimate_latlon_error_m={ll} > {want} (the reported lat/lon)")
         elif key == "max_ratio":
             check(key, res["ratio"] is not None and res["ratio"] <= want, f"ratio={res['ratio']} > {want}")
         elif key == "final_mode":
