@@ -35,7 +35,7 @@ class CommandMixin:
         est_en = (est.east_m, est.north_m) if est is not None else None
         est_finite = est is None or all(math.isfinite(v) for v in (est.east_m, est.north_m, est.radius95_m))
         if est is not None and est_finite:
-            self.last_estimate = self._estimate_dict(est, pos_en)  # the best guess, should no find come
+            self.last_estimate = est  # the best guess, should no find come
         ground_speed = self._ground_speed_m_s()  # measured now: a found is held only once still
         entry["ground_speed_m_s"] = ground_speed
         entry.update(move=cmd.move, policy_vel_en_m_s=list(cmd.vel_en_m_s), info=cmd.info,

@@ -138,9 +138,9 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         self.deadline_t_s: float | None = None
         self.deadline_slot = 0
         self.estimate: dict[str, Any] | None = None
-        self.last_estimate: dict[str, Any] | None = None
-        """the policy's last finite estimate (kept every slot): the unconfirmed best guess of a
-        search that ends without a find"""
+        self.last_estimate: Any = None
+        """the policy's last finite estimate (kept every slot; placed on the globe only if asked):
+        the unconfirmed best guess of a search that ends without a find"""
         self.latencies_s: list[float] = []
         self.decision_s: list[float] = []
         self.ingest: SerialIngest | None = None
@@ -357,8 +357,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
                 self.sup.on_decided()
                 self.deadline_t_s = t_b + cfg.slot_s * (1 + cfg.watchdog_fraction)
                 self.deadline_slot = k + 1
-            entry.update(self._slot_entry(k, t_b, pos, readings, obs, d))
-            entry["lat_deg"], entry["lon_deg"], entry["alt_amsl_m"] = fix
+            entry.update(self._slot_entry(k, t_b, pos, fix, readings, obs, d))
             entry["t_trigger_s"] = t_trigger_s
             entry["arrivals_t_s"] = self.arrivals_t_s
             if self.record is not None:
@@ -367,12 +366,13 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             k += 1
             self.slot = k  # kept current: a loop ended by an exception still reports its slots
 
-    def _slot_entry(self, k: int, t_b: float, pos: tuple, readings: list[Reading], obs: SlotObservation,
-                    d: Directive) -> dict[str, Any]:
+    def _slot_entry(self, k: int, t_b: float, pos: tuple, fix: tuple[float, float, float], readings: list[Reading],
+                    obs: SlotObservation, d: Directive) -> dict[str, Any]:
+        """The slot's record line; ``fix``: (lat, lon, altitude above sea level) read with ``pos``."""
         st = self.vehicle.state
         return {
             "slot": k, "t_s": t_b - (self.t0_s or 0.0), "t_boot_s": st.t_boot_s, "pos_enu_m": list(pos),
-            "lat_deg": st.lat_deg, "lon_deg": st.lon_deg, "alt_m": pos[2], "alt_amsl_m": st.amsl_m,
+            "lat_deg": fix[0], "lon_deg": fix[1], "alt_m": pos[2], "alt_amsl_m": fix[2],
             "unix_minus_boot_s": st.unix_minus_boot_s,
             "frames": [r.raw_hex for r in readings], "seqs": [r.seq for r in readings],
             "received": obs.received, "rssi_dbm": obs.rssi_dbm, "snr_db": obs.snr_db, "prx_dbm": obs.prx_dbm,
@@ -398,8 +398,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
             text = position_text("PERSON FOUND", self.estimate)
             sent = await self.vehicle.status_text(text)
             self._event(text, statustext_sent=sent, estimate=self.estimate)
-        elif self.unconfirmed_estimate() is not None:  # no find: the policy's best guess, said to be one
-            e = self.unconfirmed_estimate()
+        elif (e := self.unconfirmed_estimate()) is not None:  # no find: the policy's best guess, said to be one
             text = position_text("NO FIND best", e)
             sent = await self.vehicle.status_text(text)
             self._event(text, statustext_sent=sent, unconfirmed_estimate=e)
@@ -409,7 +408,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         find, or from a policy that gives none): where to look first, not a found person."""
         if self.sup.found or self.last_estimate is None:
             return None
-        return {**self.last_estimate, "confirmed": False}
+        return {**self._estimate_dict(self.last_estimate, (0.0, 0.0)), "confirmed": False}
 
     def result(self, error: str | None) -> dict[str, Any]:
         found = self.sup.found

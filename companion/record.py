@@ -32,6 +32,8 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import escape
 
+import numpy as np
+
 log = logging.getLogger(__name__)
 
 HEADER_RESERVE_BYTES = 4096
@@ -236,14 +238,15 @@ def _latlon(e: dict[str, Any]) -> tuple[float, float] | None:
 
 
 def _circle(lat: float, lon: float, radius_m: float, n: int = 72) -> str:
-    """KML coordinates of a ring ``radius_m`` around (lat, lon) on the ground (local sphere)."""
-    pts = []
-    for k in range(n + 1):
-        a = 2.0 * math.pi * k / n
-        dlat = math.degrees(radius_m * math.cos(a) / 6371008.8)
-        dlon = math.degrees(radius_m * math.sin(a) / (6371008.8 * math.cos(math.radians(lat))))
-        pts.append(f"{lon + dlon:.7f},{lat + dlat:.7f},0")
-    return " ".join(pts)
+    """KML coordinates of a ring ``radius_m`` around (lat, lon) on the ground, in the tangent plane
+    the companion's lat/lon come from (``sitl.world.geodesy``)."""
+    from sitl.world.geodesy import enu_to_geodetic
+
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    a[-1] = 0.0  # (the ring closes on its first vertex exactly)
+    lats, lons, _ = enu_to_geodetic(np.stack([radius_m * np.sin(a), radius_m * np.cos(a), np.zeros_like(a)], 1),
+                                    lat, lon)
+    return " ".join(f"{lo:.7f},{la:.7f},0" for la, lo in zip(lats, lons, strict=True))
 
 
 def _kml_point(name: str, e: dict[str, Any]) -> str:

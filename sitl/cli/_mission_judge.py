@@ -60,20 +60,16 @@ class RecordTail:
 
 
 def latlon_error_m(est: dict[str, Any], scenario: Any) -> float | None:
-    """Metres from the estimate's reported lat/lon (what the operator is sent) to the person's, the
-    person placed on the globe from the scenario's home (haversine on the mean sphere; the error
-    judged in east/north would pass a companion whose lat/lon conversion was wrong)."""
+    """Metres from the estimate's reported lat/lon (what the operator is sent), read back into the
+    scenario's east/north around its own home, to the person (the error judged in east/north alone
+    would pass a companion whose lat/lon were wrong: a home misread, a conversion misapplied)."""
     lat, lon = est.get("lat_deg"), est.get("lon_deg")
     if not (isinstance(lat, int | float) and isinstance(lon, int | float) and math.isfinite(lat + lon)):
         return None
-    from sitl.world.geodesy import enu_to_geodetic
+    from sitl.world.geodesy import geodetic_to_enu
 
-    plat, plon, _ = enu_to_geodetic((scenario.person_en_m[0], scenario.person_en_m[1], 0.0),
-                                    scenario.home_lat_deg, scenario.home_lon_deg)
-    p1, p2 = math.radians(float(plat)), math.radians(lat)
-    a = (math.sin((p2 - p1) / 2) ** 2
-         + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon - float(plon)) / 2) ** 2)
-    return 2.0 * 6371008.8 * math.asin(math.sqrt(min(1.0, a)))
+    enu = geodetic_to_enu(lat, lon, 0.0, scenario.home_lat_deg, scenario.home_lon_deg)
+    return math.dist((float(enu[0]), float(enu[1])), scenario.person_en_m)
 
 
 def judge(mission: dict[str, Any], scenario: Any, flight: list[dict[str, Any]], summary: dict[str, Any],

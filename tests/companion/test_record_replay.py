@@ -14,14 +14,16 @@ POLICY = str(Path(__file__).with_name("policies_for_tests.py")) + ":RandomWalk"
 REPO = Path(__file__).resolve().parents[2]
 
 
-def write_record(folder, tamper_slot=None):
+def write_record(folder, tamper_slot=None, policy=POLICY, tamper_estimate_slot=None):
+    """A 12-slot record of ``policy`` as the companion writes one; ``tamper_slot``: that slot's move
+    recorded wrong; ``tamper_estimate_slot``: that slot's estimate recorded 1 m wider."""
     from companion.policy_loader import load_policy, reset_policy
 
     ctx = SearchContext(simulation=False)
-    pol = load_policy(POLICY)
+    pol = load_policy(policy)
     reset_policy(pol, ctx, 3)
     rec = FlightRecord(folder)
-    rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=POLICY, seed=3)
+    rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=policy, seed=3)
     history = []
     pos = [0.0, 0.0, 300.0]
     for k in range(12):
@@ -31,10 +33,15 @@ def write_record(folder, tamper_slot=None):
         history.append(obs)
         cmd = pol.act(list(history))
         move = cmd.move if k != tamper_slot else (cmd.move + 1) % 4
-        rec.slot({"slot": k, "t_s": obs.t_s, "pos_enu_m": list(pos), "lat_deg": 31.5 + k * 1e-4, "lon_deg": 50.0,
-                  "alt_m": 300.0, "obs": dataclasses.asdict(obs), "asked_policy": True, "move": move,
-                  "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": False, "prx_dbm": obs.prx_dbm,
-                  "received": received})
+        entry = {"slot": k, "t_s": obs.t_s, "pos_enu_m": list(pos), "lat_deg": 31.5 + k * 1e-4, "lon_deg": 50.0,
+                 "alt_m": 300.0, "obs": dataclasses.asdict(obs), "asked_policy": True, "move": move,
+                 "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": False, "prx_dbm": obs.prx_dbm,
+                 "received": received}
+        est = pol.estimate() if hasattr(pol, "estimate") else None
+        if est is not None:
+            entry["estimate"] = {"east_m": est.east_m, "north_m": est.north_m,
+                                 "radius95_m": est.radius95_m + (1.0 if k == tamper_estimate_slot else 0.0)}
+        rec.slot(entry)
         pos[0] += cmd.vel_en_m_s[0] * 2.0
         pos[1] += cmd.vel_en_m_s[1] * 2.0
     rec.finish({"found": False, "estimate": {"east_m": 10.0, "north_m": 5.0, "radius95_m": 30.0,
@@ -173,30 +180,11 @@ def test_replay_asks_a_carried_over_decision_at_the_history_it_was_computed_on(t
 def test_replay_catches_a_changed_estimate(tmp_path):
     """The output review: replay compared moves and velocities only; an estimate (the position the
     operator is given) that differed on replay passed."""
-    from companion.policy_loader import load_policy, reset_policy
     from companion.replay import replay as replay_record
 
     guess = str(Path(__file__).with_name("policies_for_tests.py")) + ":EastWithGuess"
     for name, tamper in (("good", None), ("bad", 4)):
-        folder = tmp_path / name
-        ctx = SearchContext(simulation=False)
-        pol = load_policy(guess)
-        reset_policy(pol, ctx, 0)
-        rec = FlightRecord(folder)
-        rec.header(config={"weights": None}, context=dataclasses.asdict(ctx), policy=guess, seed=0)
-        history = []
-        for k in range(6):
-            obs = SlotObservation(k, 2.0 * k, (40.0 * k, 0.0, 300.0), True, -110.0, -3.0, -112.0)
-            history.append(obs)
-            cmd = pol.act(list(history))
-            est = pol.estimate()
-            r95 = est.radius95_m + (1.0 if k == tamper else 0.0)
-            rec.slot({"slot": k, "t_s": obs.t_s, "pos_enu_m": list(obs.pos_enu_m), "lat_deg": 31.5, "lon_deg": 50.0,
-                      "obs": dataclasses.asdict(obs), "asked_policy": True, "move": cmd.move,
-                      "policy_vel_en_m_s": list(cmd.vel_en_m_s), "found": False, "prx_dbm": obs.prx_dbm,
-                      "received": True, "estimate": {"east_m": est.east_m, "north_m": est.north_m,
-                                                     "radius95_m": r95}})
-        rec.finish({"found": False, "fence": {"center_en_m": [0, 0], "radius_m": 1000.0}, "start_utc": None})
-        res = replay_record(str(folder))
-        assert res["checked"] == 6
+        write_record(tmp_path / name, policy=guess, tamper_estimate_slot=tamper)
+        res = replay_record(str(tmp_path / name))
+        assert res["checked"] == 12
         assert [m["slot"] for m in res["mismatches"]] == ([] if tamper is None else [tamper])
