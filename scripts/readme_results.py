@@ -29,7 +29,8 @@ BEGIN = "<!-- results:begin"
 END = "<!-- results:end -->"
 SCENARIO_TITLES = {"canyon": "canyon (person 1.24 km away)", "plain": "plain, start 0.4 R (6 km)",
                    "plain_08r": "plain, start 0.8 R (12 km)",
-                   "valley": "valley, untuned (person 2.4 km away)"}
+                   "valley": "valley (person 2.4 km away, in a bowl)",
+                   "hills": "hills, held out (person 2.2 km away)"}
 
 log = logging.getLogger("readme_results")
 

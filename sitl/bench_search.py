@@ -16,8 +16,10 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]
 POLICIES = ("oracle", "greedy", "rl", "meta", "bayes")
-SEARCH_SCENARIOS = ("canyon", "plain_08r", "plain", "valley")
-"""the paper's settings (canyon, plain at 0.8 R and 0.4 R) and the third terrain, which no policy was tuned on"""
+SEARCH_SCENARIOS = ("canyon", "plain_08r", "plain", "valley", "hills")
+"""the paper's settings (canyon, plain at 0.8 R and 0.4 R), the third terrain (the valley: untuned when it
+was added, since measured while bayes changed, and its bowl is carved around the person) and the held-out
+hills (drawn without the person; measured, never tuned on)"""
 #: the paper's own figures (Catch Me If You Can, canyon and plain experiments), slots to find
 PAPER = {
     ("canyon", "oracle"): {"slots": 31}, ("canyon", "meta"): {"slots": 50, "gap_m": 619},

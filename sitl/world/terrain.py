@@ -55,7 +55,7 @@ class TerrainSpec:
     """What a scenario says about the ground."""
 
     kind: str = "plain"
-    """plain | canyon | valley"""
+    """plain | canyon | valley | hills"""
     size_m: float = 8000.0
     """side of the square map, centred on home"""
     cell_m: float = 10.0
@@ -324,7 +324,23 @@ def make_valley(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Ter
     return Terrain(h, spec.cell_m, origin, "valley", float(p["foliage_loss_db"]))
 
 
-GENERATORS = {"plain": make_plain, "canyon": make_canyon, "valley": make_valley}
+def make_hills(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    """Rolling forested hills up to ``hill_height_m`` (180) with ``foliage_loss_db`` (4) of
+    canopy loss, drawn without the person: ``person_en_m`` is not read, so the map holds no
+    hint of where they are (unlike the valley, whose bowl is carved around them). The person
+    lies on whatever ground the scenario's position falls on. 1/f^``beta`` (3.0) noise,
+    its heights stretched to [0, 1] and raised to ``relief_power`` (1.5), which widens the low
+    ground between the hills."""
+    del person_en_m  # by design: the map is the same wherever the person is
+    p = {"hill_height_m": 180.0, "foliage_loss_db": 4.0, "beta": 3.0, "relief_power": 1.5, **spec.params}
+    east, _, origin = _grid(spec)
+    noise = _fractal_noise(east.shape, rng, beta=float(p["beta"]))
+    unit = (noise - noise.min()) / (np.ptp(noise) + 1e-12)
+    h = p["hill_height_m"] * unit ** float(p["relief_power"])
+    return Terrain(h, spec.cell_m, origin, "hills", float(p["foliage_loss_db"]))
+
+
+GENERATORS = {"plain": make_plain, "canyon": make_canyon, "valley": make_valley, "hills": make_hills}
 
 
 def build_terrain(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:

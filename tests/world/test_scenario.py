@@ -9,7 +9,7 @@ from sitl.world.scenario import ScenarioError, builtin_scenarios, load_scenario
 
 def test_builtins_load():
     names = builtin_scenarios()
-    assert {"plain", "plain_08r", "canyon", "valley"} <= set(names)
+    assert {"plain", "plain_08r", "canyon", "valley", "hills"} <= set(names)
     for n in names:
         sc = load_scenario(n)
         assert sc.name == n and not names[n].startswith("BROKEN")

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from sitl.world.scenario import load_scenario
-from sitl.world.terrain import Terrain, knife_edge_loss_db
+from sitl.world.terrain import Terrain, TerrainSpec, build_terrain, knife_edge_loss_db
 
 
 def test_flat_terrain_is_line_of_sight_and_a_wall_blocks():
@@ -39,6 +39,28 @@ def test_canyon_blocks_low_elevation_and_clears_from_above():
     ang = rng.uniform(0, 2 * np.pi, 400)
     far = np.column_stack([pe + 2500 * np.cos(ang), pn + 2500 * np.sin(ang), np.full(400, 300.0)])
     assert t.line_of_sight(tx, far).mean() < 0.15
+
+
+@pytest.mark.parametrize("kind, independent", [("hills", True), ("valley", False)])
+def test_which_maps_are_drawn_without_the_person(kind, independent):
+    """The held-out hills are the same map wherever the person is, so the ground under them
+    tells nothing; the valley's bowl is carved around the person (its known bias)."""
+    spec = TerrainSpec(kind=kind, size_m=3000.0, cell_m=20.0)
+    a = build_terrain(spec, (0.0, 0.0), np.random.default_rng(5)).heights_m
+    b = build_terrain(spec, (900.0, -600.0), np.random.default_rng(5)).heights_m
+    assert np.array_equal(a, b) == independent
+
+
+def test_hills_span_their_height_with_low_ground_and_shadow():
+    sc = load_scenario("hills")
+    t = sc.build_terrain()
+    h = t.heights_m
+    assert h.min() == pytest.approx(0.0, abs=1e-6) and h.max() == pytest.approx(180.0, abs=1e-3)
+    assert np.median(h) < 0.5 * h.max()  # relief_power 1.5 widens the low ground
+    assert t.extra_loss_db == pytest.approx(4.0)  # canopy
+    ch = sc.build_channel()
+    assert 0.3 < ch.los_map.mean() < 0.95  # hills hide part of the area from the person at 300 m
+    assert 300.0 - t.max_height_m >= 100.0  # the flight clears every hill
 
 
 def test_plain_is_line_of_sight_nearly_everywhere():
