@@ -1,7 +1,9 @@
-"""``python -m companion``: fly the autonomous LoRa search, or replay a flight record.
+"""``python -m companion``: fly the autonomous LoRa search, check before flying, or replay a
+flight record.
 
-Subcommands: ``fly`` (the default: ``python -m companion --mavlink ... --lora ...`` flies) and
-``replay DIR``. Exit codes of ``fly``: 0 an orderly end (found; mission budget or low battery:
+Subcommands: ``fly`` (the default: ``python -m companion --mavlink ... --lora ...`` flies),
+``check`` (the preflight check with fly's settings: commands nothing; exit 0 ready, 1 a check
+failed, 2 bad settings) and ``replay DIR``. Exit codes of ``fly``: 0 an orderly end (found; mission budget or low battery:
 returned; control released to the pilot; SIGINT/SIGTERM, also during the startup), with the
 outcome in the JSON result line on stdout; 1 the companion's own watchdog stopped it (Hold); 2 a
 configuration, startup, link or internal error, or a safe mode the vehicle did not take (Hold
@@ -14,6 +16,7 @@ import argparse
 import asyncio
 import json
 import logging
+import math
 import sys
 import time
 
@@ -26,6 +29,8 @@ examples:
   python -m companion --policy bayes --takeoff --terrain canyon --search-radius-m 3000 --record /tmp/flight1
   # on the drone's companion computer, after the pilot has flown up and selected offboard
   python -m companion --config /etc/lorasar/companion.toml --wait-for-handover
+  # before that, on the ground: the same settings checked, nothing commanded
+  python -m companion check --config /etc/lorasar/companion.toml --wait-for-handover
   # check that a record replays to the same decisions
   python -m companion replay /tmp/flight1
 
@@ -59,12 +64,25 @@ def build_parser() -> argparse.ArgumentParser:
                     "a fixed altitude), or replay a flight record. Without a subcommand it flies: the\n"
                     "options of fly follow below.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", metavar="{fly,replay}")
+    sub = parser.add_subparsers(dest="command", metavar="{fly,check,replay}")
     fly = sub.add_parser("fly", help="fly the search (the default subcommand)",
                          formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
                          description="Fly the search. Settings: defaults < --config FILE.toml < options.")
     config_mod.add_arguments(fly)
     parser.fly = fly
+    chk = sub.add_parser(
+        "check", help="the preflight check: fly's settings, the policy, the LoRa port and the autopilot "
+                      "judged on the ground; commands nothing",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="The preflight check. It takes fly's options and --config, reads the LoRa port for --listen-s, "
+                    "connects to the autopilot and prints one line a check (PASS, WARN, FAIL) and the verdict. It "
+                    "never arms, takes off, changes the mode or sends a setpoint. Exit 0: ready (warnings "
+                    "allowed); 1: a check failed; 2: the settings are wrong.",
+        epilog="example:\n  python -m companion check --config /etc/lorasar/companion.toml --wait-for-handover\n")
+    config_mod.add_arguments(chk)
+    chk.add_argument("--listen-s", type=float, default=10.0, metavar="S",
+                     help="seconds to read the LoRa port for reports (default: 10; the beacon sends once a slot)")
+    chk.add_argument("--json", action="store_true", help="print one JSON object instead of the checklist")
     rep = sub.add_parser("replay", help="re-run the policy on a flight record; exit 1 if any action differs")
     rep.add_argument("record_dir", metavar="DIR", help="folder written by --record")
     rep.add_argument("--policy", default=None, help="replay with another policy than the recorded one")
@@ -85,7 +103,7 @@ def _logging(level: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in ("fly", "replay", "-h", "--help"):
+    if not argv or argv[0] not in ("fly", "check", "replay", "-h", "--help"):
         argv.insert(0, "fly")
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -108,6 +126,16 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("companion").error("%s", exc)
         return 2
     _logging(cfg.log_level)
+    if args.command == "check":
+        if not (args.listen_s >= 0 and math.isfinite(args.listen_s)):
+            parser.error(f"check: --listen-s must be a finite number of seconds >= 0, got {args.listen_s}")
+        from companion.preflight import run_check
+
+        try:
+            return run_check(cfg, args.listen_s, args.json)
+        except (OSError, config_mod.ConfigError) as exc:
+            logging.getLogger("companion").error("%s", exc)
+            return 2
     from companion.mission import Mission
     from companion.policy_loader import PolicyLoadError
 
