@@ -63,10 +63,11 @@ class CompanionConfig:
     true/false, [lists]; anything else a string), e.g. 'low_ground_prior=0' for bayes's uniform
     position prior; an unknown key or a bad value stops the companion at startup, naming it"""
     terrain: str | None = None
-    """height map for policies that use one (bayes): a sitl scenario name or TOML file whose terrain is
-    the map, in the companion's frame (home at the scenario's origin); a DEM file reader is not built yet"""
+    """height map for policies that use one (bayes): SRTM .hgt tiles (a tile, or a folder of them, placed
+    around the vehicle's home with heights from the ground there: companion.dem), or a sitl scenario name
+    or TOML file whose terrain is the map, in the companion's frame (home at the scenario's origin)"""
     terrain_seed: int | None = None
-    """seed of that scenario's terrain (default: the scenario's own)"""
+    """seed of that scenario's terrain (default: the scenario's own; not for SRTM tiles)"""
     seed: int = 0
     """seed handed to the policy (replay uses the same seed)"""
     altitude_m: float = 300.0
@@ -293,9 +294,18 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
     if cfg.look_confirm == "simulated-camera" and (not cfg.simulation or cfg.truth_en_m is None):
         raise bad("look_confirm", "'simulated-camera' needs simulation = true and truth_en_m")
     if cfg.terrain is not None:
+        from companion.dem import DemError, is_dem, tiles
+
         try:
-            load_terrain(cfg.terrain, cfg.terrain_seed)
-        except ConfigError as exc:
+            if is_dem(cfg.terrain):  # placed around the vehicle's home once it is known
+                tiles(cfg.terrain)
+                if cfg.terrain_seed is not None:
+                    raise bad("terrain_seed", "is the seed of a scenario's terrain, not of SRTM tiles")
+            else:
+                load_terrain(cfg.terrain, cfg.terrain_seed)
+        except (ConfigError, DemError) as exc:
+            if isinstance(exc, ConfigError) and "terrain_seed" in str(exc):
+                raise
             raise bad("terrain", str(exc)) from exc
     if cfg.policy_options is not None:
         from companion.policy_loader import parse_policy_options

@@ -282,7 +282,7 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
                                   "not starting it")
             await self._execute(self.sup.fail(self.vehicle_error))
             return
-        ctx = make_context(cfg, (pos[0], pos[1]), self.vehicle_facts)
+        ctx = make_context(cfg, (pos[0], pos[1]), self.vehicle_facts, (st.home_lat_deg, st.home_lon_deg))
         # again, with the search's start position (the reset before arming had the ground's)
         if not await self._reset_for_search(ctx):
             return

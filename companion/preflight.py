@@ -6,7 +6,8 @@ each part a search needs: the policy (built, its weights loaded, a reset timed),
 landed state against the start the settings ask for, the health checks), the position and home
 against the geofence, the battery against the reserve, the parameters the companion reads (the
 speed limit, the acceleration its geofence clip plans stops with), the clock the record's UTC
-comes from, and the record folder.
+comes from, and the record folder. The policy and the height map are judged once the autopilot
+has given its home, around which SRTM tiles are placed (``companion.dem``).
 
 It commands nothing: no arming, takeoff, mode change, setpoint or STATUSTEXT; the only traffic
 is MAVSDK's own heartbeat, its telemetry subscriptions and parameter reads. The record folder is
@@ -32,6 +33,7 @@ from companion.config import CompanionConfig
 from companion.ingest import Reading, SerialIngest
 from companion.policy_loader import (
     PolicyLoadError,
+    context_terrain,
     load_policy,
     make_context,
     parse_policy_options,
@@ -81,10 +83,11 @@ class Preflight:
         t_listen = time.monotonic()
         try:
             self._check_settings()
-            self._check_policy()
-            self._check_terrain()
             self._check_record()
             await self._check_vehicle(t_listen)
+            if not any(c.name == "policy" for c in self.checks):  # (no autopilot: no home either)
+                self._check_policy()
+                self._check_terrain()
             await self._listen_rest(t_listen)
             self._check_lora(ingest, time.monotonic() - t_listen)
         finally:
@@ -117,7 +120,7 @@ class Preflight:
             return
         t0 = time.perf_counter()
         try:
-            reset_policy(policy, make_context(cfg, (0.0, 0.0), {}), cfg.seed)
+            reset_policy(policy, make_context(cfg, (0.0, 0.0), {}, self._home()), cfg.seed)
         except Exception as exc:  # noqa: BLE001 - what fly would stop on before arming
             self._add("policy", "fail", f"{cfg.policy} cannot start a search (reset): {exc!r}")
             return
@@ -128,22 +131,28 @@ class Preflight:
             self._add("height map", "warn", f"{cfg.policy} reads a height map and none is given (--terrain): it "
                                             "models the ground as flat, and over relief it may not declare a find")
 
+    def _home(self) -> tuple[float, float]:
+        st = self.vehicle.state
+        return (st.home_lat_deg, st.home_lon_deg)
+
     def _check_terrain(self) -> None:
         """The search altitude against the height map's highest ground inside the geofence (both
-        above the map's datum, as the world model counts them)."""
+        above the map's datum, as the world model counts them: a scenario's lowest ground, or
+        for SRTM tiles the ground at home)."""
         cfg = self.cfg
         if not cfg.terrain:
             return
-        from companion.config import ConfigError, load_terrain
+        from companion.config import ConfigError
+        from companion.dem import DemError
 
+        fence = cfg.fence()
         try:
-            terrain = load_terrain(cfg.terrain, cfg.terrain_seed)
-        except ConfigError as exc:
+            terrain = context_terrain(cfg.terrain, cfg.terrain_seed, self._home(), fence.center_en_m, fence.radius_m)
+        except (ConfigError, DemError) as exc:
             self._add("terrain", "fail", str(exc))
             return
         import numpy as np
 
-        fence = cfg.fence()
         ny, nx = terrain.shape
         e0, n0 = terrain.origin_en_m
         east = e0 + terrain.cell_m * np.arange(nx)[None, :]
@@ -155,9 +164,10 @@ class Preflight:
         top = float(np.asarray(terrain.heights_m)[inside].max())
         clear = cfg.altitude_m - top
         status = "fail" if clear <= 0 else "warn" if clear < CLEARANCE_WARN_M else "pass"
+        datum = "the ground at home" if terrain.kind == "dem" else "the map's datum"
         self._add("terrain", status, f"{cfg.terrain}: the highest ground inside the geofence is {top:.0f} m, "
                                      f"{clear:.0f} m under the {cfg.altitude_m:.0f} m search altitude "
-                                     "(both above the map's datum)")
+                                     f"(both above {datum})")
 
     def _check_record(self) -> None:
         if not self.cfg.record:
@@ -191,6 +201,8 @@ class Preflight:
             tasks = v.start_streams(tg)
             try:
                 await self._judge_vehicle()
+                self._check_policy()  # (with the vehicle's home, where SRTM tiles are placed)
+                self._check_terrain()
                 await self._listen_rest(t_listen)
             finally:
                 for task in tasks:

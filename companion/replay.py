@@ -53,10 +53,12 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
     options = parse_policy_options(cfg.get("policy_options")) if policy_override is None else {}
     policy = load_policy(name, int(header.get("seed", 0)), cfg.get("weights"), options)
     ctx = _context(header["context"])
-    if cfg.get("terrain"):  # the height map the policy flew with, rebuilt from its setting
-        from companion.config import load_terrain
+    if cfg.get("terrain"):  # the height map the policy flew with, rebuilt from its setting (and home)
+        from companion.policy_loader import context_terrain
 
-        ctx = dataclasses.replace(ctx, terrain=load_terrain(cfg["terrain"], cfg.get("terrain_seed")))
+        home = tuple(math.nan if header.get(k) is None else float(header[k]) for k in ("home_lat_deg", "home_lon_deg"))
+        ctx = dataclasses.replace(ctx, terrain=context_terrain(cfg["terrain"], cfg.get("terrain_seed"), home,
+                                                               ctx.fence_center_en_m, ctx.fence_radius_m))
     reset_policy(policy, ctx, int(header.get("seed", 0)))
     history: list[SlotObservation] = []
     checked = 0

@@ -141,9 +141,11 @@ class StartupMixin:
         so that a policy that cannot start a search (a bad context, a missing map) stops the
         companion on the ground. The search's start resets it again with the position it starts
         from (``SearchContext.start_enu_m``), the reset a replay repeats."""
-        pos = self.vehicle.state.pos_enu_m or (0.0, 0.0, 0.0)
+        st = self.vehicle.state
+        pos = st.pos_enu_m or (0.0, 0.0, 0.0)
         try:
-            await self.worker.reset(make_context(self.cfg, (pos[0], pos[1]), self.vehicle_facts), self.cfg.seed)
+            ctx = make_context(self.cfg, (pos[0], pos[1]), self.vehicle_facts, (st.home_lat_deg, st.home_lon_deg))
+            await self.worker.reset(ctx, self.cfg.seed)
         except Exception as exc:  # noqa: BLE001 - reported as the companion's error, before any flight
             log.exception("policy %s cannot start a search", self.cfg.policy)
             self.policy_error = f"policy {self.cfg.policy} cannot start a search (reset before arming): {exc!r}"

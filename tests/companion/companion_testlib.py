@@ -45,6 +45,7 @@ class Knobs:
     landed_state_known: bool = True
     """False: the autopilot never says whether it is in the air (no EXTENDED_SYS_STATE)"""
     mode0: str = "POSCTL"
+    home_latlon: tuple[float, float] = (47.0, 8.0)
     takeoff_s: float = 0.0
     """vehicle seconds the takeoff climb takes (the stop is looked at meanwhile)"""
     takeoff_drift_en_m: tuple[float, float] = (0.0, 0.0)
@@ -99,8 +100,8 @@ class FakeVehicle(Vehicle):
         st.last_heartbeat_wall_s = time.monotonic()
         st.t_boot_s = self.t_s = 100.0
         st.pos_ned_m = self.k.start_pos_ned_m
-        st.home_lat_deg, st.home_lon_deg = 47.0, 8.0
-        st.lat_deg, st.lon_deg = 47.0, 8.0
+        st.home_lat_deg, st.home_lon_deg = self.k.home_latlon
+        st.lat_deg, st.lon_deg = self.k.home_latlon
         st.armed, st.in_air = self.k.armed, self.k.in_air
         st.in_air_known = self.k.landed_state_known
         self.k.calls.append(("connect",))

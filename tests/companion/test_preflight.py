@@ -140,3 +140,20 @@ def test_bad_settings_exit_2_and_a_failed_check_exits_1(tmp_path, capsys):
                "--listen-s", "0.2"])
     out = capsys.readouterr().out
     assert rc == 1 and "FAIL  autopilot" in out and "NOT READY: autopilot, lora" in out
+
+
+def test_srtm_tiles_are_placed_at_the_vehicles_home_and_judged_against_the_altitude(pty_pair, tmp_path):
+    from test_dem import write_tile
+
+    at_home = Knobs(rate=8.0, home_latlon=(31.5, 50.5))
+    write_tile(tmp_path, (31, 50))  # 1000 m ground and a 300 m hill 2 km north-east of home
+    pre, c, _ = check(pty_pair, at_home, terrain=str(tmp_path), search_radius_m=3000.0,
+                      altitude_m=250.0, policy="bayes")
+    assert c["policy"].status == "pass", c["policy"].detail
+    assert c["terrain"].status == "fail" and "above the ground at home" in c["terrain"].detail
+    pre, c, _ = check(pty_pair, Knobs(rate=8.0, home_latlon=(31.5, 50.5)), terrain=str(tmp_path),
+                      search_radius_m=3000.0, altitude_m=400.0, policy="bayes")
+    assert c["terrain"].status == "pass" and pre.ready
+    pre, c, _ = check(pty_pair, terrain=str(tmp_path), search_radius_m=3000.0, policy="bayes")  # home 47 N, 8 E
+    assert c["terrain"].status == "fail" and "N46E007.hgt" in c["terrain"].detail
+    assert c["policy"].status == "fail"
