@@ -64,7 +64,7 @@ class CompanionConfig:
     position prior; an unknown key or a bad value stops the companion at startup, naming it"""
     terrain: str | None = None
     """height map for policies that use one (bayes): SRTM .hgt tiles (a tile, or a folder of them, placed
-    around the vehicle's home with heights from the ground there: companion.dem), or a sitl scenario name
+    around the vehicle's home with heights from the ground there: sitl.world.dem), or a sitl scenario name
     or TOML file whose terrain is the map, in the companion's frame (home at the scenario's origin)"""
     terrain_seed: int | None = None
     """seed of that scenario's terrain (default: the scenario's own; not for SRTM tiles)"""
@@ -294,7 +294,7 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
     if cfg.look_confirm == "simulated-camera" and (not cfg.simulation or cfg.truth_en_m is None):
         raise bad("look_confirm", "'simulated-camera' needs simulation = true and truth_en_m")
     if cfg.terrain is not None:
-        from companion.dem import DemError, is_dem, tiles
+        from sitl.world.dem import DemError, is_dem, tiles
 
         try:
             if is_dem(cfg.terrain):  # placed around the vehicle's home once it is known

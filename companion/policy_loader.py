@@ -153,10 +153,10 @@ def context_terrain(terrain: str | None, terrain_seed: int | None, home_latlon: 
                     fence_center_en_m: tuple[float, float], fence_radius_m: float) -> Any:
     """The height map of the ``terrain`` setting in the companion's frame: a sitl scenario's
     terrain as it is, or SRTM tiles placed around ``home_latlon`` (the vehicle's home; a
-    ``companion.dem.DemError`` when it is not known or the tiles do not cover the area)."""
+    ``sitl.world.dem.DemError`` when it is not known or the tiles do not cover the area)."""
     if not terrain:
         return None
-    from companion.dem import is_dem, placed
+    from sitl.world.dem import is_dem, placed
 
     if is_dem(terrain):
         lat, lon = home_latlon if home_latlon is not None else (math.nan, math.nan)

@@ -7,7 +7,7 @@ landed state against the start the settings ask for, the health checks), the pos
 against the geofence, the battery against the reserve, the parameters the companion reads (the
 speed limit, the acceleration its geofence clip plans stops with), the clock the record's UTC
 comes from, and the record folder. The policy and the height map are judged once the autopilot
-has given its home, around which SRTM tiles are placed (``companion.dem``).
+has given its home, around which SRTM tiles are placed (``sitl.world.dem``).
 
 It commands nothing: no arming, takeoff, mode change, setpoint or STATUSTEXT; the only traffic
 is MAVSDK's own heartbeat, its telemetry subscriptions and parameter reads. The record folder is
@@ -143,7 +143,7 @@ class Preflight:
         if not cfg.terrain:
             return
         from companion.config import ConfigError
-        from companion.dem import DemError
+        from sitl.world.dem import DemError
 
         fence = cfg.fence()
         try:

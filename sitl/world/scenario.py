@@ -7,7 +7,9 @@ firmware's (``lora.FIRMWARE_RADIO``: SF9, 125 kHz, CR 4/5, 8-symbol preamble, 8-
 
 Frame: east/north metres around home (the launch point); heights, ``altitude_m`` and the
 vehicle's z are above the terrain's datum (about the lowest ground), not above the ground at
-home, which is 138 m up in canyon (docs/ARCHITECTURE.md, "Frames"). The terrain must cover the
+home, which is 138 m up in canyon (docs/ARCHITECTURE.md, "Frames"); an ``srtm`` terrain (a real
+area's .hgt tiles, ``sitl.world.dem``) counts its heights from the ground at home, as PX4's local
+frame does. The terrain must cover the
 search area, the circle of radius ``area_radius_m`` around home; the person is placed either
 by ``person.east_m``/``north_m`` or by ``person.distance_fraction`` (of the area radius,
 the paper's 0.4 R and 0.8 R) and ``person.bearing_deg`` from the search start.
@@ -27,6 +29,8 @@ import numpy as np
 from sitl.wire.codec import REPORT_FRAME_LEN
 from sitl.world import lora
 from sitl.world.channel import Channel, RadioParams, radio_range_error
+from sitl.world.dem import DEM_CELL_M, DemError
+from sitl.world.dem import tiles as dem_tiles
 from sitl.world.geodesy import dms_to_deg
 from sitl.world.terrain import GENERATORS, FrozenParams, Terrain, TerrainSpec, build_terrain
 
@@ -186,6 +190,23 @@ def _table(data: dict, key: str, src: str) -> dict:
     return t
 
 
+def _srtm_params(params: dict, src: str, home_lat: float, home_lon: float, area_r: float) -> dict:
+    """An ``srtm`` terrain's knobs: ``tiles`` (an .hgt tile or a folder, relative to the file's
+    folder) and what the generator places them with (home, the search area)."""
+    tiles_setting = params.get("tiles")
+    if not isinstance(tiles_setting, str) or not tiles_setting:
+        raise ScenarioError(f"{src}: key 'terrain.tiles': an srtm terrain names its .hgt tile or a folder of them")
+    path = Path(tiles_setting)
+    if not path.is_absolute() and src != "<dict>":
+        path = Path(src).parent / path
+    try:
+        dem_tiles(str(path))
+    except DemError as exc:
+        raise ScenarioError(f"{src}: key 'terrain.tiles': {exc}") from None
+    return {**params, "tiles": str(path), "home_lat_deg": home_lat, "home_lon_deg": home_lon,
+            "area_radius_m": area_r}
+
+
 def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scenario") -> Scenario:
     src = source
     _check_keys(data, _TOP_KEYS, "", src)
@@ -213,15 +234,26 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     if kind not in GENERATORS:
         raise ScenarioError(f"{src}: key 'terrain.kind' = {kind!r}; expected one of {sorted(GENERATORS)}")
     params = {k: v for k, v in te.items() if k not in _TERRAIN_KEYS}
+    home = _table(data, "home", src)
+    _check_keys(home, _HOME_KEYS, "home.", src)
+    home_lat = _num(home, "lat_deg", "home.", src, DEFAULT_HOME_LAT_DEG, -90.0, 90.0)
+    home_lon = _num(home, "lon_deg", "home.", src, DEFAULT_HOME_LON_DEG, -180.0, 180.0)
+    if kind == "srtm":
+        params = _srtm_params(params, src, home_lat, home_lon, area_r)
     for k, v in params.items():
-        if isinstance(v, bool) or not isinstance(v, int | float):
+        if k != "tiles" and (isinstance(v, bool) or not isinstance(v, int | float)):
             raise ScenarioError(f"{src}: key 'terrain.{k}' must be a number, got {v!r}")
     terrain = TerrainSpec(
         kind=kind,
         size_m=_num(te, "size_m", "terrain.", src, 2.0 * area_r + 1000.0, 200.0, 200_000.0),
-        cell_m=_num(te, "cell_m", "terrain.", src, 10.0, 1.0, 500.0),
+        cell_m=_num(te, "cell_m", "terrain.", src, DEM_CELL_M if kind == "srtm" else 10.0, 1.0, 500.0),
         params=FrozenParams(params),
     )
+    if kind == "srtm":
+        try:  # placed now: a tile missing for the area, or a void in it, is the file's error
+            build_terrain(terrain, (0.0, 0.0), np.random.default_rng(0))
+        except DemError as exc:
+            raise ScenarioError(f"{src}: key 'terrain.tiles': {exc}") from None
     if terrain.size_m / terrain.cell_m > 4000:
         raise ScenarioError(f"{src}: key 'terrain.cell_m' too small for terrain.size_m (>4000 cells a side)")
     # the grid build_terrain makes: round(size / cell) cells a side, centred on home
@@ -302,8 +334,6 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
 
     lo = _table(data, "loss", src)
     _check_keys(lo, _LOSS_KEYS, "loss.", src)
-    home = _table(data, "home", src)
-    _check_keys(home, _HOME_KEYS, "home.", src)
     return Scenario(
         name=name,
         description=desc,
@@ -314,8 +344,8 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
         station_en_m=station,
         radio=radio,
         loss_probability=_num(lo, "probability", "loss.", src, 0.0, 0.0, 1.0),
-        home_lat_deg=_num(home, "lat_deg", "home.", src, DEFAULT_HOME_LAT_DEG, -90.0, 90.0),
-        home_lon_deg=_num(home, "lon_deg", "home.", src, DEFAULT_HOME_LON_DEG, -180.0, 180.0),
+        home_lat_deg=home_lat,
+        home_lon_deg=home_lon,
         source=src,
         **flight,
     )

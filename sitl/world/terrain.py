@@ -55,7 +55,7 @@ class TerrainSpec:
     """What a scenario says about the ground."""
 
     kind: str = "plain"
-    """plain | canyon | valley | hills"""
+    """plain | canyon | valley | hills | srtm"""
     size_m: float = 8000.0
     """side of the square map, centred on home"""
     cell_m: float = 10.0
@@ -340,7 +340,20 @@ def make_hills(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terr
     return Terrain(h, spec.cell_m, origin, "hills", float(p["foliage_loss_db"]))
 
 
-GENERATORS = {"plain": make_plain, "canyon": make_canyon, "valley": make_valley, "hills": make_hills}
+def make_srtm(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:
+    """A real area: SRTM .hgt tiles (``tiles``) placed around the scenario's home, heights from
+    the ground at home (``sitl.world.dem``), over the search area and a margin. The same map the
+    companion places from the same tiles (its ``terrain`` setting) around the same home."""
+    del person_en_m, rng
+    from sitl.world.dem import placed
+
+    p = spec.params
+    return placed(str(p["tiles"]), float(p["home_lat_deg"]), float(p["home_lon_deg"]), (0.0, 0.0),
+                  float(p["area_radius_m"]), spec.cell_m)
+
+
+GENERATORS = {"plain": make_plain, "canyon": make_canyon, "valley": make_valley, "hills": make_hills,
+              "srtm": make_srtm}
 
 
 def build_terrain(spec: TerrainSpec, person_en_m, rng: np.random.Generator) -> Terrain:

@@ -1,4 +1,4 @@
-"""SRTM ``.hgt`` tiles as the ``terrain`` setting (``companion.dem``): read where the format puts
+"""SRTM ``.hgt`` tiles as the ``terrain`` setting (``sitl.world.dem``): read where the format puts
 each sample, placed around the vehicle's home in the companion's frame, refused with the tile
 or key named when they cannot serve."""
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from companion.config import CompanionConfig, ConfigError, validate
-from companion.dem import DemError, dem_terrain, heights_at, is_dem, tiles
 from companion.policy_loader import make_context
+from sitl.world.dem import DemError, dem_terrain, heights_at, is_dem, tiles
 from sitl.world.geodesy import geodetic_to_enu
 
 HOME = (31.5, 50.5)
@@ -156,3 +156,44 @@ def test_a_flight_on_tiles_places_them_at_the_vehicles_home_and_replays(tile, tm
     assert m.policy.ctx.terrain.kind == "dem" and not m.policy.grid.flat_terrain
     out = replay(str(tmp_path / "flight"))
     assert out["checked"] >= 3 and out["mismatches"] == []
+
+
+def test_a_scenario_on_the_same_tiles_is_the_map_the_companion_places(tile, tmp_path):
+    """``[terrain] kind = "srtm"``: the SITL's world over the tiles, around the scenario's home,
+    is the companion's map from its ``terrain`` setting around the same home, cell for cell;
+    and a search is flown on it."""
+    from sitl.world.scenario import ScenarioError, load_scenario
+
+    (tmp_path / "srtm").mkdir()
+    (tmp_path / "srtm" / tile.name).write_bytes(tile.read_bytes())
+    toml = tmp_path / "area.toml"
+    toml.write_text(f"""name = "area"
+[home]
+lat_deg = {HOME[0]}
+lon_deg = {HOME[1]}
+[flight]
+area_radius_m = 2000.0
+[terrain]
+kind = "srtm"
+tiles = "srtm"
+[person]
+distance_m = 1500.0
+bearing_deg = 60.0
+""")
+    sc = load_scenario(toml)
+    world = sc.build_terrain()
+    cfg = validate(CompanionConfig(terrain=str(tmp_path / "srtm"), search_radius_m=2000.0), "test")
+    mine = make_context(cfg, (0.0, 0.0), home_latlon=HOME).terrain
+    assert world.origin_en_m == mine.origin_en_m and np.array_equal(world.heights_m, mine.heights_m)
+    assert world.height_at(*sc.person_en_m) > 0.0  # the person on the hill's flank, above home's ground
+    from policies.evaluation import evaluate_scenario
+
+    _, runs, oracle = evaluate_scenario(["bayes"], str(toml), episodes=1, seed=0)
+    assert oracle.episodes[0].found and len(runs["bayes"].episodes) == 1
+    toml.write_text(toml.read_text().replace('tiles = "srtm"', 'tiles = "nowhere"'))
+    with pytest.raises(ScenarioError, match="key 'terrain.tiles'"):
+        load_scenario(toml)
+    toml.write_text(toml.read_text().replace('tiles = "nowhere"', 'tiles = "srtm"').replace("lon_deg = 50.5",
+                                                                                         "lon_deg = 50.99"))
+    with pytest.raises(ScenarioError, match="N31E051.hgt"):  # the area reaches the next tile east
+        load_scenario(toml)

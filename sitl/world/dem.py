@@ -1,5 +1,7 @@
-"""A real area's ground for the ``terrain`` setting: SRTM ``.hgt`` tiles, placed in the
-companion's frame around the vehicle's home.
+"""A real area's ground: SRTM ``.hgt`` tiles, placed in the local frame around home. The
+companion's ``terrain`` setting takes them (placed around the vehicle's home), and so does a
+scenario's ``[terrain] kind = "srtm"`` (around the scenario's home), so that a search can be
+flown in the SITL over the area a team will fly, with the map the companion will read.
 
 An ``.hgt`` tile is one degree square, named after its south-west corner (``N31E050.hgt``,
 ``S09W078.hgt``): big-endian signed 16-bit heights in metres above the geoid, row 0 its north
@@ -158,6 +160,6 @@ def dem_terrain(source: str, home_lat_deg: float, home_lon_deg: float, fence_cen
 
 @functools.lru_cache(maxsize=4)
 def placed(source: str, home_lat_deg: float, home_lon_deg: float, fence_center_en_m: tuple[float, float],
-           fence_radius_m: float):
+           fence_radius_m: float, cell_m: float = DEM_CELL_M):
     """:func:`dem_terrain`, cached (the mission builds its context more than once)."""
-    return dem_terrain(source, home_lat_deg, home_lon_deg, fence_center_en_m, fence_radius_m)
+    return dem_terrain(source, home_lat_deg, home_lon_deg, fence_center_en_m, fence_radius_m, cell_m)
