@@ -25,15 +25,6 @@ def test_prx_formula_matches_the_world_model():
     assert prx_dbm(-120.0, -10.0) == pytest.approx(-120.0 - 10 * math.log10(11.0))
 
 
-@pytest.fixture
-def pty_pair():
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    yield master, os.ttyname(slave)
-    os.close(master)
-    os.close(slave)
-
-
 def wait_for(pred, timeout_s=5.0):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:

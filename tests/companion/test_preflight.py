@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import tty
 
 import pytest
 from companion_testlib import FakeVehicle, Knobs
@@ -13,15 +12,6 @@ from companion_testlib import FakeVehicle, Knobs
 from companion.__main__ import main
 from companion.config import CompanionConfig
 from companion.preflight import Preflight, report_text
-
-
-@pytest.fixture
-def pty_pair():
-    master, slave = os.openpty()
-    tty.setraw(master)
-    yield master, os.ttyname(slave)
-    os.close(master)
-    os.close(slave)
 
 
 class Battery(FakeVehicle):

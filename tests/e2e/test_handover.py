@@ -89,6 +89,26 @@ def ground_station(sitl: subprocess.Popen, pty: Path, gcs_port: int):
     return conn
 
 
+AUTO_LOITER = (3 << 24) | (4 << 16)
+"""PX4's custom mode once its takeoff has ended: AUTO.LOITER (Hold)"""
+
+
+def pilot_takes_off(conn, timeout_s: float = 30.0) -> list:
+    """The pilot (the ground station) arms and takes off, and waits for the takeoff to end in
+    Hold; the vehicle's heartbeats seen meanwhile, the last in AUTO.LOITER."""
+    assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+                   math.nan) == mav.MAV_RESULT_ACCEPTED
+    deadline = time.monotonic() + timeout_s
+    seen: list = []
+    while not seen or seen[-1].custom_mode != AUTO_LOITER:
+        assert time.monotonic() < deadline, "the pilot's takeoff did not end in Hold"
+        hb = heartbeat(conn)
+        if hb is not None and hb.get_srcComponent() == 1:
+            seen.append(hb)
+    return seen
+
+
 def test_handover_never_arms_then_searches_after_the_pilot_selects_offboard(tmp_path):
     from sitl.world.scenario import load_scenario
 
@@ -140,17 +160,7 @@ def test_a_takeoff_start_over_a_pilots_flight_is_refused_and_touches_nothing(tmp
     conn = None
     try:
         conn = ground_station(sitl, pty, gcs_port)
-        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
-        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                       math.nan) == mav.MAV_RESULT_ACCEPTED
-        auto_loiter = (3 << 24) | (4 << 16)  # PX4's custom mode once its takeoff has ended: AUTO.LOITER
-        deadline = time.monotonic() + 30.0
-        pilots = []
-        while not pilots or pilots[-1].custom_mode != auto_loiter:  # the pilot's climb
-            assert time.monotonic() < deadline, "the pilot's takeoff did not end in Hold"
-            hb = heartbeat(conn)
-            if hb is not None and hb.get_srcComponent() == 1:
-                pilots.append(hb)
+        pilots = pilot_takes_off(conn)
         comp = subprocess.Popen([sys.executable, "-m", "companion", "--mavlink", f"udpin://127.0.0.1:{mav_port}",
                                  "--lora", str(pty), "--policy", "greedy", "--takeoff"], cwd=REPO,
                                 stdout=subprocess.PIPE, stderr=open(tmp_path / "companion.log", "w"), text=True)

@@ -5,16 +5,24 @@ SITL's companion link and the check parses every MAVLink message the check sends
 from __future__ import annotations
 
 import json
-import math
 import select
 import socket
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
-from test_handover import REPO, command, free_udp_port, ground_station, heartbeat, mav, start_sitl, stop_all
+from test_handover import (
+    AUTO_LOITER,
+    REPO,
+    free_udp_port,
+    ground_station,
+    heartbeat,
+    mav,
+    pilot_takes_off,
+    start_sitl,
+    stop_all,
+)
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -120,13 +128,7 @@ def test_the_check_fails_a_takeoff_start_over_a_pilots_flight_and_leaves_it_alon
     conn = None
     try:
         conn = ground_station(sitl, pty, gcs_port)
-        assert command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
-        assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                       math.nan) == mav.MAV_RESULT_ACCEPTED
-        auto_loiter = (3 << 24) | (4 << 16)  # PX4's custom mode once its takeoff has ended
-        deadline = time.monotonic() + 30.0
-        while not [hb for hb in vehicle_heartbeats(conn, 1) if hb.custom_mode == auto_loiter]:
-            assert time.monotonic() < deadline, "the pilot's takeoff did not end in Hold"
+        pilot_takes_off(conn)
         rc, res = run_check(mav_port, pty)
         checks = {c["name"]: c for c in res["checks"]}
         assert rc == 1 and not res["ready"]
@@ -137,6 +139,6 @@ def test_the_check_fails_a_takeoff_start_over_a_pilots_flight_and_leaves_it_alon
         assert rc == 0 and {c["name"]: c for c in res["checks"]}["start"]["status"] == "pass", res
         after = vehicle_heartbeats(conn)
         assert after and all(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED for hb in after)
-        assert {hb.custom_mode for hb in after} == {auto_loiter}
+        assert {hb.custom_mode for hb in after} == {AUTO_LOITER}
     finally:
         stop_all(None, sitl, conn)
