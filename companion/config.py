@@ -296,16 +296,15 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
     if cfg.terrain is not None:
         from sitl.world.dem import DemError, is_dem, tiles
 
+        dem = is_dem(cfg.terrain)
+        if dem and cfg.terrain_seed is not None:
+            raise bad("terrain_seed", "is the seed of a scenario's terrain, not of SRTM tiles")
         try:
-            if is_dem(cfg.terrain):  # placed around the vehicle's home once it is known
+            if dem:  # placed around the vehicle's home once it is known
                 tiles(cfg.terrain)
-                if cfg.terrain_seed is not None:
-                    raise bad("terrain_seed", "is the seed of a scenario's terrain, not of SRTM tiles")
             else:
                 load_terrain(cfg.terrain, cfg.terrain_seed)
         except (ConfigError, DemError) as exc:
-            if isinstance(exc, ConfigError) and "terrain_seed" in str(exc):
-                raise
             raise bad("terrain", str(exc)) from exc
     if cfg.policy_options is not None:
         from companion.policy_loader import parse_policy_options
