@@ -9,6 +9,11 @@ figure is ``python -m policies eval``'s trajectory plot on the canyon, copied to
 came from.
 
     python scripts/readme_results.py [--bench out/bench.json] [--run] [--episodes 200]
+    python scripts/readme_results.py --rows docs/results/search_rows.jsonl --no-figure
+
+``docs/results/search_rows.jsonl`` holds the rows the block shows now (the thirty-sixth round's
+table, every (policy, scenario) pair), so that a change to the block's form can be made without
+measuring again; a new measurement's rows replace it.
 """
 
 from __future__ import annotations
