@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="The preflight check. It takes fly's options and --config, reads the LoRa port for --listen-s, "
                     "connects to the autopilot and prints one line a check (PASS, WARN, FAIL) and the verdict. It "
                     "never arms, takes off, changes the mode or sends a setpoint. Exit 0: ready (warnings "
-                    "allowed); 1: a check failed; 2: the settings are wrong.",
+                    "allowed); 1: a check failed; 2: the settings are wrong, or the check itself failed.",
         epilog="example:\n  python -m companion check --config /etc/lorasar/companion.toml --wait-for-handover\n")
     config_mod.add_arguments(chk)
     chk.add_argument("--listen-s", type=float, default=10.0, metavar="S",

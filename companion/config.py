@@ -423,8 +423,8 @@ def _relative_to(base: Path, name: str, value: Any) -> Any:
         if sep and target.endswith(".py") and not Path(target).is_absolute():
             return f"{base / target}:{cls}"
         return value
-    if name == "terrain" and not (Path(value).suffix or "/" in value):
-        return value  # a built-in scenario's name
+    if name == "terrain" and not (Path(value).suffix or "/" in value) and not (base / value).exists():
+        return value  # a built-in scenario's name (a folder of tiles beside the file is the folder)
     if name == "handover_confirm" and value in ("offboard", "key"):
         return value
     return value if Path(value).is_absolute() else str(base / value)

@@ -15,7 +15,7 @@ looked at, not created.
 
 Each check is ``pass``, ``warn`` (the search can fly, with what the warning says) or ``fail``
 (``fly`` would refuse or fail). Exit 0: no fail; 1: a check failed; 2: the settings themselves
-are wrong (as ``fly``).
+are wrong (as ``fly``), or the check itself failed (an internal error, printed as its last line).
 """
 
 from __future__ import annotations
@@ -339,15 +339,20 @@ def report_text(checks: list[Check]) -> str:
 
 def run_check(cfg: CompanionConfig, listen_s: float, as_json: bool) -> int:
     pre = Preflight(cfg, listen_s)
+    internal = False
     try:
         asyncio.run(pre.run())
     except KeyboardInterrupt:
         pre.checks.append(Check("check", "fail", "interrupted before every check was made"))
+    except Exception as exc:  # noqa: BLE001 - an error of the check itself (MAVSDK, the port): exit 2, said so
+        err = exc.exceptions[0] if isinstance(exc, ExceptionGroup) and len(exc.exceptions) == 1 else exc
+        pre.checks.append(Check("check", "fail", f"internal error, the checks after it not made: {err!r}"))
+        internal = True
     if as_json:
         print(json.dumps({"ready": pre.ready, "checks": [asdict(c) for c in pre.checks]}))  # noqa: T201
     else:
         print(report_text(pre.checks))  # noqa: T201 - the command's result
-    return 0 if pre.ready else 1
+    return 2 if internal else 0 if pre.ready else 1
 
 
 __all__: list[Any] = ["Check", "Preflight", "report_text", "run_check"]

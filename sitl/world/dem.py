@@ -41,9 +41,10 @@ class DemError(ValueError):
 
 def is_dem(source: str) -> bool:
     """Whether a ``terrain`` setting names SRTM tiles (an ``.hgt`` file or a folder) rather
-    than a sitl scenario (a built-in name or a ``.toml`` file)."""
+    than a sitl scenario (a built-in name, which has no "/", or a ``.toml`` file). A path with
+    no suffix that does not exist is taken as a folder of tiles, so that its error says so."""
     p = Path(source)
-    return p.suffix.lower() == ".hgt" or p.is_dir()
+    return p.suffix.lower() == ".hgt" or p.is_dir() or (not p.suffix and "/" in source)
 
 
 def tile_corner(path: Path) -> tuple[int, int]:
@@ -103,14 +104,21 @@ def heights_at(source: str, lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndar
     have = tiles(source)
     out = np.full(lat.shape, np.nan)
     corner_lat, corner_lon = np.floor(lat).astype(int), np.floor(lon).astype(int)
-    # a point on a tile's north or east edge lies in that tile too (the edge rows are shared)
+    # a point on a tile's north or east edge (or its north-east corner) lies in that tile too:
+    # the edge rows are shared
     for key in {k for k in zip(corner_lat.ravel().tolist(), corner_lon.ravel().tolist(), strict=True)
                 if k not in have}:
         sel = (corner_lat == key[0]) & (corner_lon == key[1])
+        on_lat, on_lon = sel & (lat == key[0]), sel & (lon == key[1])
+        if (key[0] - 1, key[1] - 1) in have:
+            both = on_lat & on_lon
+            corner_lat[both] -= 1
+            corner_lon[both] -= 1
+            on_lat, on_lon = on_lat & ~both, on_lon & ~both
         if (key[0] - 1, key[1]) in have:
-            corner_lat[sel & (lat == key[0])] -= 1
+            corner_lat[on_lat] -= 1
         if (key[0], key[1] - 1) in have:
-            corner_lon[sel & (lon == key[1])] -= 1
+            corner_lon[on_lon] -= 1
     for key in sorted(set(zip(corner_lat.ravel().tolist(), corner_lon.ravel().tolist(), strict=True))):
         sel = (corner_lat == key[0]) & (corner_lon == key[1])
         if key not in have:
@@ -158,8 +166,16 @@ def dem_terrain(source: str, home_lat_deg: float, home_lon_deg: float, fence_cen
     return Terrain(h - h0, cell_m, (-n * cell_m, -n * cell_m), "dem")
 
 
-@functools.lru_cache(maxsize=4)
 def placed(source: str, home_lat_deg: float, home_lon_deg: float, fence_center_en_m: tuple[float, float],
            fence_radius_m: float, cell_m: float = DEM_CELL_M):
-    """:func:`dem_terrain`, cached (the mission builds its context more than once)."""
+    """:func:`dem_terrain`, cached (the mission builds its context more than once) while the
+    tiles stay as they were (their paths, sizes and times)."""
+    stamp = tuple((str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in tiles(source).values())
+    return _placed(source, stamp, home_lat_deg, home_lon_deg, tuple(fence_center_en_m), fence_radius_m, cell_m)
+
+
+@functools.lru_cache(maxsize=4)
+def _placed(source: str, stamp: tuple, home_lat_deg: float, home_lon_deg: float,
+            fence_center_en_m: tuple[float, float], fence_radius_m: float, cell_m: float):
+    del stamp
     return dem_terrain(source, home_lat_deg, home_lon_deg, fence_center_en_m, fence_radius_m, cell_m)

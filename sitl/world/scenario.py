@@ -29,7 +29,7 @@ import numpy as np
 from sitl.wire.codec import REPORT_FRAME_LEN
 from sitl.world import lora
 from sitl.world.channel import Channel, RadioParams, radio_range_error
-from sitl.world.dem import DEM_CELL_M, DemError
+from sitl.world.dem import DEM_CELL_M, DEM_MARGIN_M, DemError
 from sitl.world.dem import tiles as dem_tiles
 from sitl.world.geodesy import dms_to_deg
 from sitl.world.terrain import GENERATORS, FrozenParams, Terrain, TerrainSpec, build_terrain
@@ -239,6 +239,9 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
     home_lat = _num(home, "lat_deg", "home.", src, DEFAULT_HOME_LAT_DEG, -90.0, 90.0)
     home_lon = _num(home, "lon_deg", "home.", src, DEFAULT_HOME_LON_DEG, -180.0, 180.0)
     if kind == "srtm":
+        if "size_m" in te:  # (its start and station bounds are the map the tiles are placed on)
+            raise ScenarioError(f"{src}: key 'terrain.size_m': an srtm terrain spans the search area and "
+                                f"{DEM_MARGIN_M:.0f} m beyond it; it takes no size_m")
         params = _srtm_params(params, src, home_lat, home_lon, area_r)
     for k, v in params.items():
         if k != "tiles" and (isinstance(v, bool) or not isinstance(v, int | float)):

@@ -197,3 +197,44 @@ bearing_deg = 60.0
                                                                                          "lon_deg = 50.99"))
     with pytest.raises(ScenarioError, match="N31E051.hgt"):  # the area reaches the next tile east
         load_scenario(toml)
+
+
+def test_review_mends_corner_cache_missing_folder_and_a_relative_folder(tmp_path, monkeypatch):
+    """The thirty-sixth round's review: a point on a tile's north-east corner, a tile replaced
+    under a running process, a mistyped folder, and a config file's relative tiles folder."""
+    from companion.config import from_args
+    from sitl.world.dem import placed
+
+    flat = write_tile(tmp_path, (31, 50), fn=lambda lat, lon: 700.0 + 0 * lat)
+    assert heights_at(str(flat), np.array([32.0]), np.array([51.0]))[0] == pytest.approx(700.0)  # N31E050's NE corner
+    before = placed(str(tmp_path), *HOME, (0.0, 0.0), 1000.0)
+    write_tile(tmp_path, (31, 50), fn=lambda lat, lon: 700.0 + (lon - 50.0) * 1000.0)  # the tile replaced
+    after = placed(str(tmp_path), *HOME, (0.0, 0.0), 1000.0)
+    assert before.heights_m.max() < 1.0 < after.heights_m.max()
+    assert is_dem("/data/no-such-srtm")
+    with pytest.raises(DemError, match="no such file or folder"):
+        tiles("/data/no-such-srtm")
+    site = tmp_path / "site"
+    (site / "tiles").mkdir(parents=True)
+    (site / "tiles" / flat.name).write_bytes(flat.read_bytes())
+    (site / "c.toml").write_text('terrain = "tiles"\n')
+    monkeypatch.chdir(tmp_path)  # a service's working directory is elsewhere
+    import argparse
+
+    cfg = from_args(argparse.Namespace(config=str(site / "c.toml")))
+    assert cfg.terrain == str(site / "tiles")
+    (site / "d.toml").write_text('terrain = "canyon"\n')  # a built-in's name stays a name
+    assert from_args(argparse.Namespace(config=str(site / "d.toml"))).terrain == "canyon"
+
+
+def test_an_srtm_scenario_takes_no_size(tile, tmp_path):
+    from sitl.world.scenario import ScenarioError, load_scenario
+
+    toml = tmp_path / "a.toml"
+    toml.write_text(f'[home]\nlat_deg = {HOME[0]}\nlon_deg = {HOME[1]}\n[flight]\narea_radius_m = 2000.0\n'
+                    f'[terrain]\nkind = "srtm"\ntiles = "{tile}"\nsize_m = 20000.0\n[station]\neast_m = 9000.0\n')
+    with pytest.raises(ScenarioError, match="terrain.size_m"):
+        load_scenario(toml)
+    toml.write_text(toml.read_text().replace("size_m = 20000.0\n", ""))
+    with pytest.raises(ScenarioError, match="station"):  # off the map the tiles are placed on
+        load_scenario(toml)

@@ -147,3 +147,21 @@ def test_srtm_tiles_are_placed_at_the_vehicles_home_and_judged_against_the_altit
     pre, c, _ = check(pty_pair, terrain=str(tmp_path), search_radius_m=3000.0, policy="bayes")  # home 47 N, 8 E
     assert c["terrain"].status == "fail" and "N46E007.hgt" in c["terrain"].detail
     assert c["policy"].status == "fail"
+
+
+def test_an_error_of_the_check_itself_exits_2_and_says_so(pty_pair, monkeypatch, capsys):
+    """The review: an exception from MAVSDK inside the vehicle checks had escaped as a
+    traceback with exit 1, the code of a failed check."""
+    import companion.preflight as pf
+
+    class Broken(FakeVehicle):
+        async def wait_healthy(self, timeout_s, need_armable):
+            raise RuntimeError("grpc: the MAVSDK server went away")
+
+    master, slave = pty_pair
+    cfg = CompanionConfig(lora=slave, policy="greedy", health_timeout_s=5.0)
+    real = pf.Preflight
+    monkeypatch.setattr(pf, "Preflight", lambda c, s: real(c, s, vehicle=Broken(Knobs(rate=8.0), master, c.slot_s)))
+    rc = pf.run_check(cfg, 0.5, as_json=False)
+    out = capsys.readouterr().out
+    assert rc == 2 and "FAIL  check" in out and "internal error" in out and "went away" in out
