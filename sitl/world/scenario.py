@@ -244,7 +244,7 @@ def parse_scenario(data: dict, source: str = "<dict>", default_name: str = "scen
                                 f"{DEM_MARGIN_M:.0f} m beyond it; it takes no size_m")
         params = _srtm_params(params, src, home_lat, home_lon, area_r)
     for k, v in params.items():
-        if k != "tiles" and (isinstance(v, bool) or not isinstance(v, int | float)):
+        if not (kind == "srtm" and k == "tiles") and (isinstance(v, bool) or not isinstance(v, int | float)):
             raise ScenarioError(f"{src}: key 'terrain.{k}' must be a number, got {v!r}")
     terrain = TerrainSpec(
         kind=kind,

@@ -235,6 +235,10 @@ def test_an_srtm_scenario_takes_no_size(tile, tmp_path):
                     f'[terrain]\nkind = "srtm"\ntiles = "{tile}"\nsize_m = 20000.0\n[station]\neast_m = 9000.0\n')
     with pytest.raises(ScenarioError, match="terrain.size_m"):
         load_scenario(toml)
-    toml.write_text(toml.read_text().replace("size_m = 20000.0\n", ""))
+    canyon = toml.read_text().replace('kind = "srtm"', 'kind = "canyon"')
+    toml.write_text(canyon)
+    with pytest.raises(ScenarioError, match="terrain.tiles' must be a number"):  # tiles only for srtm
+        load_scenario(toml)
+    toml.write_text(toml.read_text().replace('kind = "canyon"', 'kind = "srtm"').replace("size_m = 20000.0\n", ""))
     with pytest.raises(ScenarioError, match="station"):  # off the map the tiles are placed on
         load_scenario(toml)
