@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
-import functools
 import logging
 import math
 import tomllib
@@ -294,18 +293,12 @@ def validate(cfg: CompanionConfig, source: str = "configuration",
     if cfg.look_confirm == "simulated-camera" and (not cfg.simulation or cfg.truth_en_m is None):
         raise bad("look_confirm", "'simulated-camera' needs simulation = true and truth_en_m")
     if cfg.terrain is not None:
-        from sitl.world.dem import DemError, is_dem, tiles
+        from companion import terrain
 
-        dem = is_dem(cfg.terrain)
-        if dem and cfg.terrain_seed is not None:
-            raise bad("terrain_seed", "is the seed of a scenario's terrain, not of SRTM tiles")
         try:
-            if dem:  # placed around the vehicle's home once it is known
-                tiles(cfg.terrain)
-            else:
-                load_terrain(cfg.terrain, cfg.terrain_seed)
-        except (ConfigError, DemError) as exc:
-            raise bad("terrain", str(exc)) from exc
+            terrain.check(cfg.terrain, cfg.terrain_seed)
+        except terrain.TerrainSettingError as exc:
+            raise bad(exc.key, str(exc)) from exc
     if cfg.policy_options is not None:
         from companion.policy_loader import parse_policy_options
 
@@ -395,20 +388,6 @@ def _check_policy(name: str, bad: Any) -> None:
     if name in LEARNED:
         raise bad("policy", f"{name!r} is not available: policies.learned does not provide it yet")
     raise bad("policy", f"unknown policy {name!r}; available: {', '.join(available())}")
-
-
-@functools.lru_cache(maxsize=4)
-def load_terrain(source: str, seed: int | None = None):
-    """The height map named by the ``terrain`` setting (a sitl scenario's terrain), cached."""
-    from sitl.world.scenario import ScenarioError, load_scenario
-
-    try:
-        sc = load_scenario(source)
-    except (ScenarioError, FileNotFoundError, OSError) as exc:
-        raise ConfigError(f"cannot load the scenario {source!r} for its terrain: {exc}") from exc
-    if seed is not None:
-        sc = sc.with_seed(int(seed))
-    return sc.build_terrain()
 
 
 def _relative_to(base: Path, name: str, value: Any) -> Any:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
-import math
 from pathlib import Path
 from typing import Any
 
@@ -149,23 +148,6 @@ def load_policy(name: str, seed: int = 0, weights: str | None = None, options: d
         raise PolicyLoadError(f"policy {name!r} cannot be built: {exc!r}") from exc
 
 
-def context_terrain(terrain: str | None, terrain_seed: int | None, home_latlon: tuple[float, float] | None,
-                    fence_center_en_m: tuple[float, float], fence_radius_m: float) -> Any:
-    """The height map of the ``terrain`` setting in the companion's frame: a sitl scenario's
-    terrain as it is, or SRTM tiles placed around ``home_latlon`` (the vehicle's home; a
-    ``sitl.world.dem.DemError`` when it is not known or the tiles do not cover the area)."""
-    if not terrain:
-        return None
-    from sitl.world.dem import is_dem, placed
-
-    if is_dem(terrain):
-        lat, lon = home_latlon if home_latlon is not None else (math.nan, math.nan)
-        return placed(terrain, float(lat), float(lon), tuple(fence_center_en_m), float(fence_radius_m))
-    from companion.config import load_terrain
-
-    return load_terrain(terrain, terrain_seed)
-
-
 def make_context(cfg: Any, start_en_m: tuple[float, float], vehicle: dict[str, float] | None = None,
                  home_latlon: tuple[float, float] | None = None) -> SearchContext:
     """The SearchContext a policy is reset with (the same for the mission and for replay);
@@ -173,8 +155,10 @@ def make_context(cfg: Any, start_en_m: tuple[float, float], vehicle: dict[str, f
     ``home_latlon``: the vehicle's home, where SRTM tiles (``terrain``) are placed."""
     fence = cfg.fence()
     truth = tuple(cfg.truth_en_m) if (cfg.simulation and cfg.truth_en_m is not None) else None
-    terrain = context_terrain(getattr(cfg, "terrain", None), getattr(cfg, "terrain_seed", None), home_latlon,
-                              fence.center_en_m, fence.radius_m)
+    from companion import terrain as terrain_setting
+
+    terrain = terrain_setting.for_context(getattr(cfg, "terrain", None), getattr(cfg, "terrain_seed", None),
+                                          home_latlon, fence.center_en_m, fence.radius_m)
     return SearchContext(
         slot_s=float(cfg.slot_s), speed_m_s=float(cfg.speed_m_s), altitude_m=float(cfg.altitude_m),
         start_enu_m=(float(start_en_m[0]), float(start_en_m[1])),

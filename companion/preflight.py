@@ -33,7 +33,6 @@ from companion.config import CompanionConfig
 from companion.ingest import Reading, SerialIngest
 from companion.policy_loader import (
     PolicyLoadError,
-    context_terrain,
     load_policy,
     make_context,
     parse_policy_options,
@@ -142,13 +141,14 @@ class Preflight:
         cfg = self.cfg
         if not cfg.terrain:
             return
-        from companion.config import ConfigError
+        from companion import terrain as terrain_setting
         from sitl.world.dem import DemError
 
         fence = cfg.fence()
         try:
-            terrain = context_terrain(cfg.terrain, cfg.terrain_seed, self._home(), fence.center_en_m, fence.radius_m)
-        except (ConfigError, DemError) as exc:
+            terrain = terrain_setting.for_context(cfg.terrain, cfg.terrain_seed, self._home(), fence.center_en_m,
+                                                  fence.radius_m)
+        except (terrain_setting.TerrainSettingError, DemError) as exc:
             self._add("terrain", "fail", str(exc))
             return
         import numpy as np

@@ -54,11 +54,11 @@ def replay(folder: str, policy_override: str | None = None, tol: float = 1e-6) -
     policy = load_policy(name, int(header.get("seed", 0)), cfg.get("weights"), options)
     ctx = _context(header["context"])
     if cfg.get("terrain"):  # the height map the policy flew with, rebuilt from its setting (and home)
-        from companion.policy_loader import context_terrain
+        from companion import terrain as terrain_setting
 
         home = tuple(math.nan if header.get(k) is None else float(header[k]) for k in ("home_lat_deg", "home_lon_deg"))
-        ctx = dataclasses.replace(ctx, terrain=context_terrain(cfg["terrain"], cfg.get("terrain_seed"), home,
-                                                               ctx.fence_center_en_m, ctx.fence_radius_m))
+        ctx = dataclasses.replace(ctx, terrain=terrain_setting.for_context(
+            cfg["terrain"], cfg.get("terrain_seed"), home, ctx.fence_center_en_m, ctx.fence_radius_m))
     reset_policy(policy, ctx, int(header.get("seed", 0)))
     history: list[SlotObservation] = []
     checked = 0

@@ -193,6 +193,9 @@ def test_hover_drains_the_battery_in_about_25_minutes_and_critical_level_returns
     run(ap, 60.0, sp)
     per_min = frac0 - ap.battery_fraction
     assert 1.0 / per_min == pytest.approx(25.0, rel=0.1)  # hover draws 400 W of 500 W cruise
+    # and it is the battery integration that gives it: the model's own hover power against its capacity
+    kp = ap._kin_params()
+    assert 1.0 / per_min == pytest.approx(kp.battery_capacity_j / kp.hover_power_w / 60.0, rel=0.02)
     ap.kin_state = type(ap.kin_state)(ap.kin_state.pos_enu_m, ap.kin_state.vel_enu_m_s,
                                       ap.kin_state.battery_capacity_j * 0.05, ap.kin_state.battery_capacity_j)
     run(ap, 0.5, sp)
