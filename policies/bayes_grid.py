@@ -155,6 +155,10 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
+        self.sub_post: np.ndarray | None = None
+        """(S, K, LoS sample points): per hypothesis, each cell's posterior over which of its
+        LoS sample points the person is at (``los_point_renew`` under 1), from the first report;
+        None without it (or a map), before it, or where every cell has one point"""
 
     # -- updates ---------------------------------------------------------------------------------
     def absorb(self, pe: np.ndarray, pn: np.ndarray, prx: np.ndarray, received: np.ndarray) -> None:
@@ -182,8 +186,11 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         logd = 0.5 * np.log10(d2)
         a_l = self.nk10 * logd  # (1, K, C): 10 n log10 d
         terr = self._terrain_excess(pe, pn)
+        inview = None
         if terr is not None:
-            excess, los_frac = terr
+            excess, los_frac, inview = terr
+            if self.sub_post is not None:  # the share in view where the person likely is in the cell
+                los_frac = np.add.reduceat(self._point_prior() * inview, self.sub_starts, axis=-1)
             pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
         else:
             excess, pl = self.nlos_offset, np.full(self.e.size, self.pi_l)
@@ -208,10 +215,11 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
                for pr, v in zip(pred, var, strict=True)]
         under = pl * phi[0] + (1.0 - pl) * phi[1]  # the power under the floor
         p_lost = p.loss_eps + (1.0 - p.loss_eps) * under
-        return (mz, p0z, pzz), a_l, pred, var, sig, (np.log(pl), np.log1p(-pl)), p_lost, under
+        return (mz, p0z, pzz), a_l, pred, var, sig, (np.log(pl), np.log1p(-pl)), p_lost, under, (phi, inview)
 
-    def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the drone."""
+    def _terrain_excess(self, pe: float, pn: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(knife-edge loss of the hidden part, dB; LoS fraction) of every cell seen from the
+        drone, and whether each LoS sample point is in view."""
         if self.terrain is None:
             return None
         # the map's heights share the flight altitude's datum (as in the simulator); with one
@@ -223,7 +231,7 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         if self.sub_w is not None:  # the samples weighed by where the person is likelier (low ground)
             frac = np.bincount(self.sub_owner, weights=self.sub_w * (nu <= 0.0), minlength=self.e.size)
             loss_w = np.bincount(self.sub_owner, weights=self.sub_w * loss, minlength=self.e.size)
-            return self._hidden_excess(frac, loss_w), np.minimum(frac, 1.0)
+            return self._hidden_excess(frac, loss_w), np.minimum(frac, 1.0), nu <= 0.0
         if self.sub_k2 is not None:
             frac = (nu <= 0.0).reshape(-1, self.sub_k2).mean(axis=1)
             loss = loss.reshape(-1, self.sub_k2).sum(axis=1)
@@ -234,7 +242,7 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         # a cell whose samples are all in view may still hide the person in a gully the
         # samples missed: its NLoS component then carries a typical wall's loss
         excess = np.where(frac < 1.0, loss / hidden, self.p.terrain_unseen_excess_db)
-        return excess, frac
+        return excess, frac, nu <= 0.0
 
     def _general_nu(self, tx: np.ndarray, pe: float, pn: float) -> np.ndarray:
         """Fresnel nu from ``tx`` (N, 3) to the drone at (pe, pn) through the documented map
@@ -276,7 +284,9 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
             terms = ready[2]
         else:
             terms = self._report_terms(pe, pn)
-        (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost, under = terms
+        (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost, under, (phi, inview) = terms
+        if inview is not None and self.p.los_point_renew < 1.0 and self.sub_post is None and self.sub_k2 != 1:
+            self.sub_post = np.broadcast_to(self.sample_weights(), self.m0.shape[:2] + inview.shape).copy()
         self.prev_pos = (pe, pn)
         self.replayed += 1
         fld = self.field
@@ -293,6 +303,10 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
                 self._sum_rates()
             if p.lost_censored_update and fld is None:
                 self._censored_update(pred, var, sig, log_pl, p_lost)
+            if self.sub_post is not None:
+                tl, e = p.terrain_los_prior, p.loss_eps
+                self._point_update(inview, (e + (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / p_lost,
+                                   (e + (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / p_lost)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -310,6 +324,18 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         # Kalman update, per class, mixed by responsibility; the Student-t's heavy tail
         # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
+        if self.sub_post is not None:
+            # each sample point's likelihood of this report over the cell's: the class's share of
+            # the report under the point's LoS prior, and the chance it was heard at all
+            tl, e = p.terrain_los_prior, p.loss_eps
+            pl = np.exp(log_pl[0])
+            kept = 1.0 - np.minimum(p_lost, 1.0 - 1e-9)
+            self._point_update(
+                inview,
+                (tl * resp / pl + (1.0 - tl) * (1.0 - resp) / (1.0 - pl))
+                * (1.0 - e - (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / kept,
+                ((1.0 - tl) * resp / pl + tl * (1.0 - resp) / (1.0 - pl))
+                * (1.0 - e - (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / kept)
         new = [np.zeros_like(self.m0) for _ in range(5)]
         for j, r in ((0, resp), (1, 1.0 - resp)):
             sg, v, nu = sig[j], var[j], nus[j]
@@ -325,6 +351,22 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
             sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]), self.alt2)[0][0])
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
+
+    def _point_prior(self) -> np.ndarray:
+        """Each cell's distribution over its LoS sample points before the next report: the
+        posterior so far with ``los_point_renew`` of it drawn afresh from the points' prior."""
+        b = self.p.los_point_renew
+        return self.sub_post if b == 0.0 else (1.0 - b) * self.sub_post + b * self.sample_weights()
+
+    def _point_update(self, inview: np.ndarray, ratio_in: np.ndarray, ratio_out: np.ndarray) -> None:
+        """Bayes's rule on each cell's posterior over its LoS sample points (``los_point_renew``):
+        a point in view takes ``ratio_in``, one hidden ``ratio_out`` (its likelihood of the report
+        over its cell's, per hypothesis), then each cell's is normalised again."""
+        ratio_in = np.broadcast_to(ratio_in, self.m0.shape)
+        ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
+        own = self.sub_owner
+        post = self._point_prior() * np.where(inview, ratio_in[..., own], ratio_out[..., own])
+        self.sub_post = post / np.add.reduceat(post, self.sub_starts, axis=-1)[..., own]
 
     def _updated(self, sg, v, shift, shrink) -> tuple[np.ndarray, ...]:
         """The [P0, z] state (m0, mz, p00, p0z, pzz) after a report of predictive variance ``v``

@@ -47,6 +47,18 @@ class BayesParams:
     terrain_los_prior: float = 0.9
     """with a height map: probability that a report is LoS where the map says LoS (and
     1 - this where it says NLoS): the map is right most of the time, not always"""
+    los_point_renew: float = 0.0
+    """with a height map: the person is at one point of a cell, which of its LoS sample points
+    unknown. Each cell keeps a posterior over them, and a report's LoS prior is the share in
+    view under it; before each report this share of it is drawn afresh from the points' prior
+    weights. 0: the person stays at one point for the whole search; 1 (the rounds before the
+    thirty-seventh): drawn afresh every report, the share in view under the fixed weights, which
+    charges a partly hidden cell log(share) at every report that looks in view and so starves a
+    cell on a slope whose lower part the drone cannot see. 0 against 1 (paired, Δ mean slots):
+    the valley with the person 700 m off its bowl -99.3 +- 18.1 (found 82 -> 98 %, three
+    geometries, 90 searches); the canyon +1.9 +- 0.7 (200); 0.3 and 0.1 cost the canyon as
+    much (+2.4, +2.9). Flat ground has one point a cell and is unchanged (docs/RESULTS.md,
+    thirty-seventh round)"""
     terrain_max_excess_db: float = 25.0
     """cap on the knife-edge loss the filter predicts"""
     terrain_unseen_excess_db: float = 20.0
@@ -248,6 +260,9 @@ class BayesParams:
                 continue
             if isinstance(x, bool) or not isinstance(x, int) or x < 2:
                 raise ValueError(f"BayesParams.{key}: a whole number of ray samples >= 2 expected, got {x!r}")
+        x = self.los_point_renew
+        if not (is_real(x) and 0.0 <= x <= 1.0):
+            raise ValueError(f"BayesParams.los_point_renew: a share in [0, 1] expected, got {x!r}")
         x = self.terrain_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")

@@ -54,6 +54,12 @@ class CellSamples:
         """the sample points the planner predicts from, ordered (``prepare_predictions``)"""
         self.sub_k2 = int(kc[0] ** 2) if np.all(kc == kc[0]) else None
         """the sample points per cell when every cell has as many, else None"""
+        self.sub_starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        """where each cell's LoS sample points start in ``tx_cells`` (every cell has one or more)"""
+
+    def sample_weights(self) -> np.ndarray:
+        """Each LoS sample point's prior share of its cell: ``sub_w``, or equal shares."""
+        return self.sub_w if self.sub_w is not None else 1.0 / self.sub_n[self.sub_owner]
 
     def _subcells(self, spacing_m: float, most: int) -> int:
         """LoS sample points a side of one of this grid's cells at this spacing."""

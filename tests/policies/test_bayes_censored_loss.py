@@ -19,7 +19,7 @@ def _grid(**opts):
 def _after_a_loss(**opts):
     g = _grid(**opts)
     g.absorb_one(0.0, 0.0, -110.0, True)
-    under = g._report_terms(40.0, 0.0)[-1]  # each hypothesis's chance the power is under the floor
+    under = g._report_terms(40.0, 0.0)[-2]  # each hypothesis's chance the power is under the floor
     before = g.mz.copy(), g.m0.copy()
     g.absorb_one(40.0, 0.0, 0.0, False)
     return g, before, under

@@ -39,8 +39,8 @@ def test_a_cells_los_share_weighs_its_samples_by_the_low_ground_prior():
     assert 10 < mixed.size < 0.2 * g.e.size, mixed.size  # the cells holding floor and rim
     differs = 0
     for pe, pn in _points(8, 1):
-        ex, fr = g._terrain_excess(pe, pn)
-        ex0, fr0 = g0._terrain_excess(pe, pn)
+        ex, fr, _ = g._terrain_excess(pe, pn)
+        ex0, fr0, _ = g0._terrain_excess(pe, pn)
         vis = g._fan.nu(pe, pn, exact_clear=True) <= 0.0
         np.testing.assert_allclose(fr, np.bincount(g.sub_owner, weights=share * vis), atol=1e-12)
         even_cells = np.array([np.ptp(h[g.sub_owner == c]) < 1e-9 for c in range(g.e.size)])
@@ -88,7 +88,7 @@ def test_the_planners_predictions_see_a_cell_as_its_reports_are_scored(weighed):
     pts = _points(5, 2)
     ex, fr = g._sampled_excess(pts, cells)
     for p, (pe, pn) in enumerate(pts):
-        ex_r, fr_r = g._terrain_excess(pe, pn)
+        ex_r, fr_r, _ = g._terrain_excess(pe, pn)
         np.testing.assert_allclose(fr[p], fr_r[cells], atol=1e-12)
         np.testing.assert_allclose(ex[p], ex_r[cells], rtol=1e-9, atol=1e-9)
     # the predictions change where a cell's samples disagree with its centre

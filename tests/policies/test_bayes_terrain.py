@@ -356,9 +356,9 @@ def test_only_the_cells_the_canyon_runs_through_are_sampled_densely():
     assert np.all(np.diff(g.sub_owner) >= 0)  # each cell's samples together
     rng = np.random.default_rng(5)
     for pe, pn in rng.uniform(-2500, 2500, (6, 2)):
-        ex, fr = g._terrain_excess(pe, pn)
+        ex, fr, _ = g._terrain_excess(pe, pn)
         for name, cells in (("dense", steep), ("sparse", ~steep)):
-            ex_u, fr_u = grids[name]._terrain_excess(pe, pn)
+            ex_u, fr_u, _ = grids[name]._terrain_excess(pe, pn)
             np.testing.assert_allclose(fr[cells], fr_u[cells], atol=1e-12)
             np.testing.assert_allclose(ex[cells], ex_u[cells], rtol=1e-9, atol=1e-9)
 

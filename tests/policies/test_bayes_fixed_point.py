@@ -1,0 +1,125 @@
+"""bayes's person at one point of a cell (``los_point_renew`` 0, the default): each cell's posterior over its
+LoS sample points, and the LoS prior a report takes from it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from policies.bayes import BayesPolicy
+from policies.tasks import make_task
+
+
+def _coarse(**opts):
+    pol = BayesPolicy(seed=0, **opts)
+    pol.reset(make_task("canyon").context(simulation=True))
+    return pol.coarse
+
+
+def _track(n: int) -> np.ndarray:
+    """n report points 40 m apart, heading east from 1.2 km west and 600 m north of the
+    canyon's person."""
+    person = make_task("canyon").person_en_m
+    return np.column_stack([person[0] - 1200.0 + 40.0 * np.arange(n), np.full(n, person[1] + 600.0)])
+
+
+def _partly_seen(g, pts: np.ndarray) -> int:
+    """A cell whose samples are partly in view, the same ones from every point of ``pts``,
+    with the largest hidden share."""
+    seen = np.array([g._terrain_excess(pe, pn)[2] for pe, pn in pts])  # (points, samples)
+    steady = np.all(seen == seen[0], axis=0)
+    w = g.sample_weights()
+    share = np.bincount(g.sub_owner, weights=w * seen[0], minlength=g.e.size)
+    ok = np.bincount(g.sub_owner, weights=~steady, minlength=g.e.size) == 0
+    cand = np.flatnonzero(ok & (share > 0.2) & (share < 0.8))
+    assert cand.size, "no partly seen cell along the track"
+    return int(cand[np.argmin(share[cand])])
+
+
+def _los_report(g, c: int, pe: float, pn: float) -> float:
+    """The report a person in view in cell ``c`` gives at (pe, pn): the LoS prediction there
+    under the middle exponent."""
+    pred = g._report_terms(pe, pn)[2]
+    return float(pred[0][0, 1, c])
+
+
+def test_reports_in_view_move_a_cells_posterior_onto_its_points_in_view():
+    g = _coarse(los_point_renew=0.0)
+    pts = _track(16)
+    c = _partly_seen(g, pts)
+    rows = np.flatnonzero(g.sub_owner == c)
+    seen = g._terrain_excess(*pts[0])[2][rows]
+    prior = float(g.sample_weights()[rows][seen].sum())
+    for pe, pn in pts:
+        g.absorb_one(pe, pn, _los_report(g, c, pe, pn), True)
+    post = g.sub_post[:, :, rows]
+    np.testing.assert_allclose(np.add.reduceat(g.sub_post, g.sub_starts, axis=-1), 1.0, rtol=1e-9)
+    assert prior < 0.8 and post[0, 1][seen].sum() > 0.97, (prior, post[0, 1][seen].sum())
+    # and the next report's LoS prior there is the terrain prior of a point in view, not the share's
+    pl = np.exp(g._report_terms(*pts[-1])[5][0])
+    assert pl[0, 1, c] > 0.88 > (1 - 0.9) + 0.8 * prior
+
+
+def test_a_partly_seen_cell_is_charged_its_hidden_share_once_not_every_report():
+    """Where the reports look in view, the rule before (the share in view under fixed weights)
+    charges the cell about log(pl / 0.9) at every report; with the person at one point the charge
+    stops once the posterior sits on the points in view, so the gap between the two grows
+    with the reports."""
+    fixed, plain = _coarse(los_point_renew=0.0), _coarse(los_point_renew=1.0)
+    pts = _track(24)
+    c = _partly_seen(plain, pts)
+    gaps = []
+    for pe, pn in pts:
+        prx = _los_report(plain, c, pe, pn)
+        for g in (fixed, plain):
+            g.absorb_one(pe, pn, prx, True)
+        gaps.append(float(fixed.score[0, 1, c] - plain.score[0, 1, c]))
+    w = plain.sample_weights()
+    share = float(w[plain.sub_owner == c][plain._terrain_excess(*pts[0])[2][plain.sub_owner == c]].sum())
+    pl = 0.1 + 0.8 * share
+    per_report = np.log(0.9 / pl)
+    assert gaps[-1] - gaps[11] > 0.6 * 12 * per_report, (gaps, per_report)
+    assert gaps[-1] > 0.0
+
+
+def test_cells_all_in_view_or_all_hidden_score_as_before():
+    """A cell whose points all share each verdict keeps its prior over them, so its score and
+    filter state are the rule before's to rounding; over flat ground (one point a cell) there
+    is no posterior at all."""
+    fixed, plain = _coarse(los_point_renew=0.0), _coarse(los_point_renew=1.0)
+    pts = _track(10)
+    seen = np.array([plain._terrain_excess(pe, pn)[2] for pe, pn in pts])
+    uniform = np.ones(plain.e.size, dtype=bool)
+    for row in seen:
+        lo = np.minimum.reduceat(row.astype(int), plain.sub_starts)
+        hi = np.maximum.reduceat(row.astype(int), plain.sub_starts)
+        uniform &= lo == hi
+    assert 0.5 * plain.e.size < uniform.sum() < plain.e.size
+    rng = np.random.default_rng(2)
+    for (pe, pn), prx, got in zip(pts, rng.uniform(-120, -90, len(pts)), rng.random(len(pts)) > 0.2,
+                                  strict=True):
+        for g in (fixed, plain):
+            g.absorb_one(pe, pn, prx, bool(got))
+    np.testing.assert_allclose(fixed.score[..., uniform], plain.score[..., uniform], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(fixed.m0[..., uniform], plain.m0[..., uniform], rtol=1e-9, atol=1e-9)
+    assert not np.allclose(fixed.score[..., ~uniform], plain.score[..., ~uniform])
+    flat = BayesPolicy(seed=0, los_point_renew=0.0)
+    flat.reset(make_task("plain").context(simulation=True))
+    flat.coarse.absorb_one(0.0, 0.0, -100.0, True)
+    assert flat.coarse.sub_post is None
+
+
+def test_points_drawn_afresh_every_report_score_as_the_fixed_weights():
+    """``los_point_renew`` near 1 keeps a posterior over the points but draws it afresh before
+    every report: the scores are then those of the points' fixed weights (1, no posterior kept),
+    and a renewal in between lands between the two."""
+    pts = _track(12)
+    grids = {b: _coarse(los_point_renew=b) for b in (1.0, 1.0 - 1e-9, 0.5, 0.0)}
+    c = _partly_seen(grids[1.0], pts)
+    for pe, pn in pts:
+        prx = _los_report(grids[1.0], c, pe, pn)
+        for g in grids.values():
+            g.absorb_one(pe, pn, prx, True)
+    assert grids[1.0].sub_post is None and grids[1.0 - 1e-9].sub_post is not None
+    np.testing.assert_allclose(grids[1.0 - 1e-9].score, grids[1.0].score, rtol=1e-6, atol=1e-6)
+    s = [float(grids[b].score[0, 1, c]) for b in (1.0, 0.5, 0.0)]
+    assert s[0] < s[1] < s[2], s
