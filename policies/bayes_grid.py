@@ -298,15 +298,19 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
                 self.score = self._field_score()
             else:
                 self.score += np.log(p_lost)
+            # a point's chance of this loss is linear in the dropout rate, so the rates summed out
+            # are their posterior mean (per hypothesis, before this report)
+            e = self._mean_rate() if self.sub_post is not None else None
             if self._eps is not None:
                 self.rate_lost += np.log(self._eps + (1.0 - self._eps) * under) - np.log(p_lost)
                 self._sum_rates()
             if p.lost_censored_update and fld is None:
                 self._censored_update(pred, var, sig, log_pl, p_lost)
             if self.sub_post is not None:
-                tl, e = p.terrain_los_prior, p.loss_eps
-                self._point_update(inview, (e + (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / p_lost,
-                                   (e + (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / p_lost)
+                tl = p.terrain_los_prior
+                lost = e + (1.0 - e) * under
+                self._point_update(inview, (e + (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / lost,
+                                   (e + (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / lost)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -326,16 +330,17 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
         if self.sub_post is not None:
             # each sample point's likelihood of this report over the cell's: the class's share of
-            # the report under the point's LoS prior, and the chance it was heard at all
-            tl, e = p.terrain_los_prior, p.loss_eps
+            # the report under the point's LoS prior, and the chance the power was over the floor
+            # (the dropout rate, whatever it is, is the same for every point and cancels)
+            tl = p.terrain_los_prior
             pl = np.exp(log_pl[0])
-            kept = 1.0 - np.minimum(p_lost, 1.0 - 1e-9)
+            over = np.maximum(1.0 - under, 1e-300)
             self._point_update(
                 inview,
                 (tl * resp / pl + (1.0 - tl) * (1.0 - resp) / (1.0 - pl))
-                * (1.0 - e - (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / kept,
+                * (1.0 - (tl * phi[0] + (1.0 - tl) * phi[1])) / over,
                 ((1.0 - tl) * resp / pl + tl * (1.0 - resp) / (1.0 - pl))
-                * (1.0 - e - (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / kept)
+                * (1.0 - ((1.0 - tl) * phi[0] + tl * phi[1])) / over)
         new = [np.zeros_like(self.m0) for _ in range(5)]
         for j, r in ((0, resp), (1, 1.0 - resp)):
             sg, v, nu = sig[j], var[j], nus[j]
@@ -366,7 +371,24 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
         own = self.sub_owner
         post = self._point_prior() * np.where(inview, ratio_in[..., own], ratio_out[..., own])
-        self.sub_post = post / np.add.reduceat(post, self.sub_starts, axis=-1)[..., own]
+        z = np.add.reduceat(post, self.sub_starts, axis=-1)
+        ok = np.isfinite(z) & (z > 0.0)  # (a report no point could give, to rounding: the prior kept)
+        if ok.all():
+            self.sub_post = post / z[..., own]
+        else:
+            ok = ok[..., own]
+            self.sub_post = np.where(ok, post / np.where(ok, z[..., own], 1.0),
+                                     np.broadcast_to(self.sample_weights(), post.shape))
+
+    def _mean_rate(self) -> np.ndarray | float:
+        """The dropout rate's posterior mean per hypothesis (``loss_eps_alternatives`` weighed
+        by the reports so far), or ``loss_eps`` where only that rate is weighed."""
+        if self._eps is None:
+            return self.p.loss_eps
+        t = np.concatenate([np.zeros((1, *self.score.shape)), self.rate_lost + self.rate_kept[:, None, None, None]])
+        t = np.exp(t - t.max(axis=0))
+        rates = np.concatenate([[self.p.loss_eps], self._eps.ravel()])
+        return np.tensordot(rates, t, axes=(0, 0)) / t.sum(axis=0)
 
     def _updated(self, sg, v, shift, shrink) -> tuple[np.ndarray, ...]:
         """The [P0, z] state (m0, mz, p00, p0z, pzz) after a report of predictive variance ``v``

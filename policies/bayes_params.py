@@ -54,7 +54,10 @@ class BayesParams:
     weights. 0: the person stays at one point for the whole search; 1 (the rounds before the
     thirty-seventh): drawn afresh every report, the share in view under the fixed weights, which
     charges a partly hidden cell log(share) at every report that looks in view and so starves a
-    cell on a slope whose lower part the drone cannot see. 0 against 1 (paired, Δ mean slots):
+    cell on a slope whose lower part the drone cannot see. Approximate still: the points share
+    their cell's [P0, z] filter, and a received report is scored by the class mixture and the
+    chance of being heard each at the posterior's share, not by their product's mean over the
+    points (exact for lost beacons with no state update). 0 against 1 (paired, Δ mean slots):
     the valley with the person 700 m off its bowl -99.3 +- 18.1 (found 82 -> 98 %, three
     geometries, 90 searches); the canyon +1.9 +- 0.7 (200); 0.3 and 0.1 cost the canyon as
     much (+2.4, +2.9). Flat ground has one point a cell and is unchanged (docs/RESULTS.md,
@@ -260,6 +263,9 @@ class BayesParams:
                 continue
             if isinstance(x, bool) or not isinstance(x, int) or x < 2:
                 raise ValueError(f"BayesParams.{key}: a whole number of ray samples >= 2 expected, got {x!r}")
+        x = self.terrain_los_prior
+        if not (is_real(x) and 0.5 < x < 1.0):
+            raise ValueError(f"BayesParams.terrain_los_prior: a probability in (0.5, 1) expected, got {x!r}")
         x = self.los_point_renew
         if not (is_real(x) and 0.0 <= x <= 1.0):
             raise ValueError(f"BayesParams.los_point_renew: a share in [0, 1] expected, got {x!r}")

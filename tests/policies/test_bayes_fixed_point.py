@@ -4,6 +4,7 @@ LoS sample points, and the LoS prior a report takes from it."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from policies.bayes import BayesPolicy
 from policies.tasks import make_task
@@ -123,3 +124,67 @@ def test_points_drawn_afresh_every_report_score_as_the_fixed_weights():
     np.testing.assert_allclose(grids[1.0 - 1e-9].score, grids[1.0].score, rtol=1e-6, atol=1e-6)
     s = [float(grids[b].score[0, 1, c]) for b in (1.0, 0.5, 0.0)]
     assert s[0] < s[1] < s[2], s
+
+
+def test_lost_beacons_score_each_cell_as_the_exact_sum_over_its_points():
+    """With lost beacons only (no state update) and one dropout rate, a cell's score is the
+    exact marginal over its points, log sum_s w_s prod_t (eps + (1 - eps) u_t(s)), u_t(s) the
+    chance of the power under the floor at the point's own LoS prior."""
+    g = _coarse(los_point_renew=0.0, loss_eps_alternatives=())
+    w = g.sample_weights()
+    tl, eps = g.p.terrain_los_prior, g.p.loss_eps
+    g.absorb_one(*_track(1)[0], -95.0, True)  # (a first report heard, so the posterior exists)
+    start = g.score.copy()
+    logs = np.zeros(g.sub_post.shape)
+    for pe, pn in _track(14)[1:]:
+        terms = g._report_terms(pe, pn)
+        phi, seen = terms[8]
+        q = np.where(seen, tl, 1.0 - tl)
+        u = q * phi[0][..., g.sub_owner] + (1.0 - q) * phi[1][..., g.sub_owner]
+        logs += np.log(eps + (1.0 - eps) * u)
+        g.absorb_one(pe, pn, 0.0, False)
+    # the points' start: the posterior after the first report, in a grid that took no other
+    first = _coarse(los_point_renew=0.0, loss_eps_alternatives=())
+    first.absorb_one(*_track(1)[0], -95.0, True)
+    prior = first.sub_post
+    # per cell: log sum over its points of prior * exp(logs)
+    m = np.maximum.reduceat(logs, g.sub_starts, axis=-1)
+    exact = m + np.log(np.add.reduceat(prior * np.exp(logs - m[..., g.sub_owner]), g.sub_starts, axis=-1))
+    np.testing.assert_allclose(g.score - start, exact, rtol=1e-9, atol=1e-9)
+    spread = np.maximum.reduceat(logs, g.sub_starts, axis=-1) - np.minimum.reduceat(logs, g.sub_starts, axis=-1)
+    assert (spread > 0.5).sum() > 10  # (cells whose points disagree, where the rule before differs)
+    assert w.size == g.sub_post.shape[-1]
+
+
+def test_a_beacon_mostly_dropped_does_not_move_the_posterior_off_the_points_in_view():
+    """Nine beacons in ten dropped, the rest heard as a person in view: the dropout rates
+    weighed by the reports say dropouts, so the losses do not read as the power under the
+    floor, and the cell's posterior stays on its points in view."""
+    g = _coarse(los_point_renew=0.0)
+    pts = _track(60)
+    c = _partly_seen(g, pts)
+    rows = np.flatnonzero(g.sub_owner == c)
+    heard = np.arange(len(pts)) % 10 == 0
+    for (pe, pn), got in zip(pts, heard, strict=True):
+        g.absorb_one(pe, pn, _los_report(g, c, pe, pn) if got else 0.0, bool(got))
+    seen = g._terrain_excess(*pts[-1])[2][rows]
+    assert g.sub_post[0, 1, rows][seen].sum() > 0.9, g.sub_post[0, 1, rows]
+
+
+def test_a_report_no_point_could_give_keeps_the_prior_not_nan():
+    g = _coarse(los_point_renew=0.0)
+    pts = _track(3)
+    g.absorb_one(*pts[0], -95.0, True)
+    g.m0[0, 2] -= 400.0  # one exponent predicts every cell far under the floor
+    g.p00[0, 2] = 0.5
+    g.absorb_one(*pts[1], -90.0, True)
+    assert np.isfinite(g.sub_post).all()
+    np.testing.assert_allclose(np.add.reduceat(g.sub_post, g.sub_starts, axis=-1), 1.0, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("key", "value"), [("terrain_los_prior", 1.0), ("terrain_los_prior", 0.5),
+                                            ("los_point_renew", -0.1), ("los_point_renew", 1.5),
+                                            ("los_point_renew", float("nan"))])
+def test_the_point_options_out_of_range_are_refused_by_name(key, value):
+    with pytest.raises(ValueError, match=key):
+        BayesPolicy(seed=0, **{key: value})
