@@ -61,10 +61,12 @@ class _InTheBackground(BayesPolicy):
 
 
 def test_background_changes_no_decision_and_leaves_the_whole_area_grid_a_slot_behind():
-    task = episode_task(make_task("canyon"), 0, 1)
+    # (a search, at the defaults, whose refined grids refine again: search 1 until the
+    # thirty-seventh round's point posterior)
+    task = episode_task(make_task("canyon"), 0, 4)
     plain, bg = BayesPolicy(seed=0), _InTheBackground(seed=0)
-    a = run_episode(plain, task, seed=1, start_mode="bearing", max_slots=120)
-    b = run_episode(bg, task, seed=1, start_mode="bearing", max_slots=120)
+    a = run_episode(plain, task, seed=4, start_mode="bearing", max_slots=120)
+    b = run_episode(bg, task, seed=4, start_mode="bearing", max_slots=120)
     bg._thread.join()
     np.testing.assert_array_equal(a.pos_en_m, b.pos_en_m)
     assert (a.found, a.slots) == (b.found, b.slots)

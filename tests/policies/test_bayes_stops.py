@@ -123,10 +123,11 @@ def _looks(plan_stops: bool) -> list[float]:
     (the end of the look slot), in a canyon search flown with the SITL's kinematics."""
     task = episode_task(make_task("canyon"), 0, 2)
     # (the search of the eighteenth round, with its uniform prior, its reports scored at P_rx and
-    # the flight altitude above every cell and 24 samples a ray: with the low-ground prior the
-    # search without the plan ends in a braking hover over the person before any look is declared)
+    # the flight altitude above every cell, 24 samples a ray and a cell's LoS share drawn afresh
+    # at every report: with the low-ground prior the search without the plan ends in a braking
+    # hover over the person before any look is declared)
     pol = BayesPolicy(seed=0, plan_stops=plan_stops, low_ground_prior=0.0, low_snr_signal=False,
-                      node_height_from_map=False, terrain_samples=24)
+                      node_height_from_map=False, terrain_samples=24, los_point_renew=1.0)
     declared, judged = [], []
     orig = pol.act
 
