@@ -11,7 +11,8 @@ Model, for a drone at horizontal position p_t and altitude z and a person at cel
 * L_t(c) is the terrain's share: with a height map (``SearchContext.terrain``, a public
   DEM in the field) the Fresnel-nu of the ray from the cell to the drone, sampled at up to
   2 x 2 points inside the cell (more where ``terrain_steep_m`` finds its ground rough), gives
-  the fraction of the cell in view (the prior of the LoS / NLoS mixture) and the knife-edge
+  the fraction of the cell in view (the prior of the LoS / NLoS mixture; under each cell's
+  posterior over which of its points the person is at, ``los_point_renew``) and the knife-edge
   loss J(nu) of the hidden part (ITU-R P.526, capped like the walls' scattering), so a cell
   behind a canyon wall predicts a weak report and a cell in view a strong one, whatever the
   shadowing does. Without a map the
