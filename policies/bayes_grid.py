@@ -52,6 +52,7 @@ from policies.bayes_field import FlownGroundField
 from policies.bayes_losses import LostBeacons
 from policies.bayes_params import BayesParams
 from policies.bayes_place import GroundPrior
+from policies.bayes_points import PointPosterior
 from policies.bayes_samples import CellSamples
 from sitl.world.terrain import knife_edge_loss_db
 
@@ -65,7 +66,7 @@ by under 0.15 dB"""
 LN10 = math.log(10.0)
 
 
-class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
+class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons, PointPosterior):
     """Scores and filter states over (sigma scale, exponent, cell) for one set of cells.
 
     Each report is LoS or NLoS (NLoS: steeper, plus the knife-edge loss); the class is
@@ -286,8 +287,8 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         else:
             terms = self._report_terms(pe, pn)
         (self.mz, self.p0z, self.pzz), a_l, pred, var, sig, log_pl, p_lost, under, (phi, inview) = terms
-        if inview is not None and self.p.los_point_renew < 1.0 and self.sub_post is None and self.sub_k2 != 1:
-            self.sub_post = np.broadcast_to(self.sample_weights(), self.m0.shape[:2] + inview.shape).copy()
+        if inview is not None and self.sub_post is None:
+            self._start_points(inview)
         self.prev_pos = (pe, pn)
         self.replayed += 1
         fld = self.field
@@ -299,19 +300,14 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
                 self.score = self._field_score()
             else:
                 self.score += np.log(p_lost)
-            # a point's chance of this loss is linear in the dropout rate, so the rates summed out
-            # are their posterior mean (per hypothesis, before this report)
-            e = self._mean_rate() if self.sub_post is not None else None
+            e = self._mean_rate() if self.sub_post is not None else None  # (before this report's terms)
             if self._eps is not None:
                 self.rate_lost += np.log(self._eps + (1.0 - self._eps) * under) - np.log(p_lost)
                 self._sum_rates()
             if p.lost_censored_update and fld is None:
                 self._censored_update(pred, var, sig, log_pl, p_lost)
             if self.sub_post is not None:
-                tl = p.terrain_los_prior
-                lost = e + (1.0 - e) * under
-                self._point_update(inview, (e + (1.0 - e) * (tl * phi[0] + (1.0 - tl) * phi[1])) / lost,
-                                   (e + (1.0 - e) * ((1.0 - tl) * phi[0] + tl * phi[1])) / lost)
+                self._points_after_loss(inview, phi, under, e)
             return
         half = 0.5 * (p.t_dof + 1.0)
         lt, nus = [], []
@@ -330,18 +326,7 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
         # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
         if self.sub_post is not None:
-            # each sample point's likelihood of this report over the cell's: the class's share of
-            # the report under the point's LoS prior, and the chance the power was over the floor
-            # (the dropout rate, whatever it is, is the same for every point and cancels)
-            tl = p.terrain_los_prior
-            pl = np.exp(log_pl[0])
-            over = np.maximum(1.0 - under, 1e-300)
-            self._point_update(
-                inview,
-                (tl * resp / pl + (1.0 - tl) * (1.0 - resp) / (1.0 - pl))
-                * (1.0 - (tl * phi[0] + (1.0 - tl) * phi[1])) / over,
-                ((1.0 - tl) * resp / pl + tl * (1.0 - resp) / (1.0 - pl))
-                * (1.0 - ((1.0 - tl) * phi[0] + tl * phi[1])) / over)
+            self._points_after_report(inview, phi, under, resp, np.exp(log_pl[0]))
         new = [np.zeros_like(self.m0) for _ in range(5)]
         for j, r in ((0, resp), (1, 1.0 - resp)):
             sg, v, nu = sig[j], var[j], nus[j]
@@ -357,39 +342,6 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons):
             sig = float(self._sigmas(np.array([(pe - ce) ** 2 + (pn - cn) ** 2 + self.alt2]), self.alt2)[0][0])
             fld.absorb(pe, pn, prx, a_l, sig)
             self.score = self._field_score()
-
-    def _point_prior(self) -> np.ndarray:
-        """Each cell's distribution over its LoS sample points before the next report: the
-        posterior so far with ``los_point_renew`` of it drawn afresh from the points' prior."""
-        b = self.p.los_point_renew
-        return self.sub_post if b == 0.0 else (1.0 - b) * self.sub_post + b * self.sample_weights()
-
-    def _point_update(self, inview: np.ndarray, ratio_in: np.ndarray, ratio_out: np.ndarray) -> None:
-        """Bayes's rule on each cell's posterior over its LoS sample points (``los_point_renew``):
-        a point in view takes ``ratio_in``, one hidden ``ratio_out`` (its likelihood of the report
-        over its cell's, per hypothesis), then each cell's is normalised again."""
-        ratio_in = np.broadcast_to(ratio_in, self.m0.shape)
-        ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
-        own = self.sub_owner
-        post = self._point_prior() * np.where(inview, ratio_in[..., own], ratio_out[..., own])
-        z = np.add.reduceat(post, self.sub_starts, axis=-1)
-        ok = np.isfinite(z) & (z > 0.0)  # (a report no point could give, to rounding: the prior kept)
-        if ok.all():
-            self.sub_post = post / z[..., own]
-        else:
-            ok = ok[..., own]
-            self.sub_post = np.where(ok, post / np.where(ok, z[..., own], 1.0),
-                                     np.broadcast_to(self.sample_weights(), post.shape))
-
-    def _mean_rate(self) -> np.ndarray | float:
-        """The dropout rate's posterior mean per hypothesis (``loss_eps_alternatives`` weighed
-        by the reports so far), or ``loss_eps`` where only that rate is weighed."""
-        if self._eps is None:
-            return self.p.loss_eps
-        t = np.concatenate([np.zeros((1, *self.score.shape)), self.rate_lost + self.rate_kept[:, None, None, None]])
-        t = np.exp(t - t.max(axis=0))
-        rates = np.concatenate([[self.p.loss_eps], self._eps.ravel()])
-        return np.tensordot(rates, t, axes=(0, 0)) / t.sum(axis=0)
 
     def _updated(self, sg, v, shift, shrink) -> tuple[np.ndarray, ...]:
         """The [P0, z] state (m0, mz, p00, p0z, pzz) after a report of predictive variance ``v``

@@ -56,9 +56,21 @@ class LostBeacons:
         rates = np.array([self.p.loss_eps, *self.p.loss_eps_alternatives])
         if self._eps is None:
             return rates, np.ones(1)
+        w = self._radio_weights() * w_pos[None, None]
+        return rates, (self._rate_shares() * w[None]).sum(axis=(1, 2, 3))
+
+    def _rate_shares(self) -> np.ndarray:
+        """(rates, S, K, C): per hypothesis, the posterior of each dropout rate weighed
+        (``loss_eps`` first, then ``loss_eps_alternatives``) from the reports so far."""
         t = np.concatenate([np.zeros((1, *self.score.shape)),
                             self.rate_lost + self.rate_kept[:, None, None, None]])
         t = np.exp(t - t.max(axis=0))
-        t /= t.sum(axis=0)
-        w = self._radio_weights() * w_pos[None, None]
-        return rates, (t * w[None]).sum(axis=(1, 2, 3))
+        return t / t.sum(axis=0)
+
+    def _mean_rate(self) -> np.ndarray | float:
+        """The dropout rate's posterior mean per hypothesis (``_rate_shares``), or ``loss_eps``
+        where only that rate is weighed."""
+        if self._eps is None:
+            return self.p.loss_eps
+        rates = np.concatenate([[self.p.loss_eps], self._eps.ravel()])
+        return np.tensordot(rates, self._rate_shares(), axes=(0, 0))

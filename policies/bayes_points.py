@@ -1,0 +1,65 @@
+"""A :class:`policies.bayes_grid.LikelihoodGrid`'s posterior over which of a cell's LoS sample
+points the person is at (``los_point_renew``): started at the first report from the points'
+prior weights, the LoS share a report is scored with taken under it (``_point_prior``), and
+Bayes's rule after each report, heard or lost. A mixin: it reads the grid's parameters ``p``,
+``m0`` (for the hypotheses' shape), ``sub_owner``, ``sub_starts``, ``sub_k2`` and
+``sample_weights``, and sets ``sub_post``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class PointPosterior:
+    """Each cell's posterior over its LoS sample points (see the module)."""
+
+    def _start_points(self, inview: np.ndarray) -> None:
+        """``sub_post`` from the points' prior weights, per hypothesis, where the option asks for
+        it and some cell has more than one point (before the grid's first report is absorbed)."""
+        if self.p.los_point_renew < 1.0 and self.sub_k2 != 1:
+            self.sub_post = np.broadcast_to(self.sample_weights(), self.m0.shape[:2] + inview.shape).copy()
+
+    def _points_after_loss(self, inview: np.ndarray, phi, under: np.ndarray, eps) -> None:
+        """A lost beacon: each point's chance of the loss, eps + (1 - eps) u(its LoS prior), over
+        the cell's. It is linear in the dropout rate, so ``eps`` is the rates' posterior mean
+        (``_mean_rate``, before this report's terms) and the rates are summed out exactly."""
+        tl = self.p.terrain_los_prior
+        lost = eps + (1.0 - eps) * under
+        self._point_update(inview, (eps + (1.0 - eps) * (tl * phi[0] + (1.0 - tl) * phi[1])) / lost,
+                           (eps + (1.0 - eps) * ((1.0 - tl) * phi[0] + tl * phi[1])) / lost)
+
+    def _points_after_report(self, inview: np.ndarray, phi, under: np.ndarray, resp: np.ndarray,
+                             pl: np.ndarray) -> None:
+        """A heard report: each point's likelihood over the cell's, the class's share of the report
+        under the point's LoS prior (from the cell's LoS responsibility ``resp`` at the share
+        ``pl``) times its chance of the power over the floor (the dropout rate is the same for
+        every point and cancels)."""
+        tl = self.p.terrain_los_prior
+        over = np.maximum(1.0 - under, 1e-300)
+        self._point_update(
+            inview,
+            (tl * resp / pl + (1.0 - tl) * (1.0 - resp) / (1.0 - pl)) * (1.0 - (tl * phi[0] + (1.0 - tl) * phi[1])) / over,
+            ((1.0 - tl) * resp / pl + tl * (1.0 - resp) / (1.0 - pl)) * (1.0 - ((1.0 - tl) * phi[0] + tl * phi[1])) / over)
+
+    def _point_prior(self) -> np.ndarray:
+        """Each cell's distribution over its LoS sample points before the next report: the
+        posterior so far with ``los_point_renew`` of it drawn afresh from the points' prior."""
+        b = self.p.los_point_renew
+        return self.sub_post if b == 0.0 else (1.0 - b) * self.sub_post + b * self.sample_weights()
+
+    def _point_update(self, inview: np.ndarray, ratio_in: np.ndarray, ratio_out: np.ndarray) -> None:
+        """Bayes's rule on each cell's posterior over its LoS sample points (``los_point_renew``):
+        a point in view takes ``ratio_in``, one hidden ``ratio_out`` (its likelihood of the report
+        over its cell's, per hypothesis), then each cell's is normalised again."""
+        ratio_in = np.broadcast_to(ratio_in, self.m0.shape)
+        ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
+        own = self.sub_owner
+        post = self._point_prior() * np.where(inview, ratio_in[..., own], ratio_out[..., own])
+        z = np.add.reduceat(post, self.sub_starts, axis=-1)
+        ok = np.isfinite(z) & (z > 0.0)  # (a report no point could give, to rounding: the prior kept)
+        if ok.all():
+            self.sub_post = post / z[..., own]
+        else:
+            ok = ok[..., own]
+            self.sub_post = np.where(ok, post / np.where(ok, z[..., own], 1.0),
+                                     np.broadcast_to(self.sample_weights(), post.shape))
