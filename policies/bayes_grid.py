@@ -326,7 +326,9 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons, PointPosterior):
         # becomes a clipped innovation (an outlier moves the state by at most 2.5 sigma)
         resp = 1.0 / (1.0 + np.exp(np.clip(-dd, -50.0, 50.0)))
         if self.sub_post is not None:
-            self._points_after_report(inview, phi, under, resp, np.exp(log_pl[0]))
+            log_z = self._points_after_report(inview, phi, under, resp, np.exp(log_pl[0]))
+            if p.los_point_exact and fld is None:
+                self.score += log_z
         new = [np.zeros_like(self.m0) for _ in range(5)]
         for j, r in ((0, resp), (1, 1.0 - resp)):
             sg, v, nu = sig[j], var[j], nus[j]

@@ -29,14 +29,15 @@ class PointPosterior:
                            (eps + (1.0 - eps) * ((1.0 - tl) * phi[0] + tl * phi[1])) / lost)
 
     def _points_after_report(self, inview: np.ndarray, phi, under: np.ndarray, resp: np.ndarray,
-                             pl: np.ndarray) -> None:
+                             pl: np.ndarray) -> np.ndarray:
         """A heard report: each point's likelihood over the cell's, the class's share of the report
         under the point's LoS prior (from the cell's LoS responsibility ``resp`` at the share
         ``pl``) times its chance of the power over the floor (the dropout rate is the same for
-        every point and cancels)."""
+        every point and cancels). Returns the log of the update's normaliser per cell and
+        hypothesis: the exact marginal over the points less the score the cell was given."""
         tl = self.p.terrain_los_prior
         over = np.maximum(1.0 - under, 1e-300)
-        self._point_update(
+        return self._point_update(
             inview,
             (tl * resp / pl + (1.0 - tl) * (1.0 - resp) / (1.0 - pl)) * (1.0 - (tl * phi[0] + (1.0 - tl) * phi[1])) / over,
             ((1.0 - tl) * resp / pl + tl * (1.0 - resp) / (1.0 - pl)) * (1.0 - ((1.0 - tl) * phi[0] + tl * phi[1])) / over)
@@ -47,10 +48,11 @@ class PointPosterior:
         b = self.p.los_point_renew
         return self.sub_post if b == 0.0 else (1.0 - b) * self.sub_post + b * self.sample_weights()
 
-    def _point_update(self, inview: np.ndarray, ratio_in: np.ndarray, ratio_out: np.ndarray) -> None:
+    def _point_update(self, inview: np.ndarray, ratio_in: np.ndarray, ratio_out: np.ndarray) -> np.ndarray:
         """Bayes's rule on each cell's posterior over its LoS sample points (``los_point_renew``):
         a point in view takes ``ratio_in``, one hidden ``ratio_out`` (its likelihood of the report
-        over its cell's, per hypothesis), then each cell's is normalised again."""
+        over its cell's, per hypothesis), then each cell's is normalised again. Returns the log
+        of each cell's normaliser (0 where the prior is kept)."""
         ratio_in = np.broadcast_to(ratio_in, self.m0.shape)
         ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
         own = self.sub_owner
@@ -59,7 +61,9 @@ class PointPosterior:
         ok = np.isfinite(z) & (z > 0.0)  # (a report no point could give, to rounding: the prior kept)
         if ok.all():
             self.sub_post = post / z[..., own]
-        else:
-            ok = ok[..., own]
-            self.sub_post = np.where(ok, post / np.where(ok, z[..., own], 1.0),
-                                     np.broadcast_to(self.sample_weights(), post.shape))
+            return np.log(z)
+        okc = ok
+        ok = ok[..., own]
+        self.sub_post = np.where(ok, post / np.where(ok, z[..., own], 1.0),
+                                 np.broadcast_to(self.sample_weights(), post.shape))
+        return np.log(np.where(okc, z, 1.0))

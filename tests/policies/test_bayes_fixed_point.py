@@ -156,6 +156,48 @@ def test_lost_beacons_score_each_cell_as_the_exact_sum_over_its_points():
     assert w.size == g.sub_post.shape[-1]
 
 
+def _heard_exact(g, pts, prx) -> tuple[np.ndarray, np.ndarray]:
+    """(the cells' score gain, the exact log marginal over their points) over reports heard at
+    ``pts`` with powers ``prx``, from the posterior over the points the grid holds now: per point
+    the report's likelihood is its class mixture and its chance of being heard, both at the
+    point's own LoS prior, under the cell's filter state as the grid carries it."""
+    tl, eps, p = g.p.terrain_los_prior, g.p.loss_eps, g.p
+    own, half = g.sub_owner, 0.5 * (p.t_dof + 1.0)
+    prior, start = g.sub_post.copy(), g.score.copy()
+    logs = np.zeros(prior.shape)
+    for (pe, pn), x in zip(pts, prx, strict=True):
+        terms = g._report_terms(pe, pn)
+        pred, var, (phi, seen) = terms[2], terms[3], terms[8]
+        q = np.where(seen, tl, 1.0 - tl)
+        dens = [np.exp(-0.5 * np.log(v) - half * np.log1p((x - m) ** 2 / (p.t_dof * v)))[..., own]
+                for m, v in zip(pred, var, strict=True)]
+        heard = 1.0 - (eps + (1.0 - eps) * (q * phi[0][..., own] + (1.0 - q) * phi[1][..., own]))
+        logs += np.log(q * dens[0] + (1.0 - q) * dens[1]) + np.log(heard)
+        g.absorb_one(pe, pn, x, True)
+    m = np.maximum.reduceat(logs, g.sub_starts, axis=-1)
+    exact = m + np.log(np.add.reduceat(prior * np.exp(logs - m[..., own]), g.sub_starts, axis=-1))
+    return g.score - start, exact
+
+
+def test_heard_reports_score_each_cell_as_the_exact_sum_over_its_points_with_los_point_exact():
+    """``los_point_exact``: heard reports (one dropout rate) add to a cell's score the log of
+    the mean over its points of the reports' likelihood, exactly; without it the score misses
+    that by more than half a nat at some cells."""
+    pts = _track(14)
+    rng = np.random.default_rng(3)
+    gains = {}
+    for exact_opt in (True, False):
+        g = _coarse(los_point_renew=0.0, loss_eps_alternatives=(), los_point_exact=exact_opt)
+        c = _partly_seen(g, pts[1:])
+        g.absorb_one(*pts[0], _los_report(g, c, *pts[0]), True)  # (the posterior's start)
+        prx = [_los_report(g, c, pe, pn) + rng.normal(0.0, 4.0) for pe, pn in pts[1:]]
+        gains[exact_opt] = _heard_exact(g, pts[1:], prx)
+    got, exact = gains[True]
+    np.testing.assert_allclose(got, exact, rtol=1e-9, atol=1e-9)
+    got, exact = gains[False]
+    assert np.abs(got - exact).max() > 0.5, np.abs(got - exact).max()
+
+
 def test_a_beacon_mostly_dropped_does_not_move_the_posterior_off_the_points_in_view():
     """Nine beacons in ten dropped, the rest heard as a person in view: the dropout rates
     weighed by the reports say dropouts, so the losses do not read as the power under the
