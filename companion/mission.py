@@ -52,6 +52,22 @@ gateway reports a missed beacon at its deadline, 1.5 slots after the last beacon
 that very instant, and a missed-beacon report landing just after it was taken a slot late
 (with the next slot's own report a slot late in turn); 0.75 leaves a quarter slot either way"""
 
+PHASE_REPORTS = 8
+"""the last reports before the search whose arrival times place the beacons' schedule
+(``beacon_phase_t``)"""
+
+
+def beacon_phase_t(arrivals: list[float], slot_s: float, most: int = PHASE_REPORTS) -> float:
+    """When a report of the beacons' schedule arrives with the least delay, near the last of
+    ``arrivals`` (vehicle clock, s, oldest first; one a slot): each of the last ``most`` is
+    taken modulo the slot against the last one (an offset in [-slot/2, slot/2)), and the
+    earliest wins. A report is never early, only late (the serial line, the reader's thread,
+    the mapping onto the vehicle's clock), so the last report alone, held up 40 ms on a loaded
+    machine, would shift every slot's window by as much for the whole search."""
+    last = arrivals[-1]
+    return last + min(((t - last + 0.5 * slot_s) % slot_s) - 0.5 * slot_s for t in arrivals[-most:])
+
+
 REPORT_WINDOW_SLOTS = 1.0
 """a slot's window, in slots before its boundary: a report that arrived in it triggers the slot's
 decision at once (``Mission._wait_boundary``)"""
@@ -270,7 +286,8 @@ class Mission(StartupMixin, CommandMixin, DirectiveMixin, EndingMixin):
         # window holds one report, the FL gateway's report of a missed beacon (due half a slot after
         # the beacon's) included, and the slot is decided as soon as it arrives (the boundary is the
         # deadline when none comes)
-        phase_t = (arrivals[-1] + BOUNDARY_AFTER_BEACON_SLOTS * cfg.slot_s) if arrivals else now
+        phase_t = (beacon_phase_t(arrivals, cfg.slot_s) + BOUNDARY_AFTER_BEACON_SLOTS * cfg.slot_s) \
+            if arrivals else now
         k0 = math.ceil((now - phase_t) / cfg.slot_s) + 1
         self.t0_s = phase_t + k0 * cfg.slot_s
         self.pending.clear()
