@@ -62,8 +62,9 @@ def beacon_phase_t(arrivals: list[float], slot_s: float, most: int = PHASE_REPOR
     ``arrivals`` (vehicle clock, s, oldest first; one a slot): each of the last ``most`` is
     taken modulo the slot against the last one (an offset in [-slot/2, slot/2)), and the
     earliest wins. A report is never early, only late (the serial line, the reader's thread,
-    the mapping onto the vehicle's clock), so the last report alone, held up 40 ms on a loaded
-    machine, would shift every slot's window by as much for the whole search."""
+    the mapping onto the vehicle's clock), so the last report alone, held up a few tens of
+    milliseconds on a loaded machine, would shift every slot's window by as much for the whole
+    search."""
     last = arrivals[-1]
     return last + min(((t - last + 0.5 * slot_s) % slot_s) - 0.5 * slot_s for t in arrivals[-most:])
 

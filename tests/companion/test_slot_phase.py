@@ -1,7 +1,8 @@
 """Where the companion puts the beacons' schedule at the search start (``beacon_phase_t``):
 from the least-delayed of the last heard reports, so one report held up before the search does
 not shift every slot's window for the whole flight (a loaded machine's make test once saw a
-heard report land 0.92 slots before its boundary, 0.17 slots from the slot before's)."""
+heard report land 0.92 slots before its boundary, 0.08 slots after the slot before's: the last
+report before the search had come 0.17 slots late, about 28 ms at the missions' speed 12)."""
 
 from __future__ import annotations
 
