@@ -58,9 +58,9 @@ class BayesParams:
     their cell's [P0, z] filter, and a received report is scored by the class mixture and the
     chance of being heard each at the posterior's share, not by their product's mean over the
     points (exact for lost beacons with no state update; ``los_point_exact`` for heard ones).
-    0 against 1 (paired, Δ mean slots): the valley with the person 700 m off its bowl -99.3 +- 18.1 (found 82 -> 98 %, three
-    geometries, 90 searches); the canyon +1.9 +- 0.7 (200); 0.3 and 0.1 cost the canyon as
-    much (+2.4, +2.9). Flat ground has one point a cell and is unchanged (docs/RESULTS.md,
+    0 against 1 (paired, Δ mean slots): the valley with the person 700 m off its bowl
+    -99.3 +- 18.1 (found 82 -> 98 %, three geometries, 90 searches); the canyon +1.9 +- 0.7
+    (200); 0.3 and 0.1 cost the canyon as much (+2.4, +2.9). Flat ground has one point a cell and is unchanged (docs/RESULTS.md,
     thirty-seventh round)"""
     los_point_exact: bool = False
     """with the point posterior (``los_point_renew`` under 1): a received report's score takes

@@ -184,9 +184,9 @@ def test_heard_reports_score_each_cell_as_the_exact_sum_over_its_points_with_los
     the mean over its points of the reports' likelihood, exactly; without it the score misses
     that by more than half a nat at some cells."""
     pts = _track(14)
-    rng = np.random.default_rng(3)
     gains = {}
     for exact_opt in (True, False):
+        rng = np.random.default_rng(3)  # (the same powers in both)
         g = _coarse(los_point_renew=0.0, loss_eps_alternatives=(), los_point_exact=exact_opt)
         c = _partly_seen(g, pts[1:])
         g.absorb_one(*pts[0], _los_report(g, c, *pts[0]), True)  # (the posterior's start)
