@@ -52,7 +52,9 @@ every beacon is heard, rising towards ``temper`` as beacons are lost
 
 The far-field headings of step 4 live in :mod:`policies.bayes_far`, the grids in
 :mod:`policies.bayes_grid` (their cell layout and look discs in :mod:`policies.bayes_cells`, their
-cells' LoS sample points in :mod:`policies.bayes_samples`), their
+cells' LoS sample points in :mod:`policies.bayes_samples`, the posterior over those points in
+:mod:`policies.bayes_points`, the lost beacons in :mod:`policies.bayes_losses`, what the planner
+is told a place not yet flown would report in :mod:`policies.bayes_predict`), their
 refinement in :mod:`policies.bayes_refine`, the knobs in :mod:`policies.bayes_params`.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;

@@ -60,16 +60,17 @@ class BayesParams:
     points (exact for lost beacons with no state update; ``los_point_exact`` for heard ones).
     0 against 1 (paired, Δ mean slots): the valley with the person 700 m off its bowl
     -99.3 +- 18.1 (found 82 -> 98 %, three geometries, 90 searches); the canyon +1.9 +- 0.7
-    (200); 0.3 and 0.1 cost the canyon as much (+2.4, +2.9). Flat ground has one point a cell and is unchanged (docs/RESULTS.md,
-    thirty-seventh round)"""
+    (200); 0.3 and 0.1 cost the canyon as much (+2.4, +2.9). Flat ground has one point a cell
+    and is unchanged (docs/RESULTS.md, thirty-seventh round)"""
     los_point_exact: bool = False
     """with the point posterior (``los_point_renew`` under 1): a received report's score takes
     the log of the mean over the cell's points of its likelihood over the cell's (the point
     update's normaliser), so a cell is charged the exact marginal over its points, not the class
     mixture and the chance of being heard each at the posterior's share (which leaves out their
     product's spread over the points, 0.2-1.5 nats a report at a partly seen cell). Off by
-    default: it moved nothing measurable (paired, Δ mean slots, 38th round): the canyon +0.2 +- 0.9
-    (200 searches), the valley with the person 700 m off its bowl -10.9 +- 13.5 (90)"""
+    default: it moved nothing measurable (paired, Δ mean slots, the thirty-eighth round): the
+    canyon +0.2 +- 0.9 (200 searches), the valley with the person 700 m off its bowl
+    -10.9 +- 13.5 (90)"""
     terrain_max_excess_db: float = 25.0
     """cap on the knife-edge loss the filter predicts"""
     terrain_unseen_excess_db: float = 20.0
