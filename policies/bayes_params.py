@@ -62,6 +62,13 @@ class BayesParams:
     -99.3 +- 18.1 (found 82 -> 98 %, three geometries, 90 searches); the canyon +1.9 +- 0.7
     (200); 0.3 and 0.1 cost the canyon as much (+2.4, +2.9). Flat ground has one point a cell
     and is unchanged (docs/RESULTS.md, thirty-seventh round)"""
+    los_point_tempered: bool = False
+    """with the point posterior (``los_point_renew`` under 1): each report's likelihood ratio
+    of a cell's points is raised to the grid's tempering (``temper``), as the report's score is
+    in the cells' posterior, so the points' posterior is no surer than the cells' (False: the
+    reports weighed in full). Off by default: it moved nothing (paired, Δ mean slots, the
+    thirty-ninth round): the canyon +0.1 +- 0.7 (200 searches), the valley with the person 700 m
+    off its bowl -1.2 +- 14.0 (90)"""
     los_point_exact: bool = False
     """with the point posterior (``los_point_renew`` under 1): a received report's score takes
     the log of the mean over the cell's points of its likelihood over the cell's (the point
@@ -233,6 +240,12 @@ class BayesParams:
     predict_samples: int = 4
     """with ``predict_subcells``: at most this many of a cell's LoS sample points, its heaviest
     (0: all; all gave about the same searches for 2.5 x the first decision's time)"""
+    predict_point_post: bool = False
+    """with ``predict_subcells`` and the point posterior (``los_point_renew`` under 1): a
+    predicted report weighs its cell's sample points by that hypothesis's posterior over them
+    (``sub_post``, as the next report is scored), not by their prior weights. Off by default:
+    paired against it (Δ mean slots, the thirty-ninth round) the canyon +1.8 +- 0.6 (200
+    searches), the valley with the person 700 m off its bowl -0.1 +- 9.9 (90)"""
     predict_rays_max: int = 6000
     """with ``predict_subcells``: at most about this many rays a prediction, so a wide posterior
     (many distinct cells, the first decisions) gets fewer points a cell (at least one; 0: no

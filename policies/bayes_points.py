@@ -2,8 +2,9 @@
 points the person is at (``los_point_renew``): started at the first report from the points'
 prior weights, the LoS share a report is scored with taken under it (``_point_prior``), and
 Bayes's rule after each report, heard or lost. A mixin: it reads the grid's parameters ``p``,
-``m0`` (for the hypotheses' shape), ``sub_owner``, ``sub_starts``, ``sub_k2``, ``field`` and
-``sample_weights``, and sets ``sub_post`` (and, with ``los_point_exact``, adds to ``score``)."""
+``m0`` (for the hypotheses' shape), ``sub_owner``, ``sub_starts``, ``sub_k2``, ``field``,
+``temper`` and ``sample_weights``, and sets ``sub_post`` (and, with ``los_point_exact``, adds to
+``score``)."""
 
 from __future__ import annotations
 
@@ -64,7 +65,10 @@ class PointPosterior:
         ratio_in = np.broadcast_to(ratio_in, self.m0.shape)
         ratio_out = np.broadcast_to(ratio_out, self.m0.shape)
         own = self.sub_owner
-        post = self._point_prior() * np.where(inview, ratio_in[..., own], ratio_out[..., own])
+        ratio = np.where(inview, ratio_in[..., own], ratio_out[..., own])
+        if self.p.los_point_tempered:  # the reports weighed as in the cells' posterior
+            ratio = ratio ** self.temper
+        post = self._point_prior() * ratio
         z = np.add.reduceat(post, self.sub_starts, axis=-1)
         ok = np.isfinite(z) & (z > 0.0)  # (a report no point could give, to rounding: the prior kept)
         z = np.where(ok, z, 1.0)

@@ -36,8 +36,11 @@ class Predictions:
             # every distinct cell's LoS sample points (its heaviest ``predict_samples``), as its
             # reports are scored (``_terrain_excess``)
             uniq, back = np.unique(cells, return_inverse=True)
-            exc, frac = self._sampled_excess(pts, uniq)
-            los_frac, excess = frac[:, back.ravel()], exc[:, back.ravel()]
+            if p.predict_point_post and self.sub_post is not None:  # each hypothesis's own points
+                excess, los_frac = self._sampled_excess(pts, uniq, (s_idx, k_idx, back.ravel()))
+            else:
+                exc, frac = self._sampled_excess(pts, uniq)
+                los_frac, excess = frac[:, back.ravel()], exc[:, back.ravel()]
             pl = (1.0 - p.terrain_los_prior) + (2.0 * p.terrain_los_prior - 1.0) * los_frac
         elif self.terrain is not None:
             # hypotheses drawn from the posterior repeat cells: one ray per distinct cell

@@ -3,7 +3,8 @@ are (``_place_samples``: k x k a cell, more where its ground is steep), their we
 by the low-ground prior (``los_low_ground``) and the LoS share and hidden loss the planner's
 predicted reports take from them (``predict_subcells``). A mixin: it reads the grid's
 ``e``, ``n``, ``cell_m``, ``flat_terrain``, ``terrain``, ``cell_relief_m``, ``_fan``, ``_general_nu``,
-``replayed`` and parameters ``p``, and sets ``tx_cells``, ``sub_owner``, ``sub_n``, ``sub_w``."""
+``replayed``, ``sub_post`` (``predict_point_post``) and parameters ``p``, and sets ``tx_cells``,
+``sub_owner``, ``sub_n``, ``sub_w``."""
 
 from __future__ import annotations
 
@@ -65,10 +66,14 @@ class CellSamples:
         """LoS sample points a side of one of this grid's cells at this spacing."""
         return int(np.clip(round(self.cell_m / spacing_m), 1, most))
 
-    def _sampled_excess(self, pts: np.ndarray, uniq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _sampled_excess(self, pts: np.ndarray, uniq: np.ndarray,
+                        hyp: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
         """(knife-edge loss of the hidden part, dB; LoS share) of the cells ``uniq`` seen from
         each of ``pts`` (P, 2), from their LoS sample points as ``_terrain_excess`` scores a
-        report (at most ``predict_samples`` a cell): (P, U) arrays."""
+        report (at most ``predict_samples`` a cell): (P, U) arrays. With ``hyp`` (scale,
+        exponent and index into ``uniq`` of each of M hypotheses) the points are weighed by each
+        hypothesis's point posterior (``predict_point_post``): (P, M) arrays."""
         k = self.p.predict_samples  # (0: every point)
         if self.p.predict_rays_max > 0:  # a wide posterior (many distinct cells) gets fewer points a cell
             cap = max(1, self.p.predict_rays_max // max(len(uniq) * len(pts), 1))
@@ -80,8 +85,31 @@ class CellSamples:
         else:
             nu = np.array([self._general_nu(self.tx_cells[rows], q[0], q[1]) for q in pts])
         loss = np.minimum(knife_edge_loss_db(nu), self.p.terrain_max_excess_db)
+        if hyp is not None:
+            _, w, starts, cols = self._posterior_rows(rows, w, starts, hyp)
+            nu, loss = nu[:, cols], loss[:, cols]
         frac = np.add.reduceat(w * (nu <= 0.0), starts, axis=1)
         return self._hidden_excess(frac, np.add.reduceat(w * loss, starts, axis=1)), np.minimum(frac, 1.0)
+
+    def _posterior_rows(self, rows: np.ndarray, w: np.ndarray, starts: np.ndarray,
+                        hyp: tuple[np.ndarray, np.ndarray, np.ndarray]):
+        """Each hypothesis's own copy of its cell's prediction rows (``_predict_rows``' ``rows``,
+        ``w``, ``starts`` for the distinct cells), weighed by its point posterior under the next
+        report (``_point_prior`` at those points, renormalised over them; the prior weights
+        where they hold no mass): (rows, weights, starts, columns into the distinct cells' rows)."""
+        s_idx, k_idx, back = hyp
+        counts = np.diff(np.r_[starts, len(rows)])[back]
+        seg = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        cols = np.repeat(starts[back] - seg, counts) + np.arange(int(counts.sum()))
+        hm = np.repeat(np.arange(len(back)), counts)
+        r = rows[cols]
+        wp = self.sub_post[s_idx[hm], k_idx[hm], r]
+        b = self.p.los_point_renew
+        if b > 0.0:
+            wp = (1.0 - b) * wp + b * self.sample_weights()[r]
+        z = np.add.reduceat(wp, seg)[hm]
+        wp = np.where(z > 0.0, wp / np.where(z > 0.0, z, 1.0), w[cols])
+        return r, wp, seg, cols
 
     def _hidden_excess(self, frac: np.ndarray, loss_w: np.ndarray) -> np.ndarray:
         """The knife-edge loss of a cell's hidden part from its samples' weighted LoS share

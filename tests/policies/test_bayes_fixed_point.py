@@ -3,6 +3,8 @@ LoS sample points, and the LoS prior a report takes from it."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -196,6 +198,54 @@ def test_heard_reports_score_each_cell_as_the_exact_sum_over_its_points_with_los
     np.testing.assert_allclose(got, exact, rtol=1e-9, atol=1e-9)
     got, exact = gains[False]
     assert np.abs(got - exact).max() > 0.5, np.abs(got - exact).max()
+
+
+def test_predictions_with_predict_point_post_weigh_each_hypothesis_by_its_point_posterior():
+    """While the point posterior is the prior the predictions are as without the option; after reports in view the predicted LoS share of a partly seen cell is that of
+    the points in view under the hypothesis, not the cell's prior share."""
+    g = _coarse(los_point_renew=0.0, predict_point_post=True, predict_samples=0)
+    pts = _track(16)
+    c = _partly_seen(g, pts)
+    cells = np.array([c, c, c + 1])
+    s_i, k_i = np.zeros(3, dtype=int), np.array([1, 2, 1])
+    ahead = pts[-1:] + np.array([[40.0, 0.0]])
+    uniq, back = np.unique(cells, return_inverse=True)
+    w = g.sample_weights()
+    g.sub_post = np.broadcast_to(w, g.m0.shape[:2] + w.shape).copy()  # (as the first report starts it)
+    exc_m, frac_m = g._sampled_excess(ahead, uniq, (s_i, k_i, back))
+    exc_u, frac_u = g._sampled_excess(ahead, uniq)
+    np.testing.assert_allclose(frac_m, frac_u[:, back], atol=1e-12)
+    np.testing.assert_allclose(exc_m, exc_u[:, back], rtol=1e-9, atol=1e-9)
+    for pe, pn in pts:
+        g.absorb_one(pe, pn, _los_report(g, c, pe, pn), True)
+    rows = np.flatnonzero(g.sub_owner == c)
+    seen = g._terrain_excess(*ahead[0])[2][rows]
+    _, frac_m = g._sampled_excess(ahead, uniq, (s_i, k_i, back))
+    _, frac_u = g._sampled_excess(ahead, uniq)
+    np.testing.assert_allclose(frac_m[0, 0], g.sub_post[0, 1, rows][seen].sum(), rtol=1e-9)
+    assert frac_u[0, back[0]] < 0.8 < 0.97 < frac_m[0, 0], (frac_u[0, back[0]], frac_m[0, 0])
+    mu_m, _ = g.predictive_at(ahead, cells, k_i, s_i)
+    g.p = dataclasses.replace(g.p, predict_point_post=False)
+    mu_u, _ = g.predictive_at(ahead, cells, k_i, s_i)
+    assert mu_m[0, 0] > mu_u[0, 0] + 1.0, (mu_m, mu_u)  # more of it in view: a stronger report
+
+
+def test_los_point_tempered_raises_each_reports_point_ratio_to_the_grids_tempering():
+    """After the same report the tempered point posterior is the prior times the untempered
+    posterior's ratio to it, raised to ``temper``, normalised again in each cell."""
+    pts = _track(2)
+    post = {}
+    for tempered in (False, True):
+        g = _coarse(los_point_renew=0.0, los_point_tempered=tempered)
+        c = _partly_seen(g, pts)
+        g.absorb_one(*pts[0], _los_report(g, c, *pts[0]), True)
+        post[tempered] = g.sub_post.copy()
+    prior = g.sample_weights()
+    assert 0.0 < g.temper < 1.0
+    want = prior * (post[False] / prior) ** g.temper
+    want /= np.add.reduceat(want, g.sub_starts, axis=-1)[..., g.sub_owner]
+    np.testing.assert_allclose(post[True], want, rtol=1e-9, atol=1e-300)
+    assert np.abs(post[True] - post[False]).max() > 0.01
 
 
 def test_a_beacon_mostly_dropped_does_not_move_the_posterior_off_the_points_in_view():
