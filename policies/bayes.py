@@ -401,6 +401,8 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         gp = self.params.grid
         if refined and gp.terrain_samples_refined is not None:
             gp = dataclasses.replace(gp, terrain_samples=gp.terrain_samples_refined)
+        if refined and gp.los_point_renew_refined is not None:
+            gp = dataclasses.replace(gp, los_point_renew=gp.los_point_renew_refined)
         e, n, inside, shape = square_grid(center, half_span, cell, ctx.fence_center_en_m, ctx.fence_radius_m)
         freq = float(ctx.radio.get("freq_mhz", 433.0))
         return LikelihoodGrid(e, n, inside, cell, shape, gp, self.p0_nominal, self.floor_dbm,

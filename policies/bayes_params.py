@@ -62,6 +62,11 @@ class BayesParams:
     -99.3 +- 18.1 (found 82 -> 98 %, three geometries, 90 searches); the canyon +1.9 +- 0.7
     (200); 0.3 and 0.1 cost the canyon as much (+2.4, +2.9). Flat ground has one point a cell
     and is unchanged (docs/RESULTS.md, thirty-seventh round)"""
+    los_point_renew_refined: float | None = None
+    """``los_point_renew`` for the refined grids (None: the same as the whole-area grid's).
+    1 there (the point posterior in the whole-area grid only), paired against the default (Δ
+    mean slots, the thirty-ninth round): the canyon -0.8 +- 0.5 (200 searches), the valley with
+    the person 700 m off its bowl +14.1 +- 5.8 and 98.9 -> 94.4 % found (90)"""
     los_point_tempered: bool = False
     """with the point posterior (``los_point_renew`` under 1): each report's likelihood ratio
     of a cell's points is raised to the grid's tempering (``temper``), as the report's score is
@@ -291,6 +296,9 @@ class BayesParams:
         x = self.los_point_renew
         if not (is_real(x) and 0.0 <= x <= 1.0):
             raise ValueError(f"BayesParams.los_point_renew: a share in [0, 1] expected, got {x!r}")
+        x = self.los_point_renew_refined
+        if x is not None and not (is_real(x) and 0.0 <= x <= 1.0):
+            raise ValueError(f"BayesParams.los_point_renew_refined: a share in [0, 1] or null expected, got {x!r}")
         x = self.terrain_subcells_max
         if isinstance(x, bool) or not isinstance(x, int) or x < 1:
             raise ValueError(f"BayesParams.terrain_subcells_max: a whole number >= 1 expected, got {x!r}")

@@ -248,6 +248,18 @@ def test_los_point_tempered_raises_each_reports_point_ratio_to_the_grids_temperi
     assert np.abs(post[True] - post[False]).max() > 0.01
 
 
+def test_los_point_renew_refined_sets_the_refined_grids_rule_alone():
+    pol = BayesPolicy(seed=0, los_point_renew_refined=1.0)
+    pol.reset(make_task("canyon").context(simulation=True))
+    person = make_task("canyon").person_en_m
+    fine = pol._make_grid(person, 300.0, 30.0, refined=True)
+    pe, pn = _track(1)[0]
+    for g in (pol.coarse, fine):
+        g.absorb_one(pe, pn, -100.0, True)
+    assert fine.sub_k2 != 1 and pol.coarse.sub_k2 != 1  # both grids have cells of several points
+    assert fine.sub_post is None and pol.coarse.sub_post is not None
+
+
 def test_a_beacon_mostly_dropped_does_not_move_the_posterior_off_the_points_in_view():
     """Nine beacons in ten dropped, the rest heard as a person in view: the dropout rates
     weighed by the reports say dropouts, so the losses do not read as the power under the
