@@ -71,9 +71,10 @@ class BayesParams:
     """with the point posterior (``los_point_renew`` under 1): each report's likelihood ratio
     of a cell's points is raised to the grid's tempering (``temper``), as the report's score is
     in the cells' posterior, so the points' posterior is no surer than the cells' (False: the
-    reports weighed in full). Off by default: it moved nothing (paired, Δ mean slots, the
-    thirty-ninth round): the canyon +0.1 +- 0.7 (200 searches), the valley with the person 700 m
-    off its bowl -1.2 +- 14.0 (90)"""
+    reports weighed in full; with ``los_point_exact`` too, the score's log normaliser is then
+    the tempered update's, not the exact marginal). Off by default: it moved nothing (paired,
+    Δ mean slots, the thirty-ninth round): the canyon +0.1 +- 0.7 (200 searches), the valley
+    with the person 700 m off its bowl -1.2 +- 14.0 (90)"""
     los_point_exact: bool = False
     """with the point posterior (``los_point_renew`` under 1): a received report's score takes
     the log of the mean over the cell's points of its likelihood over the cell's (the point
