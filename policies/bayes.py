@@ -55,7 +55,7 @@ The far-field headings of step 4 live in :mod:`policies.bayes_far`, the grids in
 cells' LoS sample points in :mod:`policies.bayes_samples`, the posterior over those points in
 :mod:`policies.bayes_points`, the lost beacons in :mod:`policies.bayes_losses`, what the planner
 is told a place not yet flown would report in :mod:`policies.bayes_predict`), their
-refinement in :mod:`policies.bayes_refine`, the knobs in :mod:`policies.bayes_params`.
+refinement in :mod:`policies.bayes_refine`, the knobs in :mod:`policies.bayes_planner_params`.
 
 ``estimate()`` is the posterior mean and the radius around it holding 95 % of the mass;
 while a look is declared it is the look point. No ground truth is used.
@@ -74,7 +74,7 @@ from policies.api import Command, Estimate, Move, SearchContext, SlotObservation
 from policies.bayes_cells import box_sum, disc_kernel, disc_points, disc_share, disc_sum, square_grid
 from policies.bayes_far import FarFieldPlanner
 from policies.bayes_grid import LikelihoodGrid
-from policies.bayes_params import BayesParams, PlannerParams
+from policies.bayes_planner_params import BayesParams, PlannerParams
 from policies.bayes_refine import RefinedGrids
 from policies.bayes_stops import VehicleModel
 from policies.greedy import free_space_dbm

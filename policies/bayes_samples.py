@@ -14,6 +14,13 @@ from policies.bayes_params import BayesParams
 from sitl.world.terrain import knife_edge_loss_db
 
 
+def _segments(first: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The indices ``first[i], first[i] + 1, ..., first[i] + counts[i] - 1`` of every segment
+    i, one after the other, and where each segment starts among them."""
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+    return np.repeat(first - starts, counts) + np.arange(int(counts.sum())), starts
+
+
 class CellSamples:
     """Placing, weighing and predicting from a grid's LoS sample points (see the module)."""
 
@@ -86,7 +93,7 @@ class CellSamples:
             nu = np.array([self._general_nu(self.tx_cells[rows], q[0], q[1]) for q in pts])
         loss = np.minimum(knife_edge_loss_db(nu), self.p.terrain_max_excess_db)
         if hyp is not None:
-            _, w, starts, cols = self._posterior_rows(rows, w, starts, hyp)
+            w, starts, cols = self._posterior_rows(rows, w, starts, hyp)
             nu, loss = nu[:, cols], loss[:, cols]
         frac = np.add.reduceat(w * (nu <= 0.0), starts, axis=1)
         return self._hidden_excess(frac, np.add.reduceat(w * loss, starts, axis=1)), np.minimum(frac, 1.0)
@@ -96,11 +103,10 @@ class CellSamples:
         """Each hypothesis's own copy of its cell's prediction rows (``_predict_rows``' ``rows``,
         ``w``, ``starts`` for the distinct cells), weighed by its point posterior under the next
         report (``_point_prior`` at those points, renormalised over them; the prior weights
-        where they hold no mass): (rows, weights, starts, columns into the distinct cells' rows)."""
+        where they hold no mass): (weights, starts, columns into the distinct cells' rows)."""
         s_idx, k_idx, back = hyp
         counts = np.diff(np.r_[starts, len(rows)])[back]
-        seg = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        cols = np.repeat(starts[back] - seg, counts) + np.arange(int(counts.sum()))
+        cols, seg = _segments(starts[back], counts)
         hm = np.repeat(np.arange(len(back)), counts)
         r = rows[cols]
         wp = self.sub_post[s_idx[hm], k_idx[hm], r]
@@ -109,7 +115,7 @@ class CellSamples:
             wp = (1.0 - b) * wp + b * self.sample_weights()[r]
         z = np.add.reduceat(wp, seg)[hm]
         wp = np.where(z > 0.0, wp / np.where(z > 0.0, z, 1.0), w[cols])
-        return r, wp, seg, cols
+        return wp, seg, cols
 
     def _hidden_excess(self, frac: np.ndarray, loss_w: np.ndarray) -> np.ndarray:
         """The knife-edge loss of a cell's hidden part from its samples' weighted LoS share
@@ -123,8 +129,7 @@ class CellSamples:
         touched (the order is prepared once a grid, ``prepare_predictions``)."""
         order, lo, count, w_sorted = self.prepare_predictions()
         counts = count[uniq] if k <= 0 else np.minimum(count[uniq], k)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        idx = np.repeat(lo[uniq] - starts, counts) + np.arange(int(counts.sum()))  # each cell's rows, in order
+        idx, starts = _segments(lo[uniq], counts)  # each cell's rows, in order
         w = w_sorted[idx]
         return order[idx], w / np.repeat(np.add.reduceat(w, starts), counts), starts
 

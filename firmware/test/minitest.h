@@ -29,6 +29,7 @@ void suite_sx1278(void);
 void suite_nmea(void);
 void suite_wire(void);
 void suite_apps(void);
+void suite_app_faults(void);
 void suite_watchdog(void);
 
 #endif /* MINITEST_H */

@@ -13,7 +13,8 @@ int main(void)
 {
     const suite_t suites[] = {
         {"lora_math", suite_lora_math}, {"sx1278", suite_sx1278}, {"nmea", suite_nmea},
-        {"wire", suite_wire},           {"apps", suite_apps},     {"watchdog", suite_watchdog},
+        {"wire", suite_wire},           {"apps", suite_apps},     {"app_faults", suite_app_faults},
+        {"watchdog", suite_watchdog},
     };
     for (size_t i = 0; i < sizeof(suites) / sizeof(suites[0]); i++) {
         int before = mt_failures;

@@ -44,5 +44,5 @@ def test_host_unit_tests_pass(firmware_built) -> None:
     assert proc.returncode == 0, proc.stdout + proc.stderr
     m = re.search(r"host tests: (\d+) checks, (\d+) failed", proc.stdout)
     assert m is not None and int(m.group(1)) > 500 and int(m.group(2)) == 0, proc.stdout
-    for suite in ("lora_math", "sx1278", "nmea", "wire", "apps", "watchdog"):
+    for suite in ("lora_math", "sx1278", "nmea", "wire", "apps", "app_faults", "watchdog"):
         assert re.search(rf"suite {suite}\s+\d+ checks, 0 failed", proc.stdout), suite
