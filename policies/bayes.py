@@ -6,7 +6,7 @@ by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``)
 cell's own LoS / NLoS verdict and knife-edge loss for every report, from sample points in the
 cell weighed by the low-ground prior at their ground (``los_low_ground``). The reports are
 tempered: weighed by ``temper`` over relief, and over flat ground by ``temper_flat`` while
-every beacon is heard, rising towards ``temper`` as beacons are lost
+every beacon is heard, rising towards ``temper_flat_max`` as beacons are lost
 (``temper_flat_loss_exponent``). The planner, every slot:
 
 1. If the previous slot was a look (hover + declared found) and the search goes on, and
@@ -461,9 +461,9 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
 
     def _flat_tempering(self) -> float:
         """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are
-        (``temper_flat / f ** temper_flat_loss_exponent``, up to ``max(temper, temper_flat)``)."""
+        (``temper_flat / f ** temper_flat_loss_exponent``, up to ``max(temper_flat_max, temper_flat)``)."""
         gp = self.params.grid
-        top = max(gp.temper, gp.temper_flat)
+        top = max(gp.temper_flat_max, gp.temper_flat)
         if self.heard == 0:
             return top
         f = self.heard / len(self.hist_rec)

@@ -177,10 +177,14 @@ class BayesParams:
     thirteenth round)"""
     temper_flat_loss_exponent: float = 2.0
     """over flat ground, with a fraction f of the beacons heard so far, the tempering is
-    ``temper_flat / f ** this``, up to ``max(temper, temper_flat)``: fewer reports a slot
+    ``temper_flat / f ** this``, up to ``max(temper_flat_max, temper_flat)``: fewer reports a slot
     need more weight each for the search to end within the battery. 2 puts the measured
     best tempering at both measured loss rates (0.25 with none lost, 0.5 with 30 % lost,
     where 0.25 fell to 79.5 % found and 0.357 to 91 %); 0 turns the rule off"""
+    temper_flat_max: float = 0.5
+    """the most the flat ground's tempering rises to as beacons are lost (the plain's best
+    with 30 % lost, above); ``temper`` was that cap until the fortieth round raised it over
+    relief"""
     decorrelation_m: float = 80.0
     """decorrelation distance of the shadowing along the drone's path (AR(1) between reports)"""
     exponent_prior: tuple[float, ...] | None = (0.25, 0.5, 0.25)
@@ -281,6 +285,9 @@ class BayesParams:
         if self.temper_flat is not None and not (is_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
             raise ValueError("BayesParams.temper_flat: a likelihood tempering in (0, 1] expected (or None: "
                              f"temper there too), got {self.temper_flat!r}")
+        if not (is_real(self.temper_flat_max) and 0.0 < self.temper_flat_max <= 1.0):
+            raise ValueError("BayesParams.temper_flat_max: a likelihood tempering in (0, 1] expected, got "
+                             f"{self.temper_flat_max!r}")
         x = self.temper_flat_loss_exponent
         if not (is_real(x) and x >= 0.0):
             raise ValueError(f"BayesParams.temper_flat_loss_exponent: a number >= 0 expected, got {x!r}")

@@ -208,7 +208,8 @@ def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_
 
 def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
     """temper_flat while every beacon is heard; with a share f heard, temper_flat / f ** the
-    loss exponent, up to max(temper, temper_flat); both grids of a search carry the same one."""
+    loss exponent, up to max(temper_flat_max, temper_flat), whatever the tempering over relief
+    (``temper``); both grids of a search carry the same one."""
     from policies.api import SlotObservation
 
     plain = make_task("plain")
@@ -219,7 +220,7 @@ def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
                                prx_dbm=-110.0 if heard else float("nan"))
 
     def tempering(lost_every, **opts):
-        pol = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25, **opts)
+        pol = BayesPolicy(seed=0, **{"temper": 0.5, "temper_flat": 0.25, **opts})
         pol.reset(plain.context(simulation=True))
         _absorb_all(pol, [obs(i, i % lost_every != 0) if lost_every else obs(i, True) for i in range(1, 41)])
         assert pol.grid.temper == pol.coarse.temper
@@ -227,7 +228,10 @@ def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
 
     assert tempering(0) == 0.25
     assert tempering(10) == pytest.approx(0.25 / 0.9 ** 2)  # 36 of 40 heard
-    assert tempering(2) == 0.5  # half heard: 0.25 / 0.25 = 1, held at temper
+    assert tempering(2) == 0.5  # half heard: 0.25 / 0.25 = 1, held at temper_flat_max
+    assert tempering(2, temper=0.9) == 0.5  # the tempering over relief is not the plain's cap
+    assert tempering(2, temper_flat_max=0.7) == 0.7
+    assert tempering(2, temper_flat=0.8, temper_flat_max=0.7) == 0.8  # never under temper_flat
     assert tempering(2, temper_flat_loss_exponent=0.0) == 0.25
     assert tempering(10, temper_flat_loss_exponent=1.0) == pytest.approx(0.25 / 0.9)
     canyon = BayesPolicy(seed=0, temper=0.5, temper_flat=0.25)
