@@ -149,9 +149,9 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         self.heard = 0
         """reports received so far (the rest were lost beacons)"""
         self.reverts = 0
-        self.fine_temper_scale = 1.0
-        """the refined grids' tempering against the whole-area grid's: ``looked_temper_factor``
-        for every refined grid dropped for being sure of places looks found nobody at"""
+        relief_refined = gp.temper_refined is not None and not self._temper_follows_losses
+        self.fine_temper_scale = gp.temper_refined / self.coarse.temper if relief_refined else 1.0
+        """the refined grids' tempering over the whole-area grid's (``temper_refined``, ``looked_temper_factor``)"""
         self.seen = 0
         self.hist_e: list[float] = []
         self.hist_n: list[float] = []

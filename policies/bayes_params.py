@@ -167,6 +167,16 @@ class BayesParams:
     (docs/RESULTS.md, thirtieth round). False: score P_rx as reported (the rounds before)."""
     temper: float = 0.5
     """likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
+    temper_refined: float | None = 0.85
+    """over relief, the refined grids' tempering (None: ``temper``, as the whole-area grid's);
+    a refined grid dropped for being sure where looks found nobody still multiplies it by
+    ``looked_temper_factor`` for the grids after it. The world's exact channel as a filter
+    (``scripts/channel_genie.py``) takes far more from the same reports than bayes does, and
+    bayes's model near the person is close to it. Paired, 200 searches, Δ mean slots against
+    0.5: canyon -0.9 +- 0.5 (seed 1000: -1.7 +- 0.6), with 30 % lost -2.2 +- 0.6; the valley
+    off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found. The whole-area grid at 0.85 too
+    gave the canyon -3.1 +- 1.0 but lost the valley off its bowl 9 % of its finds, so
+    ``temper`` stays 0.5 (docs/RESULTS.md, fortieth round)"""
     temper_flat: float | None = 0.25
     """the tempering when the whole search area is flat ground (a height map whose relief is
     under ``terrain_flat_m``) and every beacon so far was heard; None: ``temper`` there too.
@@ -282,6 +292,9 @@ class BayesParams:
     def __post_init__(self):
         if not (is_real(self.temper) and 0.0 < self.temper <= 1.0):
             raise ValueError(f"BayesParams.temper: a likelihood tempering in (0, 1] expected, got {self.temper!r}")
+        if self.temper_refined is not None and not (is_real(self.temper_refined) and 0.0 < self.temper_refined <= 1.0):
+            raise ValueError("BayesParams.temper_refined: a likelihood tempering in (0, 1] expected (or None: "
+                             f"temper there too), got {self.temper_refined!r}")
         if self.temper_flat is not None and not (is_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
             raise ValueError("BayesParams.temper_flat: a likelihood tempering in (0, 1] expected (or None: "
                              f"temper there too), got {self.temper_flat!r}")

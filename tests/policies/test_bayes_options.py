@@ -32,6 +32,8 @@ def test_grid_options_arrive_flat_or_nested_and_unknown_ones_are_refused():
                                       ({"temper_flat_loss_exponent": -1.0}, "temper_flat_loss_exponent"),
                                       ({"temper_flat_max": 0.0}, "temper_flat_max"),
                                       ({"temper_flat_max": "0.5"}, "temper_flat_max"),
+                                      ({"temper_refined": 0.0}, "temper_refined"),
+                                      ({"temper_refined": 1.2}, "temper_refined"),
                                       ({"terrain_subcells_max": 0}, "terrain_subcells_max"),
                                       ({"predict_samples": -1}, "predict_samples"),
                                       ({"predict_samples": 2.5}, "predict_samples"),

@@ -174,16 +174,16 @@ def _grids_made(pol, task, slots, seed=3):
 
 
 def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_temper():
-    """The whole-area grid's ground decides one tempering for the whole search: every grid of a
-    plain search, the refined ones included, uses temper_flat; every grid of a canyon search uses
-    temper, whatever temper_flat says."""
+    """The whole-area grid's ground decides the tempering for the whole search: every grid of a
+    plain search, the refined ones included, uses temper_flat; a canyon search's whole-area grid
+    uses temper and its refined grids temper_refined, whatever temper_flat says."""
     plain = episode_task(make_task("plain"), 0, 1)
     made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3), plain, 600, seed=1)
     assert len(made) >= 3 and made[-1].cell_m < made[0].cell_m  # refined at least twice
     assert all(g.flat_terrain and g.temper == 0.3 for g in made)
     canyon = episode_task(make_task("canyon"), 0, 1)
-    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3), canyon, 150, seed=1)
-    assert len(made) >= 2 and all(g.temper == 0.5 for g in made)
+    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3, temper_refined=0.85), canyon, 150, seed=1)
+    assert len(made) >= 2 and made[0].temper == 0.5 and all(g.temper == 0.85 for g in made[1:])
     same = [BayesPolicy(seed=0, temper_flat=t) for t in (0.3, None)]
     for pol in same:
         run_episode(pol, canyon, seed=1, start_mode="bearing", max_slots=20)
@@ -204,6 +204,17 @@ def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_
     low, high = (float(-(w * np.log(w)).sum()) for w in post)  # entropy, nats
     assert low > high + 0.1
     assert post[0].max() < post[1].max()
+
+
+def test_over_relief_the_refined_grids_are_tempered_at_temper_refined_and_over_flat_ground_not():
+    canyon = episode_task(make_task("canyon"), 0, 1)
+    for refined, want in ((None, 0.5), (0.85, 0.85), (1.0, 1.0)):
+        made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_refined=refined), canyon, 150, seed=1)
+        assert len(made) >= 2 and made[1].cell_m < made[0].cell_m
+        assert made[0].temper == 0.5 and made[1].temper == pytest.approx(want)
+    plain = episode_task(make_task("plain"), 0, 1)
+    made = _grids_made(BayesPolicy(seed=0, temper_flat=0.3, temper_refined=0.85), plain, 600, seed=1)
+    assert len(made) >= 2 and all(g.temper == 0.3 for g in made)
 
 
 def test_over_flat_ground_the_tempering_rises_as_beacons_are_lost():
