@@ -5,9 +5,9 @@ jointly with the path-loss exponent, with P0 and the correlated shadowing integr
 by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
 cell's own LoS / NLoS verdict and knife-edge loss for every report, from sample points in the
 cell weighed by the low-ground prior at their ground (``los_low_ground``). The reports are
-tempered: weighed by ``temper`` over relief, and over flat ground by ``temper_flat`` while
-every beacon is heard, rising towards ``temper_flat_max`` as beacons are lost
-(``temper_flat_loss_exponent``). The planner, every slot:
+tempered: weighed by ``temper`` over relief (the refined grids there by ``temper_refined``), and
+over flat ground by ``temper_flat`` while every beacon is heard, rising towards ``temper_flat_max``
+as beacons are lost (``temper_flat_loss_exponent``). The planner, every slot:
 
 1. If the previous slot was a look (hover + declared found) and the search goes on, and
    looks are judged (``SearchContext.look_feedback``: the environment's found rule, a

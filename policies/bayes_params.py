@@ -171,8 +171,8 @@ class BayesParams:
     """over relief, the refined grids' tempering (None: ``temper``, as the whole-area grid's);
     a refined grid dropped for being sure where looks found nobody still multiplies it by
     ``looked_temper_factor`` for the grids after it. The world's exact channel as a filter
-    (``scripts/channel_genie.py``) takes far more from the same reports than bayes does, and
-    bayes's model near the person is close to it. Paired, 200 searches, Δ mean slots against
+    (``scripts/channel_genie.py``) takes far more from the same reports than bayes did at
+    0.5, about half of it for knowing the reference power. Paired, 200 searches, Δ mean slots against
     0.5: canyon -0.9 +- 0.5 (seed 1000: -1.7 +- 0.6), with 30 % lost -2.2 +- 0.6; the valley
     off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found. The whole-area grid at 0.85 too
     gave the canyon -3.1 +- 1.0 but lost the valley off its bowl 9 % of its finds, so
