@@ -167,16 +167,16 @@ class BayesParams:
     (docs/RESULTS.md, thirtieth round). False: score P_rx as reported (the rounds before)."""
     temper: float = 0.5
     """likelihood tempering (the model is approximate: cells, sub-cell LoS, the sky metric)"""
-    temper_refined: float | None = 0.85
+    temper_refined: float | None = None
     """over relief, the refined grids' tempering (None: ``temper``, as the whole-area grid's);
     a refined grid dropped for being sure where looks found nobody still multiplies it by
     ``looked_temper_factor`` for the grids after it. The world's exact channel as a filter
-    (``scripts/channel_genie.py``) takes far more from the same reports than bayes did at
-    0.5, about half of it for knowing the reference power. Paired, 200 searches, Δ mean slots against
-    0.5: canyon -0.9 +- 0.5 (seed 1000: -1.7 +- 0.6), with 30 % lost -2.2 +- 0.6; the valley
-    off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found. The whole-area grid at 0.85 too
-    gave the canyon -3.1 +- 1.0 but lost the valley off its bowl 9 % of its finds, so
-    ``temper`` stays 0.5 (docs/RESULTS.md, fortieth round)"""
+    (``scripts/channel_genie.py``) takes far more from the same reports than bayes does at
+    0.5, about half of it for knowing the reference power. 0.85, paired, 200 searches, Δ mean
+    slots: canyon -0.9 +- 0.5 (seed 1000: -1.7 +- 0.6), with 30 % lost -2.2 +- 0.6; the valley
+    off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found; the held-out hills, flown once it was
+    chosen, +11.1 +- 6.2, 96.5 -> 96 %, median 257.5 -> 272.5. Not kept: the rough relief
+    pays for the canyon's gain (docs/RESULTS.md, fortieth round)"""
     temper_flat: float | None = 0.25
     """the tempering when the whole search area is flat ground (a height map whose relief is
     under ``terrain_flat_m``) and every beacon so far was heard; None: ``temper`` there too.
