@@ -32,18 +32,16 @@ from policies.bayes import BayesPolicy
 from policies.evaluation import episode_task
 from policies.rollout import run_episode
 from policies.tasks import make_task
-from sitl.world.terrain import knife_edge_loss_db
 
-DB = 10.0 / math.log(10.0)
 MEAS_VAR_DB2 = 0.5
 """variance of a report's signal power about the true one (the RSSI register's whole dB, the
 SNR estimate's spread)"""
 
 
-def fading_moments(m: float, draws: int = 400_000) -> tuple[float, float]:
-    """Mean and variance (dB, dB^2) of 10 log10 of a Gamma(m, 1/m) power: a packet's fading
-    averaged over its fades, as ``Channel.fading_db`` draws it."""
-    x = DB * np.log(np.random.default_rng(1).gamma(m, 1.0 / m, draws))
+def fading_moments(channel, los: bool, draws: int = 400_000) -> tuple[float, float]:
+    """Mean and variance (dB, dB^2) of a packet's fading in LoS or not, from the channel's own
+    draws (``Channel.fading_db``)."""
+    x = channel.fading_db(np.full(draws, los), np.random.default_rng(1))
     return float(x.mean()), float(x.var())
 
 
@@ -60,10 +58,7 @@ class ChannelGenie:
         self.tx = np.stack([self.e, self.n, ground + self.radio.antenna_height_m], axis=1)
         self.log_prior = np.log(np.asarray(prior, float) / np.sum(prior))
         self.p0_sd, self.nlos_sd, self.temper = float(p0_sd_db), float(nlos_sd_db), float(temper)
-        r = self.radio
-        k = 10.0 ** (r.rician_k_db / 10.0)
-        self.fad_los = fading_moments((k + 1.0) ** 2 / (2.0 * k + 1.0) * r.fading_samples_per_packet)
-        self.fad_nlos = fading_moments(r.nakagami_m_nlos * r.fading_samples_per_packet)
+        self.fad_los, self.fad_nlos = fading_moments(ch, True), fading_moments(ch, False)
 
     def model(self, drone_en) -> tuple[np.ndarray, ...]:
         """Per hypothesis, for a report from ``drone_en`` at the flight altitude: the mean power
@@ -71,17 +66,14 @@ class ChannelGenie:
         r = self.radio
         p = np.array([drone_en[0], drone_en[1], self.altitude_m], float)
         nu = self.terrain.fresnel_nu(self.tx, p[None, :], r.wavelength_m, max_samples=192)
-        d = np.maximum(np.linalg.norm(p[None, :] - self.tx, axis=1), 1.0)
+        mean = self.ch._mean_from_nu(p[None, :], nu, tx_enu_m=self.tx)
         los = nu <= 0.0
-        n = np.where(los, r.n_los, r.n_nlos)
-        excess = np.minimum(knife_edge_loss_db(nu), r.max_excess_loss_db)
-        pl = r.pl0_db + 10.0 * n * np.log10(d) + excess + self.terrain.extra_loss_db
         rel = p[None, :] - self.tx
         elev = np.degrees(np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1])))
         sigma = self.ch.shadowing_sigma_db(elev, los)
         fm = np.where(los, self.fad_los[0], self.fad_nlos[0])
         fv = np.where(los, self.fad_los[1], self.fad_nlos[1])
-        return r.tx_power_dbm + r.tx_gain_dbi + r.rx_gain_dbi - pl + fm, sigma, fv, los
+        return mean + fm, sigma, fv, los
 
     def posterior(self, pos_en: np.ndarray, signal_dbm: np.ndarray, received: np.ndarray) -> np.ndarray:
         """The posterior over the hypotheses after the reports from ``pos_en`` (T, 2): each heard

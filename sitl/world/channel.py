@@ -228,9 +228,12 @@ class Channel:
             )
         return self._mean_from_nu(enu, nu), nu
 
-    def _mean_from_nu(self, enu: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def _mean_from_nu(self, enu: np.ndarray, nu: np.ndarray, tx_enu_m: np.ndarray | None = None) -> np.ndarray:
+        """Mean power at ``enu`` from the worst edge's ``nu``; from this channel's node, or from
+        ``tx_enu_m`` (N, 3), one node per path (``scripts/channel_genie.py``'s hypotheses)."""
         r = self.radio
-        d = np.maximum(np.linalg.norm(enu - self.tx_enu_m, axis=1), 1.0)
+        tx = self.tx_enu_m if tx_enu_m is None else tx_enu_m
+        d = np.maximum(np.linalg.norm(enu - tx, axis=1), 1.0)
         los = nu <= 0.0
         n = np.where(los, r.n_los, r.n_nlos)
         excess = np.minimum(knife_edge_loss_db(nu), r.max_excess_loss_db)

@@ -4,18 +4,16 @@ the entry point prints one row per arm for the same searches."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from scripts_testlib import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "bayes_decision_time.py"
-spec = importlib.util.spec_from_file_location("bayes_decision_time", SCRIPT)
-bdt = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(bdt)
+bdt = load_script("bayes_decision_time")
 
 
 def test_an_arm_reads_its_options_like_set_and_a_malformed_one_is_refused():

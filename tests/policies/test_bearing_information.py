@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -11,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts_testlib import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "bearing_information.py"
-spec = importlib.util.spec_from_file_location("bearing_information", SCRIPT)
-bi = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(bi)
+bi = load_script("bearing_information")
 
 FACTS = {"n": 2.2, "sigma0_db": 5.0, "sigma_floor_db": 1.5, "sigma_elevation_deg": 20.0,
          "decorrelation_m": 80.0, "fading_db": 1.08, "rounding_db": 0.29, "altitude_m": 300.0,

@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from scripts_testlib import load_script
 
 from policies.evaluation import episode_task
 from policies.tasks import make_task
 
-ROOT = Path(__file__).resolve().parents[2]
-spec = importlib.util.spec_from_file_location("channel_genie", ROOT / "scripts" / "channel_genie.py")
-cg = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(cg)
+cg = load_script("channel_genie")
 
 
 @pytest.fixture(scope="module")

@@ -7,11 +7,9 @@ The figures are inspected as drawn: ``Figure.savefig`` is wrapped to keep each f
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import warnings
-from pathlib import Path
 
 import matplotlib
 
@@ -21,6 +19,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.colors import to_rgba  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
+from scripts_testlib import load_script
 
 from policies.evaluation import PolicyRun  # noqa: E402
 from policies.figures import (  # noqa: E402
@@ -34,15 +33,10 @@ from policies.figures import (  # noqa: E402
 from policies.rollout import EpisodeResult  # noqa: E402
 from policies.tasks import make_task  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
 NAN = float("nan")
 
 
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+_script = load_script
 
 
 @pytest.fixture

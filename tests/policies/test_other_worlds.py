@@ -3,17 +3,13 @@ generator's place, and the paired table."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts_testlib import load_script
 
-ROOT = Path(__file__).resolve().parents[2]
-spec = importlib.util.spec_from_file_location("other_worlds", ROOT / "scripts" / "other_worlds.py")
-ow = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(ow)
+ow = load_script("other_worlds")
 
 
 def test_a_moved_person_keeps_the_terrain_and_is_heard_from_the_new_place():

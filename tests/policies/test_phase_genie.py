@@ -2,23 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts_testlib import load_script
 
 from policies.bayes import BayesPolicy
 from policies.evaluation import episode_task
 from policies.rollout import run_episode
 from policies.tasks import make_task
 
-ROOT = Path(__file__).resolve().parents[2]
-spec = importlib.util.spec_from_file_location("phase_genie", ROOT / "scripts" / "phase_genie.py")
-pg = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(pg)
+pg = load_script("phase_genie")
 
 
 @pytest.fixture(scope="module")

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from scripts_testlib import load_script
 
-ROOT = Path(__file__).resolve().parents[2]
-spec = importlib.util.spec_from_file_location("posterior_snapshots", ROOT / "scripts" / "posterior_snapshots.py")
-ps = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(ps)
+ps = load_script("posterior_snapshots")
 
 
 def test_the_snapshots_are_the_whole_area_posterior_at_the_slots_asked():

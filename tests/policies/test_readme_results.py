@@ -3,13 +3,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+from scripts_testlib import load_script
 
-ROOT = Path(__file__).resolve().parents[2]
-spec = importlib.util.spec_from_file_location("readme_results", ROOT / "scripts" / "readme_results.py")
-rr = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(rr)
+rr = load_script("readme_results")
 
 
 def _row(median, p90):

@@ -2,21 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+from scripts_testlib import load_script
 
 from policies.rollout import EpisodeResult
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "search_phases.py"
-spec = importlib.util.spec_from_file_location("search_phases", SCRIPT)
-sp = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(sp)
+sp = load_script("search_phases")
 
 
 def episode(distances, found: bool, slots: int) -> EpisodeResult:
