@@ -146,6 +146,11 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
         if self._temper_follows_losses:
             self.coarse.temper = gp.temper_flat
+        self._temper_adapts = gp.temper_adaptive is not None and not self._temper_follows_losses
+        """over relief with ``temper_adaptive``: the grids' tempering is ``temper`` or that, the
+        one whose posterior predicted the whole-area grid's reports better (``_set_tempers``)"""
+        if self._temper_adapts:
+            self.coarse.track_tempers((gp.temper, gp.temper_adaptive))
         self.heard = 0
         """reports received so far (the rest were lost beacons)"""
         self.reverts = 0
@@ -444,10 +449,18 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         return float(o.prx_dbm) - (q + 2) // 4
 
     def _set_tempers(self) -> None:
-        """Over flat ground the grids' tempering follows the share of beacons heard so far."""
+        """Over flat ground the grids' tempering follows the share of beacons heard so far;
+        over relief with ``temper_adaptive`` it is the tempering that has predicted the reports
+        better (``LikelihoodGrid.preq_score``)."""
         if self._temper_follows_losses:
             self.coarse.temper = self._flat_tempering()
-            self.grid.temper = self.coarse.temper * (1.0 if self.grid is self.coarse else self.fine_temper_scale)
+        elif self._temper_adapts:
+            gp = self.params.grid
+            lead = float(self.coarse.preq_score[1] - self.coarse.preq_score[0])
+            self.coarse.temper = gp.temper_adaptive if lead > gp.temper_adaptive_margin else gp.temper
+        else:
+            return
+        self.grid.temper = self.coarse.temper * (1.0 if self.grid is self.coarse else self.fine_temper_scale)
 
     def _absorb(self, arrays: tuple[np.ndarray, ...]) -> None:
         """The grid in use takes the reports now; under a refined grid the whole-area grid

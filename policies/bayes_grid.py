@@ -158,6 +158,11 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons, PointPosterior, Pred
         self.replayed = 0
         """how many history entries this grid has absorbed"""
         self.prev_pos: tuple[float, float] | None = None
+        self.preq_tempers: np.ndarray | None = None
+        """temperings whose prequential log score this grid keeps (``track_tempers``), or None"""
+        self.preq_score: np.ndarray | None = None
+        """per tempering in ``preq_tempers``: the sum over the reports absorbed since of the log
+        density of each under this grid's posterior at that tempering given the reports before it"""
         self.sub_post: np.ndarray | None = None
         """(S, K, LoS sample points): per hypothesis, each cell's posterior over which of its
         LoS sample points the person is at (``los_point_renew`` under 1), from the first report;
@@ -280,7 +285,28 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons, PointPosterior, Pred
         s_n = p.sigma_nlos_db[1] + (p.sigma_nlos_db[0] - p.sigma_nlos_db[1]) * decay
         return s_l, s_n
 
+    def track_tempers(self, tempers) -> None:
+        """Keep, from the next report on, the prequential log score of this grid's posterior at
+        each of ``tempers`` (``preq_score``): which weight of the reports predicts them best."""
+        self.preq_tempers = np.asarray(tempers, dtype=float)
+        self.preq_score = np.zeros(self.preq_tempers.size)
+
     def absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
+        """Add one report (a lost beacon with ``received`` False)."""
+        if self.preq_tempers is None:
+            self._absorb_one(pe, pn, prx, received)
+            return
+        before = self._scores().copy()
+        base = self.log_prior + np.where(self.inside, self.log_miss + self.log_place, -np.inf)
+        self._absorb_one(pe, pn, prx, received)
+        gain = self._scores() - before  # per hypothesis: the report's log density given the ones before
+        top = float(np.max(gain))
+        for i, lam in enumerate(self.preq_tempers):
+            lp = lam * before + base
+            w = np.exp(lp - lp.max())
+            self.preq_score[i] += top + math.log(float((w * np.exp(gain - top)).sum()) / float(w.sum()))
+
+    def _absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p
         ready, self._report_ready = self._report_ready, None
         if ready is not None and math.hypot(pe - ready[0], pn - ready[1]) <= PREPARED_RAYS_M:

@@ -177,6 +177,15 @@ class BayesParams:
     off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found; the held-out hills, flown once it was
     chosen, +11.1 +- 6.2, 96.5 -> 96 %, median 257.5 -> 272.5. Not kept: the rough relief
     pays for the canyon's gain (docs/RESULTS.md, fortieth round)"""
+    temper_adaptive: float | None = None
+    """over relief, a second tempering the grids take when it has predicted the reports better
+    so far: the whole-area grid keeps, for ``temper`` and for this, the prequential log score of
+    its tempered posterior (each report's density under the posterior of the reports before it,
+    summed), and once this one's leads by more than ``temper_adaptive_margin`` nats every grid
+    is weighed at it (the refined ones times their own factors), and back when it falls behind.
+    None: off (``temper`` throughout)"""
+    temper_adaptive_margin: float = 0.0
+    """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25
     """the tempering when the whole search area is flat ground (a height map whose relief is
     under ``terrain_flat_m``) and every beacon so far was heard; None: ``temper`` there too.
@@ -295,6 +304,12 @@ class BayesParams:
         if self.temper_refined is not None and not (is_real(self.temper_refined) and 0.0 < self.temper_refined <= 1.0):
             raise ValueError("BayesParams.temper_refined: a likelihood tempering in (0, 1] expected (or None: "
                              f"temper there too), got {self.temper_refined!r}")
+        if self.temper_adaptive is not None and not (is_real(self.temper_adaptive) and 0.0 < self.temper_adaptive <= 1.0):
+            raise ValueError("BayesParams.temper_adaptive: a likelihood tempering in (0, 1] expected (or None: "
+                             f"off), got {self.temper_adaptive!r}")
+        if not (is_real(self.temper_adaptive_margin) and self.temper_adaptive_margin >= 0.0):
+            raise ValueError("BayesParams.temper_adaptive_margin: nats >= 0 expected, got "
+                             f"{self.temper_adaptive_margin!r}")
         if self.temper_flat is not None and not (is_real(self.temper_flat) and 0.0 < self.temper_flat <= 1.0):
             raise ValueError("BayesParams.temper_flat: a likelihood tempering in (0, 1] expected (or None: "
                              f"temper there too), got {self.temper_flat!r}")
