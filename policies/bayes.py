@@ -5,7 +5,8 @@ jointly with the path-loss exponent, with P0 and the correlated shadowing integr
 by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
 cell's own LoS / NLoS verdict and knife-edge loss for every report, from sample points in the
 cell weighed by the low-ground prior at their ground (``los_low_ground``). The reports are
-tempered: weighed by ``temper`` over relief (the refined grids there by ``temper_refined``), and
+tempered: weighed by ``temper`` over relief (the refined grids there by ``temper_refined``; with
+``temper_adaptive``, by whichever of ``temper`` and that one has predicted the reports better), and
 over flat ground by ``temper_flat`` while every beacon is heard, rising towards ``temper_flat_max``
 as beacons are lost (``temper_flat_loss_exponent``). The planner, every slot:
 
@@ -77,11 +78,12 @@ from policies.bayes_grid import LikelihoodGrid
 from policies.bayes_planner_params import BayesParams, PlannerParams
 from policies.bayes_refine import RefinedGrids
 from policies.bayes_stops import VehicleModel
+from policies.bayes_tempers import Tempering
 from policies.greedy import free_space_dbm
 from policies.tasks import HOVER_SPEED_FRACTION
 
 
-class BayesPolicy(FarFieldPlanner, RefinedGrids):
+class BayesPolicy(FarFieldPlanner, RefinedGrids, Tempering):
     name = "bayes"
     uses_terrain = True
     """reads ``SearchContext.terrain`` (the area's height map); without one it models flat ground"""
@@ -141,22 +143,10 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         whole-area grid in the far field, a refined one with ``refine_replay``) and the refined
         grid (or None: no refinement due) that ``background()`` prepared from it, keyed by that
         grid, its reports and the looks made"""
-        self._temper_follows_losses = self.coarse.flat_terrain and gp.temper_flat is not None
-        """flat ground: the grids' tempering is ``temper_flat``, following the share of beacons
-        heard (``temper_flat_loss_exponent``); refined grids start from the whole-area grid's"""
-        if self._temper_follows_losses:
-            self.coarse.temper = gp.temper_flat
-        self._temper_adapts = gp.temper_adaptive is not None and not self._temper_follows_losses
-        """over relief with ``temper_adaptive``: the grids' tempering is ``temper`` or that, the
-        one whose posterior predicted the whole-area grid's reports better (``_set_tempers``)"""
-        if self._temper_adapts:
-            self.coarse.track_tempers((gp.temper, gp.temper_adaptive))
+        self._start_tempers()
         self.heard = 0
         """reports received so far (the rest were lost beacons)"""
         self.reverts = 0
-        relief_refined = gp.temper_refined is not None and not self._temper_follows_losses
-        self.fine_temper_scale = gp.temper_refined / self.coarse.temper if relief_refined else 1.0
-        """the refined grids' tempering over the whole-area grid's (``temper_refined``, ``looked_temper_factor``)"""
         self.seen = 0
         self.hist_e: list[float] = []
         self.hist_n: list[float] = []
@@ -448,20 +438,6 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         q = int(round(o.snr_db * 4.0))  # the SNR register, quarter dB
         return float(o.prx_dbm) - (q + 2) // 4
 
-    def _set_tempers(self) -> None:
-        """Over flat ground the grids' tempering follows the share of beacons heard so far;
-        over relief with ``temper_adaptive`` it is the tempering that has predicted the reports
-        better (``LikelihoodGrid.preq_score``)."""
-        if self._temper_follows_losses:
-            self.coarse.temper = self._flat_tempering()
-        elif self._temper_adapts:
-            gp = self.params.grid
-            lead = float(self.coarse.preq_score[1] - self.coarse.preq_score[0])
-            self.coarse.temper = gp.temper_adaptive if lead > gp.temper_adaptive_margin else gp.temper
-        else:
-            return
-        self.grid.temper = self.coarse.temper * (1.0 if self.grid is self.coarse else self.fine_temper_scale)
-
     def _absorb(self, arrays: tuple[np.ndarray, ...]) -> None:
         """The grid in use takes the reports now; under a refined grid the whole-area grid
         takes them after the command (``background``), the slot before's first."""
@@ -471,16 +447,6 @@ class BayesPolicy(FarFieldPlanner, RefinedGrids):
         if self.coarse is not self.grid:
             self._catch_up()  # the slot before's, where background() was not called
             self._coarse_pending.append(arrays)
-
-    def _flat_tempering(self) -> float:
-        """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are
-        (``temper_flat / f ** temper_flat_loss_exponent``, up to ``max(temper_flat_max, temper_flat)``)."""
-        gp = self.params.grid
-        top = max(gp.temper_flat_max, gp.temper_flat)
-        if self.heard == 0:
-            return top
-        f = self.heard / len(self.hist_rec)
-        return min(top, gp.temper_flat * f ** -gp.temper_flat_loss_exponent)
 
     def _p_look(self, post: np.ndarray) -> np.ndarray:
         """``P_look`` around every cell's centre: the mass within the found radius (``look_disc``),

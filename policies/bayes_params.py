@@ -183,7 +183,13 @@ class BayesParams:
     its tempered posterior (each report's density under the posterior of the reports before it,
     summed), and once this one's leads by more than ``temper_adaptive_margin`` nats every grid
     is weighed at it (the refined ones times their own factors), and back when it falls behind.
-    None: off (``temper`` throughout)"""
+    At tempering 1 that score is the log evidence of the reports. 0.85, paired, Δ mean slots:
+    canyon (200) -2.1 +- 0.75, median 44 -> 43 (seed 1000: -2.0 +- 1.0; 30 % lost: -3.6 +- 1.1,
+    median 49 -> 46); the valley off its bowl (90) +1.7 +- 15.7, 98.9 % found as before (of the
+    nine finds every grid at 0.85 lost, eight kept); the valley (200) -1.1 +- 4.3, 99.5 -> 100 %;
+    the held-out hills (200) +7.8 +- 10.3, 96.5 % as before, median 257.5 -> 278. None: off
+    (``temper`` throughout), since the rough relief leans against it again (docs/RESULTS.md,
+    forty-first round)"""
     temper_adaptive_margin: float = 0.0
     """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25
