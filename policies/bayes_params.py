@@ -190,6 +190,9 @@ class BayesParams:
     the held-out hills (200) +7.8 +- 10.3, 96.5 % as before, median 257.5 -> 278. None: off
     (``temper`` throughout), since the rough relief leans against it again (docs/RESULTS.md,
     forty-first round)"""
+    temper_adaptive_refined: bool = True
+    """with ``temper_adaptive``, the refined grids take the tempering chosen too; False: only
+    the whole-area grid does, the refined ones keep ``temper`` (times their own factors)"""
     temper_adaptive_margin: float = 0.0
     """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25
@@ -313,6 +316,9 @@ class BayesParams:
         if self.temper_adaptive is not None and not (is_real(self.temper_adaptive) and 0.0 < self.temper_adaptive <= 1.0):
             raise ValueError("BayesParams.temper_adaptive: a likelihood tempering in (0, 1] expected (or None: "
                              f"off), got {self.temper_adaptive!r}")
+        if not isinstance(self.temper_adaptive_refined, bool):
+            raise ValueError("BayesParams.temper_adaptive_refined: true or false expected, got "
+                             f"{self.temper_adaptive_refined!r}")
         if not (is_real(self.temper_adaptive_margin) and self.temper_adaptive_margin >= 0.0):
             raise ValueError("BayesParams.temper_adaptive_margin: nats >= 0 expected, got "
                              f"{self.temper_adaptive_margin!r}")

@@ -91,7 +91,7 @@ class RefinedGrids:
         g = ready[1] if ready is not None else self._refine_candidate(self._post)
         if g is None:
             return False
-        g.temper = self.coarse.temper * self.fine_temper_scale
+        g.temper = self._refined_temper()
         self.grid = g
         self.target = None
         return True
@@ -125,7 +125,7 @@ class RefinedGrids:
         (``replay``) or the grid in use's state interpolated, the prior and the misses."""
         gp, pp = self.params.grid, self.params
         g = self._make_grid((est.east_m, est.north_m), half_span, cell,
-                            temper=self.coarse.temper * self.fine_temper_scale, refined=True)
+                            temper=self._refined_temper(), refined=True)
         if self._place_prior is not None and gp.los_low_ground:
             g.weigh_samples(*self._place_prior)
         if g.terrain is not None and gp.predict_subcells:

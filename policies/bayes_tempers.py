@@ -5,7 +5,8 @@ before each decision (a mixin of :class:`policies.bayes.BayesPolicy`, which owns
 * Over flat ground (``temper_flat``) the tempering follows the share of beacons heard.
 * Over relief it is ``temper``, the refined grids by ``temper_refined``; with
   ``temper_adaptive`` it is whichever of ``temper`` and that one the whole-area grid's
-  prequential log score favours (``LikelihoodGrid.track_tempers``).
+  prequential log score favours (``LikelihoodGrid.track_tempers``), on every grid or, with
+  ``temper_adaptive_refined`` False, on the whole-area grid alone.
 * A refined grid's tempering is the whole-area grid's times ``fine_temper_scale``
   (``temper_refined`` over ``temper``, and ``looked_temper_factor`` per grid dropped after
   looks, :mod:`policies.bayes_refine`).
@@ -46,7 +47,15 @@ class Tempering:
             self.coarse.temper = gp.temper_adaptive if lead > gp.temper_adaptive_margin else gp.temper
         else:
             return
-        self.grid.temper = self.coarse.temper * (1.0 if self.grid is self.coarse else self.fine_temper_scale)
+        self.grid.temper = self.coarse.temper if self.grid is self.coarse else self._refined_temper()
+
+    def _refined_temper(self) -> float:
+        """A refined grid's tempering now: the whole-area grid's (over relief with
+        ``temper_adaptive`` but not ``temper_adaptive_refined``, ``temper``) times
+        ``fine_temper_scale``."""
+        gp = self.params.grid
+        own = gp.temper if self._temper_adapts and not gp.temper_adaptive_refined else self.coarse.temper
+        return own * self.fine_temper_scale
 
     def _flat_tempering(self) -> float:
         """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are

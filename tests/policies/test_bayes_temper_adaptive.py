@@ -55,25 +55,32 @@ def test_the_prequential_score_at_temper_one_is_the_log_evidence_and_tracking_ch
     assert plain.preq_score is None
 
 
-def test_the_grids_take_the_adaptive_tempering_only_while_its_score_leads_by_the_margin():
+@pytest.mark.parametrize("refined", [True, False])
+def test_the_grids_take_the_adaptive_tempering_only_while_its_score_leads_by_the_margin(refined):
+    """The whole-area grid's tempering is ``temper_adaptive`` while its score leads, ``temper``
+    otherwise; the refined grids follow it, or with ``temper_adaptive_refined`` False keep
+    ``temper`` (each over its own factor, ``fine_temper_scale``)."""
     task = episode_task(make_task("canyon"), 0, 1)
-    pol = BayesPolicy(seed=0, temper_adaptive=0.85)
-    chosen: list[tuple[float, float, float]] = []
+    pol = BayesPolicy(seed=0, temper_adaptive=0.85, temper_adaptive_refined=refined)
+    chosen: list[tuple[float, float, float | None]] = []
     orig = pol._set_tempers
 
     def set_tempers():
         lead = float(pol.coarse.preq_score[1] - pol.coarse.preq_score[0])
         orig()
-        fine = pol.grid.temper / pol.fine_temper_scale if pol.grid is not pol.coarse else pol.grid.temper
+        fine = pol.grid.temper / pol.fine_temper_scale if pol.grid is not pol.coarse else None
         chosen.append((lead, pol.coarse.temper, fine))
 
     pol._set_tempers = set_tempers
     run_episode(pol, task, seed=1, start_mode="bearing", max_slots=60)
     assert pol.coarse.preq_tempers.tolist() == [0.5, 0.85]
     assert len(chosen) >= 40 and {c[1] for c in chosen} == {0.5, 0.85}  # (this search takes both)
+    assert sum(c[2] is not None for c in chosen) >= 10  # (and refines)
     for lead, coarse_t, fine_t in chosen:
         want = 0.85 if lead > 0.0 else 0.5
-        assert coarse_t == want and fine_t == pytest.approx(want)
+        assert coarse_t == want
+        if fine_t is not None:
+            assert fine_t == pytest.approx(want if refined else 0.5)
     # a margin no search can reach leaves every decision of the default search as it was
     paths = []
     for opts in ({}, {"temper_adaptive": 0.85, "temper_adaptive_margin": 1e9}):
@@ -90,7 +97,8 @@ def test_on_a_plain_the_tempering_follows_the_beacons_heard_not_the_score():
 
 
 @pytest.mark.parametrize("key, value", [("temper_adaptive", 0.0), ("temper_adaptive", 1.5),
-                                        ("temper_adaptive", "high"), ("temper_adaptive_margin", -1.0)])
+                                        ("temper_adaptive", "high"), ("temper_adaptive_margin", -1.0),
+                                        ("temper_adaptive_refined", "no")])
 def test_a_bad_adaptive_tempering_is_refused_by_name(key, value):
     with pytest.raises(ValueError, match=key):
         BayesPolicy(seed=0, **{key: value})
