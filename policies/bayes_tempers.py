@@ -52,10 +52,11 @@ class Tempering:
     def _refined_temper(self) -> float:
         """A refined grid's tempering now: the whole-area grid's (over relief with
         ``temper_adaptive`` but not ``temper_adaptive_refined``, ``temper``) times
-        ``fine_temper_scale``."""
+        ``fine_temper_scale``, at most 1 (``temper_refined`` over ``temper`` times an adaptive
+        tempering can pass it)."""
         gp = self.params.grid
         own = gp.temper if self._temper_adapts and not gp.temper_adaptive_refined else self.coarse.temper
-        return own * self.fine_temper_scale
+        return min(1.0, own * self.fine_temper_scale)
 
     def _flat_tempering(self) -> float:
         """Over flat ground: ``temper_flat`` while every beacon is heard, more as fewer are

@@ -102,3 +102,14 @@ def test_on_a_plain_the_tempering_follows_the_beacons_heard_not_the_score():
 def test_a_bad_adaptive_tempering_is_refused_by_name(key, value):
     with pytest.raises(ValueError, match=key):
         BayesPolicy(seed=0, **{key: value})
+
+
+def test_a_refined_grid_is_never_weighed_past_one():
+    """``temper_refined`` over ``temper`` times an adaptive tempering would pass 1: it is held there."""
+    pol = BayesPolicy(seed=0, temper_adaptive=0.85, temper_refined=0.9)
+    pol.reset(make_task("canyon").context(simulation=True))
+    assert pol.fine_temper_scale == pytest.approx(1.8)
+    pol.coarse.temper = 0.85
+    assert pol._refined_temper() == 1.0
+    pol.coarse.temper = 0.5
+    assert pol._refined_temper() == pytest.approx(0.9)
