@@ -194,10 +194,10 @@ class BayesParams:
     """with ``temper_adaptive``, the refined grids take the tempering chosen too; False: only
     the whole-area grid does, the refined ones keep ``temper`` (times their own factors).
     False with 0.85, paired, Δ mean slots: canyon (200) -1.6 +- 0.74, median 44 -> 43; the
-    valley off its bowl (90) -3.4 +- 14.9, 98.9 % found as before; the hills (200) -17.9 +-
-    10.2, 96.5 -> 98.5 % found, median 257.5 -> 246, p90 482.3 -> 441.1. Not yet the default:
-    the valley's bowl and the figures are not measured at it, and the hills were seen once
-    choosing it (docs/RESULTS.md, forty-first round)"""
+    valley (200) -1.6 +- 4.4, 99.5 -> 100 % found; the valley off its bowl (90) -3.4 +- 14.9,
+    98.9 % as before; the hills (200) -17.9 +- 10.2, 96.5 -> 98.5 % found, median 257.5 -> 246,
+    p90 482.3 -> 441.1. Not yet the default: the README's rows and figures are not drawn at it,
+    and the hills were seen once choosing it (docs/RESULTS.md, forty-first round)"""
     temper_adaptive_margin: float = 0.0
     """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25
