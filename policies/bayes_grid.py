@@ -301,10 +301,11 @@ class LikelihoodGrid(CellSamples, GroundPrior, LostBeacons, PointPosterior, Pred
         self._absorb_one(pe, pn, prx, received)
         gain = self._scores() - before  # per hypothesis: the report's log density given the ones before
         top = float(np.max(gain))
+        density = np.exp(gain - top)  # (the same for every tempering)
         for i, lam in enumerate(self.preq_tempers):
             lp = lam * before + base
             w = np.exp(lp - lp.max())
-            self.preq_score[i] += top + math.log(float((w * np.exp(gain - top)).sum()) / float(w.sum()))
+            self.preq_score[i] += top + math.log(float((w * density).sum()) / float(w.sum()))
 
     def _absorb_one(self, pe: float, pn: float, prx: float, received: bool) -> None:
         p = self.p

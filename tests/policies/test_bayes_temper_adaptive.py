@@ -13,11 +13,8 @@ from policies.tasks import make_task
 
 
 def _flown_reports(task, seed: int, slots: int):
-    """(east, north, P_rx, received) of the reports one default canyon search received."""
+    """The policy and (east, north, P_rx, received) of the reports one default canyon search received."""
     pol = BayesPolicy(seed=0)
-    seen: list = []
-    orig = pol.act
-    pol.act = lambda history: (seen.__setitem__(slice(None), history), orig(history))[1]
     run_episode(pol, task, seed=seed, start_mode="bearing", max_slots=slots)
     return pol, (np.array(pol.hist_e), np.array(pol.hist_n), np.array(pol.hist_prx), np.array(pol.hist_rec))
 
