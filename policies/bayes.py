@@ -5,8 +5,8 @@ jointly with the path-loss exponent, with P0 and the correlated shadowing integr
 by a Kalman filter per cell, and, given a height map (``SearchContext.terrain``), each
 cell's own LoS / NLoS verdict and knife-edge loss for every report, from sample points in the
 cell weighed by the low-ground prior at their ground (``los_low_ground``). The reports are
-tempered: weighed by ``temper`` over relief (the refined grids there by ``temper_refined``; with
-``temper_adaptive``, by whichever of ``temper`` and that one has predicted the reports better), and
+tempered: weighed over relief by ``temper`` or, on the whole-area grid, by ``temper_adaptive``
+while that one has predicted the reports better (the refined grids by ``temper_refined``), and
 over flat ground by ``temper_flat`` while every beacon is heard, rising towards ``temper_flat_max``
 as beacons are lost (``temper_flat_loss_exponent``). The planner, every slot:
 

@@ -177,27 +177,30 @@ class BayesParams:
     off its bowl (90) +1.9 +- 3.8, 98.9 -> 97.8 % found; the held-out hills, flown once it was
     chosen, +11.1 +- 6.2, 96.5 -> 96 %, median 257.5 -> 272.5. Not kept: the rough relief
     pays for the canyon's gain (docs/RESULTS.md, fortieth round)"""
-    temper_adaptive: float | None = None
+    temper_adaptive: float | None = 0.85
     """over relief, a second tempering the grids take when it has predicted the reports better
     so far: the whole-area grid keeps, for ``temper`` and for this, the prequential log score of
     its tempered posterior (each report's density under the posterior of the reports before it,
-    summed), and once this one's leads by more than ``temper_adaptive_margin`` nats every grid
-    is weighed at it (the refined ones times their own factors), and back when it falls behind.
-    At tempering 1 that score is the log evidence of the reports. 0.85, paired, Δ mean slots:
-    canyon (200) -2.1 +- 0.75, median 44 -> 43 (seed 1000: -2.0 +- 1.0; 30 % lost: -3.6 +- 1.1,
+    summed), and once this one's leads by more than ``temper_adaptive_margin`` nats that grid
+    (with ``temper_adaptive_refined`` every grid, the refined ones times their own factors) is
+    weighed at it, and back when it falls behind. At tempering 1 that score is the log evidence
+    of the reports. 0.85 on every grid, paired, Δ mean slots: canyon (200) -2.1 +- 0.75, median 44 -> 43 (seed 1000: -2.0 +- 1.0; 30 % lost: -3.6 +- 1.1,
     median 49 -> 46); the valley off its bowl (90) +1.7 +- 15.7, 98.9 % found as before (of the
     nine finds every grid at 0.85 lost, eight kept); the valley (200) -1.1 +- 4.3, 99.5 -> 100 %;
-    the held-out hills (200) +7.8 +- 10.3, 96.5 % as before, median 257.5 -> 278. None: off
-    (``temper`` throughout), since the rough relief leans against it again (docs/RESULTS.md,
-    forty-first round)"""
-    temper_adaptive_refined: bool = True
+    the held-out hills (200) +7.8 +- 10.3, 96.5 % as before, median 257.5 -> 278: on every
+    grid the rough relief leans against it, so by default only the whole-area grid adapts
+    (``temper_adaptive_refined``). None: off (``temper`` throughout; docs/RESULTS.md,
+    forty-first and forty-second rounds)"""
+    temper_adaptive_refined: bool = False
     """with ``temper_adaptive``, the refined grids take the tempering chosen too; False: only
     the whole-area grid does, the refined ones keep ``temper`` (times their own factors).
     False with 0.85, paired, Δ mean slots: canyon (200) -1.6 +- 0.74, median 44 -> 43; the
     valley (200) -1.6 +- 4.4, 99.5 -> 100 % found; the valley off its bowl (90) -3.4 +- 14.9,
     98.9 % as before; the hills (200) -17.9 +- 10.2, 96.5 -> 98.5 % found, median 257.5 -> 246,
-    p90 482.3 -> 441.1. Not yet the default: the README's rows and figures are not drawn at it,
-    and the hills were seen once choosing it (docs/RESULTS.md, forty-first round)"""
+    p90 482.3 -> 441.1; the hills on a second seed set (seeds 1000-1199) +4.3 +- 10.4, 96.5 ->
+    95 % found, median 252 -> 251; the canyon on seeds 1000-1199 -1.9 +- 0.9, with 30 % lost
+    -0.6 +- 1.2 (median 49 -> 48). The default since the forty-second round (docs/RESULTS.md,
+    forty-first and forty-second rounds)"""
     temper_adaptive_margin: float = 0.0
     """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25

@@ -4,9 +4,9 @@ before each decision (a mixin of :class:`policies.bayes.BayesPolicy`, which owns
 
 * Over flat ground (``temper_flat``) the tempering follows the share of beacons heard.
 * Over relief it is ``temper``, the refined grids by ``temper_refined``; with
-  ``temper_adaptive`` it is whichever of ``temper`` and that one the whole-area grid's
-  prequential log score favours (``LikelihoodGrid.track_tempers``), on every grid or, with
-  ``temper_adaptive_refined`` False, on the whole-area grid alone.
+  ``temper_adaptive`` (0.85 by default) it is whichever of ``temper`` and that one the
+  whole-area grid's prequential log score favours (``LikelihoodGrid.track_tempers``), on the
+  whole-area grid alone (``temper_adaptive_refined`` False, the default) or on every grid.
 * A refined grid's tempering is the whole-area grid's times ``fine_temper_scale``
   (``temper_refined`` over ``temper``, and ``looked_temper_factor`` per grid dropped after
   looks, :mod:`policies.bayes_refine`).

@@ -124,10 +124,10 @@ def _looks(plan_stops: bool) -> list[float]:
     task = episode_task(make_task("canyon"), 0, 2)
     # (the search of the eighteenth round, with its uniform prior, its reports scored at P_rx and
     # the flight altitude above every cell, 24 samples a ray and a cell's LoS share drawn afresh
-    # at every report: with the low-ground prior the search without the plan ends in a braking
-    # hover over the person before any look is declared)
+    # at every report, and one tempering throughout: with the low-ground prior the search without
+    # the plan ends in a braking hover over the person before any look is declared)
     pol = BayesPolicy(seed=0, plan_stops=plan_stops, low_ground_prior=0.0, low_snr_signal=False,
-                      node_height_from_map=False, terrain_samples=24, los_point_renew=1.0)
+                      node_height_from_map=False, terrain_samples=24, los_point_renew=1.0, temper_adaptive=None)
     declared, judged = [], []
     orig = pol.act
 

@@ -34,7 +34,7 @@ def test_the_prequential_score_at_temper_one_is_the_log_evidence_and_tracking_ch
     assert len(e) >= 25 and rec.sum() >= 20
     grids = []
     for track in (True, False):
-        pol = BayesPolicy(seed=0)
+        pol = BayesPolicy(seed=0, temper_adaptive=None)
         pol.reset(flown.ctx)
         g = pol.coarse
         if track:
@@ -78,9 +78,9 @@ def test_the_grids_take_the_adaptive_tempering_only_while_its_score_leads_by_the
         assert coarse_t == want
         if fine_t is not None:
             assert fine_t == pytest.approx(want if refined else 0.5)
-    # a margin no search can reach leaves every decision of the default search as it was
+    # a margin no search can reach leaves every decision of the search without it as it was
     paths = []
-    for opts in ({}, {"temper_adaptive": 0.85, "temper_adaptive_margin": 1e9}):
+    for opts in ({"temper_adaptive": None}, {"temper_adaptive": 0.85, "temper_adaptive_margin": 1e9}):
         res = run_episode(BayesPolicy(seed=0, **opts), task, seed=1, start_mode="bearing", max_slots=40)
         paths.append(np.asarray(res.distance_m))
     np.testing.assert_array_equal(paths[0], paths[1])
@@ -103,7 +103,7 @@ def test_a_bad_adaptive_tempering_is_refused_by_name(key, value):
 
 def test_a_refined_grid_is_never_weighed_past_one():
     """``temper_refined`` over ``temper`` times an adaptive tempering would pass 1: it is held there."""
-    pol = BayesPolicy(seed=0, temper_adaptive=0.85, temper_refined=0.9)
+    pol = BayesPolicy(seed=0, temper_adaptive=0.85, temper_adaptive_refined=True, temper_refined=0.9)
     pol.reset(make_task("canyon").context(simulation=True))
     assert pol.fine_temper_scale == pytest.approx(1.8)
     pol.coarse.temper = 0.85

@@ -176,13 +176,15 @@ def _grids_made(pol, task, slots, seed=3):
 def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_temper():
     """The whole-area grid's ground decides the tempering for the whole search: every grid of a
     plain search, the refined ones included, uses temper_flat; a canyon search's whole-area grid
-    uses temper and its refined grids temper_refined, whatever temper_flat says."""
+    uses temper and its refined grids temper_refined, whatever temper_flat says (one tempering
+    over relief: temper_adaptive off)."""
     plain = episode_task(make_task("plain"), 0, 1)
     made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3), plain, 600, seed=1)
     assert len(made) >= 3 and made[-1].cell_m < made[0].cell_m  # refined at least twice
     assert all(g.flat_terrain and g.temper == 0.3 for g in made)
     canyon = episode_task(make_task("canyon"), 0, 1)
-    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3, temper_refined=0.85), canyon, 150, seed=1)
+    made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_flat=0.3, temper_refined=0.85, temper_adaptive=None),
+                       canyon, 150, seed=1)
     assert len(made) >= 2 and made[0].temper == 0.5 and all(g.temper == 0.85 for g in made[1:])
     same = [BayesPolicy(seed=0, temper_flat=t) for t in (0.3, None)]
     for pol in same:
@@ -209,7 +211,8 @@ def test_over_flat_ground_reports_are_weighed_by_temper_flat_and_over_relief_by_
 def test_over_relief_the_refined_grids_are_tempered_at_temper_refined_and_over_flat_ground_not():
     canyon = episode_task(make_task("canyon"), 0, 1)
     for refined, want in ((None, 0.5), (0.85, 0.85), (1.0, 1.0)):
-        made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_refined=refined), canyon, 150, seed=1)
+        made = _grids_made(BayesPolicy(seed=0, temper=0.5, temper_refined=refined, temper_adaptive=None),
+                           canyon, 150, seed=1)
         assert len(made) >= 2 and made[1].cell_m < made[0].cell_m
         assert made[0].temper == 0.5 and made[1].temper == pytest.approx(want)
     plain = episode_task(make_task("plain"), 0, 1)
