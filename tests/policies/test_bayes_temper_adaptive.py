@@ -52,13 +52,15 @@ def test_the_prequential_score_at_temper_one_is_the_log_evidence_and_tracking_ch
     assert plain.preq_score is None
 
 
-@pytest.mark.parametrize("refined", [True, False])
-def test_the_grids_take_the_adaptive_tempering_only_while_its_score_leads_by_the_margin(refined):
+@pytest.mark.parametrize("opts, refined", [({"temper_adaptive": 0.85, "temper_adaptive_refined": True}, True),
+                                           ({"temper_adaptive": 0.85, "temper_adaptive_refined": False}, False),
+                                           ({}, False)])  # (the default: 0.85, the whole-area grid alone)
+def test_the_grids_take_the_adaptive_tempering_only_while_its_score_leads_by_the_margin(opts, refined):
     """The whole-area grid's tempering is ``temper_adaptive`` while its score leads, ``temper``
     otherwise; the refined grids follow it, or with ``temper_adaptive_refined`` False keep
     ``temper`` (each over its own factor, ``fine_temper_scale``)."""
     task = episode_task(make_task("canyon"), 0, 1)
-    pol = BayesPolicy(seed=0, temper_adaptive=0.85, temper_adaptive_refined=refined)
+    pol = BayesPolicy(seed=0, **opts)
     chosen: list[tuple[float, float, float | None]] = []
     orig = pol._set_tempers
 
