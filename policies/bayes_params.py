@@ -184,9 +184,10 @@ class BayesParams:
     summed), and once this one's leads by more than ``temper_adaptive_margin`` nats that grid
     (with ``temper_adaptive_refined`` every grid, the refined ones times their own factors) is
     weighed at it, and back when it falls behind. At tempering 1 that score is the log evidence
-    of the reports. 0.85 on every grid, paired, Δ mean slots: canyon (200) -2.1 +- 0.75, median 44 -> 43 (seed 1000: -2.0 +- 1.0; 30 % lost: -3.6 +- 1.1,
-    median 49 -> 46); the valley off its bowl (90) +1.7 +- 15.7, 98.9 % found as before (of the
-    nine finds every grid at 0.85 lost, eight kept); the valley (200) -1.1 +- 4.3, 99.5 -> 100 %;
+    of the reports. 0.85 on every grid, paired, Δ mean slots: canyon (200) -2.1 +- 0.75, median
+    44 -> 43 (seed 1000: -2.0 +- 1.0; 30 % lost: -3.6 +- 1.1, median 49 -> 46); the valley off
+    its bowl (90) +1.7 +- 15.7, 98.9 % found as before (of the nine finds every grid at 0.85
+    lost, eight kept); the valley (200) -1.1 +- 4.3, 99.5 -> 100 %;
     the held-out hills (200) +7.8 +- 10.3, 96.5 % as before, median 257.5 -> 278: on every
     grid the rough relief leans against it, so by default only the whole-area grid adapts
     (``temper_adaptive_refined``). None: off (``temper`` throughout; docs/RESULTS.md,
