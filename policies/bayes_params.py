@@ -201,7 +201,8 @@ class BayesParams:
     p90 482.3 -> 441.1; the hills on a second seed set (seeds 1000-1199) +4.3 +- 10.4, 96.5 ->
     95 % found, median 252 -> 251; the canyon on seeds 1000-1199 -1.9 +- 0.9, with 30 % lost
     -0.6 +- 1.2 (median 49 -> 48). The default since the forty-second round (docs/RESULTS.md,
-    forty-first and forty-second rounds)"""
+    forty-first and forty-second rounds). ``temper_adaptive`` 1.0 on the whole-area grid alone,
+    paired against 0.85 there: the canyon (200) +0.2 +- 0.75, median 43 (the forty-third round)"""
     temper_adaptive_margin: float = 0.0
     """nats of prequential log score by which ``temper_adaptive`` must lead ``temper`` to be taken"""
     temper_flat: float | None = 0.25

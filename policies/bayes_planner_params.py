@@ -55,13 +55,21 @@ class PlannerParams:
     info_hypotheses: int = 160
     """info: posterior hypotheses (cell, exponent) the predicted reports are spread over"""
     info_replan_slots: int = 6
-    """info: slots between two choices of leg"""
+    """info: slots between two choices of leg. 2, paired against 6 (Δ mean slots, 200 searches
+    each): the canyon -1.3 +- 0.8 and -1.9 +- 0.9 on two seed sets (median 43 -> 42, 43 -> 41),
+    -3.4 +- 1.0 with 30 % lost; the plain -3.1 +- 4.1 (98.5 -> 98 % found); but the held-out
+    hills +19.7 +- 11.5, 98.5 -> 92.5 % found (15 finds lost, 3 gained). 1 and 3 gave the canyon
+    -0.8 +- 0.8 each. Neither a new choice only once the posterior has moved (0.3-1 nats of KL
+    from the one the leg was chosen on) nor 2 with a margin for the leg flown now moved the
+    canyon beyond its noise (docs/RESULTS.md, forty-third round)"""
     info_progress: float = 0.05
     """info: value (nats) of one step of expected distance to the person closed by a leg.
     0.05 against 0.02 in the canyon (paired, 200 searches each, Δ mean slots): -3.4 +- 1.2 and
     -4.0 +- 1.5 on two seed sets of the evaluation's geometry, -3.0 +- 1.5 and -2.0 +- 1.1 on
     ten other geometries (40 each), -0.8 +- 1.2 with 30 % of the beacons lost, -0.1 +- 1.5 with
-    the SITL's kinematics (docs/RESULTS.md, twenty-fourth round)"""
+    the SITL's kinematics (docs/RESULTS.md, twenty-fourth round). Measured again at the
+    forty-second round's defaults (canyon, 200; the forty-third round): 0.1 +0.3 +- 0.6, 0.02
+    +3.0 +- 0.8"""
     info_progress_flat: float | None = 0.005
     """info: the same over flat ground (the test of ``first_leg_fraction``); None:
     ``info_progress`` there too. On a plain the bearing comes only from the power's slope
