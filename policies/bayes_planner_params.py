@@ -59,9 +59,9 @@ class PlannerParams:
     each): the canyon -1.3 +- 0.8 and -1.9 +- 0.9 on two seed sets (median 43 -> 42, 43 -> 41),
     -3.4 +- 1.0 with 30 % lost; the plain -3.1 +- 4.1 (98.5 -> 98 % found); but the held-out
     hills +19.7 +- 11.5, 98.5 -> 92.5 % found (15 finds lost, 3 gained). 1 and 3 gave the canyon
-    -0.8 +- 0.8 each. Neither a new choice only once the posterior has moved (0.3-1 nats of KL
-    from the one the leg was chosen on) nor 2 with a margin for the leg flown now moved the
-    canyon beyond its noise (docs/RESULTS.md, forty-third round)"""
+    -0.8 +- 0.8 each. A new choice only once the posterior has moved (0.3-1 nats of KL from
+    the one the leg was chosen on) moved the canyon by noise; 2 with a 0.05-nat margin for the
+    leg flown now gave it -1.1 +- 0.7, the hills not flown (docs/RESULTS.md, forty-third round)"""
     info_progress: float = 0.05
     """info: value (nats) of one step of expected distance to the person closed by a leg.
     0.05 against 0.02 in the canyon (paired, 200 searches each, Δ mean slots): -3.4 +- 1.2 and
