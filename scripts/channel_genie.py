@@ -7,7 +7,9 @@ the shadowing's spread against elevation and its exponential correlation over th
 path, which it integrates out exactly (a Gaussian process over the report positions). Its
 hypotheses are the low ground (under ``--floor-m`` above the map's lowest point) at
 ``--spacing-m``, optionally with the rest of the area at three times the spacing
-(``--whole-area``), with a prior uniform per square metre. It flies nothing: bayes flies, and
+(``--whole-area``), with a prior uniform per square metre, and with ``--with-person`` the
+person's own point among them (weighed as one low-ground point): where no hypothesis lies
+near enough to the person to predict its reports, that one does. It flies nothing: bayes flies, and
 at each checkpoint slot the table gives both posteriors' mass within 100 and 200 m of the
 person, their 95 % radius about the mean, and the mean's error.
 
@@ -132,6 +134,13 @@ def hypotheses(task, spacing_m: float, floor_m: float, whole_area: bool) -> tupl
     return np.concatenate(pts), np.concatenate(w)
 
 
+def with_person(pts: np.ndarray, prior: np.ndarray, task) -> tuple[np.ndarray, np.ndarray]:
+    """The hypotheses and their prior weights with the person's own point added (weighed as
+    one low-ground point, the area of one spacing squared)."""
+    person = np.asarray(task.person_en_m, float)[None, :2]
+    return np.concatenate([pts, person]), np.append(prior, 1.0)
+
+
 def stats(w: np.ndarray, e: np.ndarray, n: np.ndarray, truth) -> tuple[float, float, float, float]:
     """(mass within 100 m of the person, within 200 m, 95 % radius about the mean, the mean's error)."""
     d = np.hypot(e - truth[0], n - truth[1])
@@ -154,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--floor-m", type=float, default=5.0,
                     help="low ground: under this height above the map's lowest point (default: 5)")
     ap.add_argument("--whole-area", action="store_true", help="hypotheses over the rest of the area too")
+    ap.add_argument("--with-person", action="store_true",
+                    help="the person's own point among the hypotheses too (does the model hold there?)")
     ap.add_argument("--p0-sd", type=float, default=0.0, help="the reference power unknown, this spread (dB)")
     ap.add_argument("--nlos-sd", type=float, default=0.0, help="an unknown offset of the NLoS reports, this spread (dB)")
     ap.add_argument("--temper", type=float, default=1.0, help="the genie's log-likelihood weight (default: 1)")
@@ -174,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for i in episodes:
         task = episode_task(base, 0, i)
-        genie = ChannelGenie(task, pts, prior, args.p0_sd, args.nlos_sd, args.temper)
+        hyp, hyp_prior = with_person(pts, prior, task) if args.with_person else (pts, prior)
+        genie = ChannelGenie(task, hyp, hyp_prior, args.p0_sd, args.nlos_sd, args.temper)
         pol = BayesPolicy(seed=0)
         seen: list = []
         at: dict[int, tuple] = {}

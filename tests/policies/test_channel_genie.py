@@ -70,3 +70,19 @@ def test_the_table_has_a_row_per_checkpoint_and_bad_arguments_are_named(capsys):
             cg.main(bad)
         assert exc.value.code == 2
     assert "--checkpoints" in capsys.readouterr().err
+
+
+def test_with_person_adds_the_persons_own_point_weighed_as_one_low_ground_point(canyon, capsys):
+    pts, prior = cg.hypotheses(canyon, 60.0, 5.0, whole_area=False)
+    both, w = cg.with_person(pts, prior, canyon)
+    assert len(both) == len(pts) + 1 and w[-1] == 1.0
+    np.testing.assert_array_equal(both[-1], np.asarray(canyon.person_en_m, float)[:2])
+    np.testing.assert_array_equal(both[:-1], pts)
+    # the table with it: the same search, and the genie's mass near the person no less
+    tables = []
+    for extra in ([], ["--with-person"]):
+        assert cg.main(["--episodes", "0", "--checkpoints", "20", "--spacing-m", "60", *extra]) == 0
+        tables.append([r for r in capsys.readouterr().out.splitlines() if r.startswith("| 0 |")])
+    without, with_p = ([float(c) for c in t[0].split("|")[1:-1]] for t in tables)
+    assert without[:4] == with_p[:4] and without[8:] == with_p[8:]  # (bayes's columns, the same flight)
+    assert with_p[4] >= without[4] - 0.01  # m100
